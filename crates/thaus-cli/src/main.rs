@@ -1,0 +1,79 @@
+//! The `thaus` command-line tool.
+//!
+//! Every command prints its result to standard output (JSON where the result is data).
+//! Any failure — a bad argument, a bad scenario file, a numerical failure — prints one
+//! line `error: …` to standard error and exits with status 2; nothing is written to an
+//! output directory on error.
+
+mod chance;
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::Result;
+use clap::{Parser, Subcommand};
+
+/// THAUS: diver-relative navigation for a small hovering AUV.
+#[derive(Debug, Parser)]
+#[command(name = "thaus", version, about)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Scenario files.
+    #[command(subcommand)]
+    Scenario(ScenarioCommand),
+    /// The collision κ for a combined covariance (table and small-object), as JSON.
+    Kappa(chance::KappaArgs),
+    /// The exact probability that the combined disc overlaps, as JSON.
+    CollisionProbability(chance::CollisionArgs),
+}
+
+#[derive(Debug, Subcommand)]
+enum ScenarioCommand {
+    /// Load and validate a scenario file; report its first problem.
+    Check {
+        /// The TOML file.
+        file: PathBuf,
+    },
+}
+
+fn run(cli: Cli) -> Result<()> {
+    match cli.command {
+        Command::Scenario(ScenarioCommand::Check { file }) => {
+            let s = thaus::scenario::load(&file)?;
+            println!("{}: ok ({}: {})", file.display(), s.name, s.description);
+            Ok(())
+        }
+        Command::Kappa(args) => chance::kappa(&args),
+        Command::CollisionProbability(args) => chance::collision_probability(&args),
+    }
+}
+
+fn main() -> ExitCode {
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(e) => {
+            use clap::error::ErrorKind;
+            if matches!(e.kind(), ErrorKind::DisplayHelp | ErrorKind::DisplayVersion) {
+                let _ = e.print();
+                return ExitCode::SUCCESS;
+            }
+            let text = e.to_string();
+            let first = text.lines().find(|l| !l.trim().is_empty()).unwrap_or("bad arguments");
+            eprintln!("{}", first.trim());
+            return ExitCode::from(2);
+        }
+    };
+    match run(cli) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            // `{:#}` joins the causes on one line.
+            eprintln!("error: {e:#}");
+            ExitCode::from(2)
+        }
+    }
+}

@@ -1,0 +1,1 @@
+//! Diver models for THAUS (placeholder while the foundation is written).

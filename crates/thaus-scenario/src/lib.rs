@@ -1,0 +1,115 @@
+//! Scenario files: the data that the CLI, the tests, the benchmarks and `cargo xtask repro`
+//! all read (spec §5).
+//!
+//! A scenario is a TOML file under `data/scenarios/`. It has a `name`, a `description`,
+//! and one section per kind of experiment it configures; [`load`] parses it with serde
+//! (`deny_unknown_fields` everywhere: an unknown key is an error, never ignored), then
+//! validates every number, and returns a [`Scenario`] or the first problem found as a
+//! [`ScenarioError`] that names the file, the key and the value.
+//!
+//! Loading never panics on any input, and builds nothing half way: a scenario is either
+//! wholly valid or rejected.
+
+use std::path::{Path, PathBuf};
+
+use serde::Deserialize;
+use thaus_core::InputError;
+
+/// A problem with a scenario file.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum ScenarioError {
+    /// The file could not be read.
+    #[error("{path}: cannot read: {error}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The I/O error.
+        error: std::io::Error,
+    },
+    /// The TOML is malformed, has an unknown key, a wrong type or a missing field.
+    #[error("{path}: {message}")]
+    Parse {
+        /// The file.
+        path: PathBuf,
+        /// The parser's message, which names the key (and the line).
+        message: String,
+    },
+    /// A value is out of range or inconsistent.
+    #[error("{path}: {error}")]
+    Invalid {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong, naming the key and the value.
+        error: InputError,
+    },
+}
+
+/// A validated scenario.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scenario {
+    /// Short name, e.g. `S1`.
+    pub name: String,
+    /// One sentence saying what the scenario is for.
+    pub description: String,
+}
+
+impl Scenario {
+    /// Checks every section; the first problem is returned, naming its key.
+    pub fn validate(&self) -> Result<(), InputError> {
+        if self.name.trim().is_empty() {
+            return Err(InputError::Invalid {
+                field: "name".into(),
+                value: format!("{:?}", self.name),
+                reason: "must not be empty".into(),
+            });
+        }
+        Ok(())
+    }
+}
+
+/// Parses and validates scenario text; `path` is used in messages only.
+pub fn parse(path: &Path, text: &str) -> Result<Scenario, ScenarioError> {
+    let scenario: Scenario = toml::from_str(text).map_err(|e| ScenarioError::Parse {
+        path: path.to_owned(),
+        // toml's messages span several lines (with a source excerpt); keep them on one.
+        message: one_line(&e.to_string()),
+    })?;
+    scenario
+        .validate()
+        .map_err(|error| ScenarioError::Invalid { path: path.to_owned(), error })?;
+    Ok(scenario)
+}
+
+/// Reads, parses and validates a scenario file.
+pub fn load(path: impl AsRef<Path>) -> Result<Scenario, ScenarioError> {
+    let path = path.as_ref();
+    let text = std::fs::read_to_string(path)
+        .map_err(|error| ScenarioError::Io { path: path.to_owned(), error })?;
+    parse(path, &text)
+}
+
+fn one_line(s: &str) -> String {
+    s.lines().map(str::trim).filter(|l| !l.is_empty()).collect::<Vec<_>>().join(" ")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn unknown_key_is_an_error_naming_it() {
+        let e = parse(Path::new("x.toml"), "name = \"a\"\ndescription = \"b\"\nbogus = 1\n")
+            .unwrap_err();
+        let msg = e.to_string();
+        assert!(msg.contains("x.toml") && msg.contains("bogus"), "{msg}");
+        assert!(!msg.contains('\n'));
+    }
+
+    #[test]
+    fn empty_name_is_invalid() {
+        let e = parse(Path::new("x.toml"), "name = \" \"\ndescription = \"b\"\n").unwrap_err();
+        assert!(matches!(e, ScenarioError::Invalid { .. }));
+    }
+}
