@@ -7,12 +7,14 @@
 //!   summary under `target/bench/`.
 //! * `cargo xtask kappa-table [--check]` — regenerates the κ look-up table in `data/`
 //!   from the exact collision probability; `--check` fails if the committed file differs.
+//! * `cargo xtask layering` — checks that every crate depends only on lower layers.
 //!
 //! The repository root is found from `CARGO_MANIFEST_DIR`, never from the current
 //! directory, so every command works from anywhere in the tree.
 
 mod bench;
 mod kappa;
+mod layering;
 mod plot;
 mod repro;
 
@@ -31,12 +33,13 @@ pub fn root() -> PathBuf {
 fn main() -> Result<()> {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let Some((cmd, rest)) = args.split_first() else {
-        bail!("usage: cargo xtask <repro|bench|kappa-table> [options]");
+        bail!("usage: cargo xtask <repro|bench|kappa-table|layering> [options]");
     };
     match cmd.as_str() {
         "repro" => repro::run(rest),
         "bench" => bench::run(rest),
         "kappa-table" => kappa::run(rest),
-        other => bail!("unknown xtask command `{other}`; expected repro, bench or kappa-table"),
+        "layering" => layering::run(rest),
+        other => bail!("unknown xtask command `{other}`; expected repro, bench, kappa-table or layering"),
     }
 }
