@@ -1,0 +1,157 @@
+//! The exact Jacobians of the coupled model agree with central finite differences.
+
+use nalgebra::{Matrix6, Matrix6x3};
+use proptest::prelude::*;
+use thaus_core::angle;
+use thaus_core::testing::is_close;
+use thaus_dynamics::VehicleParams;
+use thaus_dynamics::coupled::{CoupledModel, Input, State};
+
+/// Central-difference step. With |x| ≤ 5 the round-off of the quotient is about
+/// ε·5/(2·1e-5) ≈ 6e-11 and the truncation h²/6·f‴ about 2e-11, far below the tolerance.
+const FD_STEP: f64 = 1e-5;
+/// Relative tolerance of the issue, and an absolute floor for entries near zero that is
+/// ten times the finite-difference noise above.
+const REL: f64 = 1e-6;
+const ABS: f64 = 1e-9;
+
+/// A velocity component bounded away from zero, so that the kink of |·|·(·) in the
+/// damping (where the second derivative jumps) is never inside the stencil.
+fn speed(lo: f64, hi: f64) -> impl Strategy<Value = f64> {
+    (lo..hi, any::<bool>()).prop_map(|(s, neg)| if neg { -s } else { s })
+}
+
+fn state() -> impl Strategy<Value = State> {
+    (
+        -5.0..5.0f64,
+        -5.0..5.0f64,
+        -4.0..4.0f64, // also slightly outside [−π, π): inputs need not be wrapped
+        speed(0.05, 1.5),
+        speed(0.05, 2.5),
+        speed(0.05, 3.0),
+    )
+        .prop_map(|(x, y, psi, u, v, r)| State::new(x, y, psi, u, v, r))
+}
+
+fn input() -> impl Strategy<Value = Input> {
+    (-35.0..35.0f64, -35.0..35.0f64, -3.5..3.5f64).prop_map(|(a, b, c)| Input::new(a, b, c))
+}
+
+/// Difference of two states with the yaw difference wrapped.
+fn state_diff(a: &State, b: &State) -> State {
+    let mut d = a - b;
+    d[2] = angle::diff(a[2], b[2]);
+    d
+}
+
+fn fd_step_jacobians(
+    model: &CoupledModel,
+    x: &State,
+    tau: &Input,
+) -> (Matrix6<f64>, Matrix6x3<f64>) {
+    let mut a = Matrix6::zeros();
+    for j in 0..6 {
+        let mut e = State::zeros();
+        e[j] = FD_STEP;
+        let d = state_diff(&model.step(&(x + e), tau), &model.step(&(x - e), tau));
+        a.set_column(j, &(d / (2.0 * FD_STEP)));
+    }
+    let mut b = Matrix6x3::zeros();
+    for j in 0..3 {
+        let mut e = Input::zeros();
+        e[j] = FD_STEP;
+        let d = state_diff(&model.step(x, &(tau + e)), &model.step(x, &(tau - e)));
+        b.set_column(j, &(d / (2.0 * FD_STEP)));
+    }
+    (a, b)
+}
+
+fn check<const C: usize>(
+    name: &str,
+    exact: &nalgebra::SMatrix<f64, 6, C>,
+    fd: &nalgebra::SMatrix<f64, 6, C>,
+) -> Result<(), TestCaseError> {
+    for i in 0..6 {
+        for j in 0..C {
+            prop_assert!(
+                is_close(fd[(i, j)], exact[(i, j)], REL, ABS),
+                "{name}[({i}, {j})]: exact {:e}, finite difference {:e}",
+                exact[(i, j)],
+                fd[(i, j)]
+            );
+        }
+    }
+    Ok(())
+}
+
+proptest! {
+    #[test]
+    fn step_jacobians_match_central_differences(
+        x in state(),
+        tau in input(),
+        dt in 0.05..0.5f64,
+        substeps in 1usize..=4,
+    ) {
+        let model = CoupledModel::new(VehicleParams::table_iv(), dt, substeps).unwrap();
+        let (next, a, b) = model.step_with_jacobians(&x, &tau);
+        prop_assert_eq!(next, model.step(&x, &tau));
+        let (a_fd, b_fd) = fd_step_jacobians(&model, &x, &tau);
+        check("A", &a, &a_fd)?;
+        check("B", &b, &b_fd)?;
+    }
+
+    #[test]
+    fn continuous_jacobians_match_central_differences(x in state(), tau in input()) {
+        let model = CoupledModel::reference();
+        let (fx, fu) = model.derivative_jacobians(&x, &tau);
+        let mut fx_fd = Matrix6::zeros();
+        for j in 0..6 {
+            let mut e = State::zeros();
+            e[j] = FD_STEP;
+            let d = model.derivative(&(x + e), &tau) - model.derivative(&(x - e), &tau);
+            fx_fd.set_column(j, &(d / (2.0 * FD_STEP)));
+        }
+        let mut fu_fd = Matrix6x3::zeros();
+        for j in 0..3 {
+            let mut e = Input::zeros();
+            e[j] = FD_STEP;
+            let d = model.derivative(&x, &(tau + e)) - model.derivative(&x, &(tau - e));
+            fu_fd.set_column(j, &(d / (2.0 * FD_STEP)));
+        }
+        check("F_x", &fx, &fx_fd)?;
+        check("F_u", &fu, &fu_fd)?;
+    }
+}
+
+/// Two substeps of dt/2 are the composition of two one-substep maps, so their
+/// Jacobians must obey the chain rule A = A₂A₁, B = A₂B₁ + B₂ (to rounding).
+#[test]
+fn substep_jacobians_obey_the_chain_rule() {
+    let p = VehicleParams::table_iv();
+    let two = CoupledModel::new(p, 0.25, 2).unwrap();
+    let half = CoupledModel::new(p, 0.125, 1).unwrap();
+    let x = State::new(1.0, -2.0, 3.0, -0.6, 1.1, -2.2);
+    let tau = Input::new(-12.0, 25.0, 1.7);
+    let (x2, a, b) = two.step_with_jacobians(&x, &tau);
+    let (x1, a1, b1) = half.step_with_jacobians(&x, &tau);
+    let (x12, a2, b2) = half.step_with_jacobians(&x1, &tau);
+    assert!(state_diff(&x2, &x12).amax() < 1e-12);
+    assert!((a - a2 * a1).amax() < 1e-12);
+    assert!((b - (a2 * b1 + b2)).amax() < 1e-12);
+}
+
+/// At rest with no input nothing moves, and the Jacobian is that of the linearised
+/// model at rest: positions driven by velocities only.
+#[test]
+fn jacobian_at_rest_has_no_damping_or_coriolis() {
+    let model = CoupledModel::reference();
+    let (x1, a, b) = model.step_with_jacobians(&State::zeros(), &Input::zeros());
+    assert_eq!(x1, State::zeros());
+    // ∂u/∂u = 1 exactly: no damping at zero speed, no Coriolis coupling.
+    for i in 3..6 {
+        assert_eq!(a[(i, i)], 1.0);
+    }
+    let m11 = VehicleParams::table_iv().mass_diagonal()[0];
+    assert!(is_close(0.25 / m11, b[(3, 0)], 1e-14, 0.0));
+    assert!(is_close(0.25 * 0.25 / (2.0 * m11), b[(0, 0)], 1e-14, 0.0));
+}
