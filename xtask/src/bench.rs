@@ -3,7 +3,8 @@
 //! Criterion writes `target/criterion/<group>/<bench>/new/estimates.json`; this command
 //! runs `cargo bench` for the workspace and then gathers every estimate into
 //! `target/bench/summary.json` (median and its confidence bounds, in nanoseconds), so
-//! that numbers can be compared across commits as ratios.
+//! that numbers can be compared across commits as ratios. Then it measures benchmark B1
+//! (see `horizon.rs`) and writes `target/bench/horizon.json`.
 
 use std::path::Path;
 use std::process::Command;
@@ -12,9 +13,16 @@ use anyhow::{Context, Result, bail};
 use serde_json::{Value, json};
 
 pub fn run(args: &[String]) -> Result<()> {
+    // `--b1-only` skips the criterion benches and measures B1 alone.
+    if args.iter().any(|a| a == "--b1-only") {
+        let cases = crate::horizon::run_cases(&|m| eprintln!("{m}"))?;
+        crate::horizon::write(&cases)?;
+        return Ok(());
+    }
     let root = crate::root();
     let mut cmd = Command::new(env!("CARGO"));
-    cmd.current_dir(&root).args(["bench", "--workspace", "--benches"]);
+    cmd.current_dir(&root)
+        .args(["bench", "--workspace", "--benches"]);
     if !args.is_empty() {
         cmd.arg("--").args(args);
     }
@@ -28,11 +36,21 @@ pub fn run(args: &[String]) -> Result<()> {
     let out = root.join("target/bench");
     std::fs::create_dir_all(&out)?;
     let path = out.join("summary.json");
-    std::fs::write(&path, serde_json::to_string_pretty(&json!({ "benchmarks": entries }))?)?;
+    std::fs::write(
+        &path,
+        serde_json::to_string_pretty(&json!({ "benchmarks": entries }))?,
+    )?;
     for e in &entries {
-        println!("{:<60} median {:>12.1} ns", e["id"].as_str().unwrap_or("?"), e["median_ns"].as_f64().unwrap_or(f64::NAN));
+        println!(
+            "{:<60} median {:>12.1} ns",
+            e["id"].as_str().unwrap_or("?"),
+            e["median_ns"].as_f64().unwrap_or(f64::NAN)
+        );
     }
     println!("wrote {}", path.display());
+    let cases = crate::horizon::run_cases(&|m| eprintln!("{m}"))?;
+    crate::horizon::write(&cases)?;
+    println!("wrote {}", root.join("target/bench/horizon.json").display());
     Ok(())
 }
 
@@ -48,7 +66,11 @@ fn collect(dir: &Path, out: &mut Vec<Value>) -> Result<()> {
             if est.is_file() {
                 let v: Value = serde_json::from_str(&std::fs::read_to_string(&est)?)?;
                 let id = path
-                    .strip_prefix(dir.ancestors().find(|p| p.ends_with("criterion")).unwrap_or(dir))
+                    .strip_prefix(
+                        dir.ancestors()
+                            .find(|p| p.ends_with("criterion"))
+                            .unwrap_or(dir),
+                    )
                     .unwrap_or(&path)
                     .display()
                     .to_string();

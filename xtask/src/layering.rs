@@ -38,17 +38,24 @@ pub fn run(_args: &[String]) -> Result<()> {
         .output()
         .context("running cargo metadata")?;
     if !out.status.success() {
-        bail!("cargo metadata failed: {}", String::from_utf8_lossy(&out.stderr));
+        bail!(
+            "cargo metadata failed: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
     }
     let meta: Value = serde_json::from_slice(&out.stdout)?;
     let arch = std::fs::read_to_string(root.join("docs/ARCHITECTURE.md"))
         .context("reading docs/ARCHITECTURE.md")?;
     let mut problems = Vec::new();
-    let packages = meta["packages"].as_array().context("metadata has no packages")?;
+    let packages = meta["packages"]
+        .as_array()
+        .context("metadata has no packages")?;
     for p in packages {
         let name = p["name"].as_str().unwrap_or_default();
         let Some(own) = layer(name) else {
-            problems.push(format!("crate `{name}` has no layer in xtask/src/layering.rs"));
+            problems.push(format!(
+                "crate `{name}` has no layer in xtask/src/layering.rs"
+            ));
             continue;
         };
         if name != "xtask" && !arch.contains(&format!("`{name}`")) {
@@ -56,17 +63,18 @@ pub fn run(_args: &[String]) -> Result<()> {
         }
         for d in p["dependencies"].as_array().into_iter().flatten() {
             let dep = d["name"].as_str().unwrap_or_default();
-            if let Some(l) = layer(dep) {
-                if l >= own {
-                    problems.push(format!(
-                        "`{name}` (layer {own}) depends on `{dep}` (layer {l}): a crate may only depend on lower layers"
-                    ));
-                }
+            if let Some(l) = layer(dep).filter(|l| *l >= own) {
+                problems.push(format!(
+                    "`{name}` (layer {own}) depends on `{dep}` (layer {l}): a crate may only depend on lower layers"
+                ));
             }
         }
     }
     if problems.is_empty() {
-        println!("layering: {} crates, all dependencies point down", packages.len());
+        println!(
+            "layering: {} crates, all dependencies point down",
+            packages.len()
+        );
         Ok(())
     } else {
         for p in &problems {

@@ -7,12 +7,16 @@
 //!   summary under `target/bench/`.
 //! * `cargo xtask kappa-table [--check]` — regenerates the κ look-up table in `data/`
 //!   from the exact collision probability; `--check` fails if the committed file differs.
+//! * `cargo xtask chance-reference [--check]` — regenerates the independent reference values
+//!   of the exact collision probability, `data/chance/reference.csv`.
 //! * `cargo xtask layering` — checks that every crate depends only on lower layers.
 //!
 //! The repository root is found from `CARGO_MANIFEST_DIR`, never from the current
 //! directory, so every command works from anywhere in the tree.
 
 mod bench;
+mod chance_reference;
+mod horizon;
 mod kappa;
 mod layering;
 mod plot;
@@ -39,7 +43,10 @@ fn main() -> Result<()> {
         "repro" => repro::run(rest),
         "bench" => bench::run(rest),
         "kappa-table" => kappa::run(rest),
+        "chance-reference" => chance_reference::run(rest),
         "layering" => layering::run(rest),
-        other => bail!("unknown xtask command `{other}`; expected repro, bench, kappa-table or layering"),
+        other => {
+            bail!("unknown xtask command `{other}`; expected repro, bench, kappa-table or layering")
+        }
     }
 }

@@ -9,8 +9,8 @@ use std::sync::Once;
 use anyhow::{Result, anyhow};
 use plotters::coord::Shift;
 use plotters::prelude::*;
-use plotters::style::colors::colormaps::ViridisRGB;
 use plotters::style::FontStyle;
+use plotters::style::colors::colormaps::ViridisRGB;
 
 /// How a series is drawn.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -39,15 +39,30 @@ pub struct Series {
 impl Series {
     /// A solid line.
     pub fn line(label: &str, color: usize, points: Vec<(f64, f64)>) -> Self {
-        Self { label: label.to_owned(), points, color, style: Style::Line }
+        Self {
+            label: label.to_owned(),
+            points,
+            color,
+            style: Style::Line,
+        }
     }
     /// A dashed line.
     pub fn dashed(label: &str, color: usize, points: Vec<(f64, f64)>) -> Self {
-        Self { label: label.to_owned(), points, color, style: Style::Dashed }
+        Self {
+            label: label.to_owned(),
+            points,
+            color,
+            style: Style::Dashed,
+        }
     }
     /// Dots.
     pub fn points(label: &str, color: usize, points: Vec<(f64, f64)>) -> Self {
-        Self { label: label.to_owned(), points, color, style: Style::Points }
+        Self {
+            label: label.to_owned(),
+            points,
+            color,
+            style: Style::Points,
+        }
     }
 }
 
@@ -139,12 +154,14 @@ pub fn save(chart: &Chart, dir: &Path, stem: &str) -> Result<Vec<PathBuf>> {
     {
         let root = SVGBackend::new(&svg, size).into_drawing_area();
         draw(&root, chart)?;
-        root.present().map_err(|e| anyhow!("writing {}: {e}", svg.display()))?;
+        root.present()
+            .map_err(|e| anyhow!("writing {}: {e}", svg.display()))?;
     }
     {
         let root = BitMapBackend::new(&png, size).into_drawing_area();
         draw(&root, chart)?;
-        root.present().map_err(|e| anyhow!("writing {}: {e}", png.display()))?;
+        root.present()
+            .map_err(|e| anyhow!("writing {}: {e}", png.display()))?;
     }
     Ok(vec![svg, png])
 }
@@ -214,24 +231,36 @@ where
             .values
             .iter()
             .filter(|v| v.is_finite())
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| (a.min(v), b.max(v)));
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| {
+                (a.min(v), b.max(v))
+            });
         let dx = (h.x.1 - h.x.0) / h.nx as f64;
         let dy = (h.y.1 - h.y.0) / h.ny as f64;
-        let cells = (0..h.ny).flat_map(|j| (0..h.nx).map(move |i| (i, j))).map(|(i, j)| {
-            let v = h.values[j * h.nx + i];
-            let t = if hi > lo && v.is_finite() { (v - lo) / (hi - lo) } else { 0.0 };
-            let color = ViridisRGB::get_color(t);
-            let x0 = h.x.0 + i as f64 * dx;
-            let y0 = h.y.0 + j as f64 * dy;
-            Rectangle::new([(x0, y0), (x0 + dx, y0 + dy)], color.filled())
-        });
+        let cells = (0..h.ny)
+            .flat_map(|j| (0..h.nx).map(move |i| (i, j)))
+            .map(|(i, j)| {
+                let v = h.values[j * h.nx + i];
+                let t = if hi > lo && v.is_finite() {
+                    (v - lo) / (hi - lo)
+                } else {
+                    0.0
+                };
+                let color = ViridisRGB::get_color(t);
+                let x0 = h.x.0 + i as f64 * dx;
+                let y0 = h.y.0 + j as f64 * dy;
+                Rectangle::new([(x0, y0), (x0 + dx, y0 + dy)], color.filled())
+            });
         ctx.draw_series(cells).map_err(e)?;
     }
 
     for s in &chart.series {
         let color = PALETTE[s.color % PALETTE.len()];
-        let pts: Vec<(f64, f64)> =
-            s.points.iter().copied().filter(|(x, y)| x.is_finite() && y.is_finite()).collect();
+        let pts: Vec<(f64, f64)> = s
+            .points
+            .iter()
+            .copied()
+            .filter(|(x, y)| x.is_finite() && y.is_finite())
+            .collect();
         let anno = match s.style {
             Style::Line => ctx
                 .draw_series(LineSeries::new(pts, color.stroke_width(2)))

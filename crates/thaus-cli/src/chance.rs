@@ -1,19 +1,22 @@
-//! `thaus kappa` and `thaus collision-probability` (filled by the chance-constraint issue).
+//! `thaus kappa` and `thaus collision-probability`: the chance-constraint geometry of
+//! `thaus::chance` on the command line, printing JSON.
 
-use anyhow::{Result, bail};
+use anyhow::{Context, Result, bail};
 use clap::Args;
+use thaus::chance::nalgebra::{Matrix2, Vector2};
+use thaus::chance::{self, KappaSource, KappaTable};
 
 /// Arguments of `thaus kappa`.
 #[derive(Debug, Args)]
 pub struct KappaArgs {
     /// Collision probability bound δ, in (0, 0.5).
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true)]
     pub delta: f64,
     /// Combined radius R > 0 (m).
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true)]
     pub radius: f64,
     /// Combined covariance as SXX,SXY,SYY.
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true)]
     pub cov: String,
 }
 
@@ -24,17 +27,93 @@ pub struct CollisionArgs {
     #[arg(long, allow_hyphen_values = true)]
     pub offset: String,
     /// Combined radius R > 0 (m).
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true)]
     pub radius: f64,
     /// Combined covariance as SXX,SXY,SYY.
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true)]
     pub cov: String,
 }
 
-pub fn kappa(_args: &KappaArgs) -> Result<()> {
-    bail!("kappa is not built yet")
+/// `n` comma-separated numbers of argument `name`.
+fn numbers<const N: usize>(name: &str, text: &str, what: &str) -> Result<[f64; N]> {
+    let parts: Vec<&str> = text.split(',').map(str::trim).collect();
+    if parts.len() != N {
+        bail!("--{name} {text}: expected {N} comma-separated numbers {what}");
+    }
+    let mut out = [0.0; N];
+    for (o, p) in out.iter_mut().zip(&parts) {
+        *o = p
+            .parse()
+            .with_context(|| format!("--{name} {text}: `{p}` is not a number"))?;
+    }
+    Ok(out)
 }
 
-pub fn collision_probability(_args: &CollisionArgs) -> Result<()> {
-    bail!("collision-probability is not built yet")
+fn cov(text: &str) -> Result<Matrix2<f64>> {
+    let [sxx, sxy, syy] = numbers::<3>("cov", text, "SXX,SXY,SYY")?;
+    Ok(Matrix2::new(sxx, sxy, sxy, syy))
+}
+
+fn source_name(s: KappaSource) -> &'static str {
+    match s {
+        KappaSource::Table => "table",
+        KappaSource::TableEdge => "table_edge",
+        KappaSource::HalfPlane => "half_plane",
+    }
+}
+
+/// `thaus kappa`: the table κ, the small-object κ, the half-plane κ, and the worst-bearing
+/// exact collision probability on each ellipse.
+pub fn kappa(args: &KappaArgs) -> Result<()> {
+    let c = cov(&args.cov)?;
+    let ctx = || {
+        format!(
+            "--delta {} --radius {} --cov {}",
+            args.delta, args.radius, args.cov
+        )
+    };
+    let table = KappaTable::builtin()?;
+    let k = table.kappa(args.delta, args.radius, &c).with_context(ctx)?;
+    let small = chance::small_object_kappa(args.delta, args.radius, &c).with_context(ctx)?;
+    let hp = chance::half_plane_kappa(args.delta, args.radius, &c).with_context(ctx)?;
+    let (p_table, d_table) = chance::worst_bearing(k.kappa, args.radius, &c)?;
+    let (p_small, _) = chance::worst_bearing(small.kappa, args.radius, &c)?;
+    let out = serde_json::json!({
+        "delta": args.delta,
+        "radius": args.radius,
+        "cov": [c[(0, 0)], c[(0, 1)], c[(1, 1)]],
+        "kappa_table": k.kappa,
+        "kappa_source": source_name(k.source),
+        "in_grid": k.in_grid,
+        "kappa_small_object": small.kappa,
+        "small_object_clamped": small.clamped,
+        "kappa_half_plane": hp,
+        "p_exact_worst_at_kappa": p_table,
+        "worst_offset_at_kappa": [d_table.x, d_table.y],
+        "p_exact_worst_at_small_object": p_small,
+    });
+    println!("{}", serde_json::to_string_pretty(&out)?);
+    Ok(())
+}
+
+/// `thaus collision-probability`: P(‖d + e‖ ≤ R), e ~ 𝒩(0, Σ_C).
+pub fn collision_probability(args: &CollisionArgs) -> Result<()> {
+    let [dx, dy] = numbers::<2>("offset", &args.offset, "DX,DY")?;
+    let c = cov(&args.cov)?;
+    let p = chance::collision_probability(&Vector2::new(dx, dy), args.radius, &c).with_context(
+        || {
+            format!(
+                "--offset {} --radius {} --cov {}",
+                args.offset, args.radius, args.cov
+            )
+        },
+    )?;
+    let out = serde_json::json!({
+        "offset": [dx, dy],
+        "radius": args.radius,
+        "cov": [c[(0, 0)], c[(0, 1)], c[(1, 1)]],
+        "p_exact": p,
+    });
+    println!("{}", serde_json::to_string_pretty(&out)?);
+    Ok(())
 }

@@ -6,6 +6,8 @@
 //! output directory on error.
 
 mod chance;
+mod plan;
+mod run;
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -30,6 +32,10 @@ enum Command {
     Kappa(chance::KappaArgs),
     /// The exact probability that the combined disc overlaps, as JSON.
     CollisionProbability(chance::CollisionArgs),
+    /// Run a closed-loop scenario; write truth.csv, divers.csv, summary.json, paths.svg.
+    Run(run::RunArgs),
+    /// One receding-horizon solve of a scenario's planning problem, as JSON.
+    Plan(plan::PlanArgs),
 }
 
 #[derive(Debug, Subcommand)]
@@ -50,6 +56,8 @@ fn run(cli: Cli) -> Result<()> {
         }
         Command::Kappa(args) => chance::kappa(&args),
         Command::CollisionProbability(args) => chance::collision_probability(&args),
+        Command::Run(args) => run::run(&args),
+        Command::Plan(args) => plan::plan(&args),
     }
 }
 
@@ -63,7 +71,10 @@ fn main() -> ExitCode {
                 return ExitCode::SUCCESS;
             }
             let text = e.to_string();
-            let first = text.lines().find(|l| !l.trim().is_empty()).unwrap_or("bad arguments");
+            let first = text
+                .lines()
+                .find(|l| !l.trim().is_empty())
+                .unwrap_or("bad arguments");
             eprintln!("{}", first.trim());
             return ExitCode::from(2);
         }

@@ -65,7 +65,10 @@ pub fn finite(field: &str, value: f64) -> Result<f64, InputError> {
     if value.is_finite() {
         Ok(value)
     } else {
-        Err(InputError::NotFinite { field: field.to_owned(), value })
+        Err(InputError::NotFinite {
+            field: field.to_owned(),
+            value,
+        })
     }
 }
 
@@ -101,7 +104,11 @@ pub fn open_interval(field: &str, value: f64, lo: f64, hi: f64) -> Result<f64, I
 
 /// An [`InputError::OutOfRange`].
 pub fn out_of_range(field: &str, value: f64, expected: &str) -> InputError {
-    InputError::OutOfRange { field: field.to_owned(), value, expected: expected.to_owned() }
+    InputError::OutOfRange {
+        field: field.to_owned(),
+        value,
+        expected: expected.to_owned(),
+    }
 }
 
 /// Relative tolerance of the symmetry check: |a_ij − a_ji| ≤ tol·(1 + max|a|).
@@ -185,9 +192,15 @@ mod tests {
         let good = Matrix2::new(1.0, 0.2, 0.2, 1.0);
         assert!(pd("s", &good).is_ok());
         let asym = Matrix2::new(1.0, 0.2, 0.3, 1.0);
-        assert!(matches!(psd("s", &asym), Err(InputError::NotSymmetric { .. })));
+        assert!(matches!(
+            psd("s", &asym),
+            Err(InputError::NotSymmetric { .. })
+        ));
         let indefinite = Matrix2::new(1.0, 2.0, 2.0, 1.0);
-        assert!(matches!(psd("s", &indefinite), Err(InputError::NotPositive { .. })));
+        assert!(matches!(
+            psd("s", &indefinite),
+            Err(InputError::NotPositive { .. })
+        ));
         let singular = Matrix2::new(1.0, 1.0, 1.0, 1.0);
         assert!(psd("s", &singular).is_ok());
         assert!(pd("s", &singular).is_err());

@@ -1,4 +1,87 @@
-//! Receding-horizon planning for THAUS: OLRHC and PCLRHC (paper eqs. 27–33) by sequential convex programming.
+//! Receding-horizon planning for THAUS: OLRHC and PCLRHC (paper Sec. V-C–E).
 //!
-//! This crate is created by the foundation issue and filled by a later one; see
-//! `docs/ARCHITECTURE.md` for its place in the layering.
+//! # The problem (paper eq. 27, spec S5)
+//!
+//! Over a horizon of m stages of dt, choose controls τ_0..τ_{m−1} that minimise
+//!
+//! J(τ) = Σ_{i=1}^{m} E[(p_i − g_i)ᵀQ_i(p_i − g_i)] + Σ_{i=0}^{m−1} τ_iᵀRτ_i
+//!      = Σ_{i=1}^{m} [(p̂_i − g_i)ᵀQ_i(p̂_i − g_i) + tr(Q_iΣ_pp,i)] + Σ τ_iᵀRτ_i,
+//!
+//! where the robot belief follows the EKF recursion of the coupled model (eq. 22),
+//! μ̂_i = f_d(μ̂_{i−1}, τ_{i−1}) and Σ_i = A_{i−1}Σ_{i−1}A_{i−1}ᵀ + W (eq. 31 with
+//! erratum E5), followed in PCL mode by the anticipated-measurement update
+//! Σ_i ← (I − K_iC)Σ_i (eq. 33), and each diver's belief follows its own model the same
+//! way. g_i is the goal: the reference diver's predicted mean plus an offset to its
+//! right (2 m in S5) along its predicted heading. Subject to
+//!
+//! * hard input bounds |τ| ≤ τ_max;
+//! * linear chance constraints P(αᵀμ_i ≤ χ) ≥ β, i.e. αᵀμ̂_i ≤ χ − Φ⁻¹(β)√(αᵀΣ_iα) (eq. 28);
+//! * a collision chance constraint per diver, P(‖p_i − p_D,i‖ ≤ R) ≤ δ, enforced as
+//!   (μ̂ − μ̂_D)ᵀΣ_C⁻¹(μ̂ − μ̂_D) ≥ κ(δ, R, Σ_C) with Σ_C = Σ_pp + Σ_D,pp (eq. 29 with
+//!   errata E6 and E7), κ from the exact table of `thaus-chance` (E8) or the small-object
+//!   formula.
+//!
+//! # The solver: sequential convex programming
+//!
+//! Each iteration linearises the discrete dynamics about the current plan (exact
+//! Jacobians of the RK4 map), takes the covariances, the tightening and κ from the
+//! current plan, replaces each collision constraint by the half-plane tangent to the
+//! κ-ellipse at the current relative mean — √(rᵀΣ_C⁻¹r) is a norm, so its linearisation
+//! is a lower bound and the half-plane lies outside the ellipse — and solves the
+//! resulting QP with Clarabel (see `qp.rs` for the layout). Globalisation: a trust region
+//! on the control step and an exact ℓ₁ merit J + ρ·Σ violation, with elastic slacks so
+//! that every subproblem is feasible; steps are accepted on the ratio of actual to
+//! predicted merit reduction. Then the plan's means and covariances are evaluated again
+//! from the controls alone, exactly, and the exact cost and largest violation reported.
+//!
+//! ## Covariances inside the subproblem
+//!
+//! The covariances depend on the plan only through the Jacobians A_i(μ̂_i, τ_i). The
+//! cost's tr(QΣ) term is differentiated exactly by an adjoint pass (see
+//! `eval.rs`), so the SCP fixed point is a stationary point of the exact cost. In the
+//! constraints (the back-off √(αᵀΣα) and Σ_C, κ) the covariances are *lagged*: held at
+//! their values at the current plan within one subproblem, then re-evaluated exactly at
+//! the trial plan, which the merit test judges. The diver's beliefs do not depend on the
+//! plan at all.
+//!
+//! # Receding horizon
+//!
+//! [`Planner::step`] solves from the current beliefs, warm-started from the previous plan
+//! shifted by one stage, within a budget of SCP iterations (and optionally of wall time).
+//! Its outcome is [`PlanStatus::Converged`], [`PlanStatus::BudgetExceeded`] (the best
+//! feasible plan found) or [`PlanStatus::Infeasible`] (no feasible plan: a fallback plan,
+//! flagged, never labelled safe).
+//!
+//! ```
+//! use thaus_core::Gaussian;
+//! use thaus_rhc::{DiverBelief, Mode, Planner, Problem, ScpSettings};
+//! use nalgebra::{Vector4, Vector6, Matrix4, Matrix6};
+//!
+//! let problem = Problem::s5(Mode::PartiallyClosedLoop);
+//! let mut planner = Planner::new(problem, ScpSettings::default())?;
+//! let robot = Gaussian { mean: Vector6::zeros(), cov: Matrix6::from_diagonal(
+//!     &Vector6::new(0.01, 0.01, 0.0025, 0.0025, 0.0025, 0.0001)) };
+//! let diver = DiverBelief {
+//!     belief: Gaussian { mean: Vector4::new(2.0, -1.5, 0.25, 0.0),
+//!         cov: Matrix4::from_diagonal(&Vector4::new(0.01, 0.01, 0.0025, 0.0025)) },
+//!     heading: 0.0,
+//! };
+//! let plan = planner.step(&robot, &[diver])?;
+//! assert_eq!(plan.controls.len(), 20);
+//! # Ok::<(), thaus_rhc::RhcError>(())
+//! ```
+
+mod error;
+mod eval;
+mod kappa;
+mod planner;
+mod problem;
+mod qp;
+mod scp;
+
+pub use error::RhcError;
+pub use planner::{DiverBelief, Fallback, Plan, PlanStatus, Planner};
+pub use problem::{
+    CollisionSpec, Cost, GoalSpec, HalfPlane, KappaSource, MAX_HORIZON, Mode, Problem,
+};
+pub use scp::ScpSettings;

@@ -15,6 +15,13 @@ use std::path::{Path, PathBuf};
 use serde::Deserialize;
 use thaus_core::InputError;
 
+pub mod channels;
+pub use channels::{IdentificationSpec, StationKeepingSpec};
+pub mod world;
+pub use world::{ClosedLoop, ControllerSpec, DiverSpec, MetricsSpec, WorldSpec};
+pub mod planning;
+pub use planning::PlanningSpec;
+
 /// A problem with a scenario file.
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
@@ -53,6 +60,20 @@ pub struct Scenario {
     pub name: String,
     /// One sentence saying what the scenario is for.
     pub description: String,
+    /// S1: identification round trips of the decoupled channels.
+    pub identification: Option<IdentificationSpec>,
+    /// S2: PID station keeping on the decoupled channels.
+    pub station_keeping: Option<StationKeepingSpec>,
+    /// S3, S4: the true world of a closed-loop run (`[world]`).
+    pub world: Option<WorldSpec>,
+    /// S3, S4: the divers of the true world (`[[divers]]`).
+    pub divers: Option<Vec<DiverSpec>>,
+    /// S3, S4: the controllers to run (`[[controllers]]`).
+    pub controllers: Option<Vec<ControllerSpec>>,
+    /// S3, S4: how a run is judged (`[metrics]`).
+    pub metrics: Option<MetricsSpec>,
+    /// S5, B1: a receding-horizon planning problem (`[planning]`).
+    pub planning: Option<PlanningSpec>,
 }
 
 impl Scenario {
@@ -64,6 +85,16 @@ impl Scenario {
                 value: format!("{:?}", self.name),
                 reason: "must not be empty".into(),
             });
+        }
+        if let Some(s) = &self.identification {
+            s.validate("identification")?;
+        }
+        if let Some(s) = &self.station_keeping {
+            s.validate("station_keeping")?;
+        }
+        world::validate_sections(self)?;
+        if let Some(s) = &self.planning {
+            s.validate("planning")?;
         }
         Ok(())
     }
@@ -78,20 +109,29 @@ pub fn parse(path: &Path, text: &str) -> Result<Scenario, ScenarioError> {
     })?;
     scenario
         .validate()
-        .map_err(|error| ScenarioError::Invalid { path: path.to_owned(), error })?;
+        .map_err(|error| ScenarioError::Invalid {
+            path: path.to_owned(),
+            error,
+        })?;
     Ok(scenario)
 }
 
 /// Reads, parses and validates a scenario file.
 pub fn load(path: impl AsRef<Path>) -> Result<Scenario, ScenarioError> {
     let path = path.as_ref();
-    let text = std::fs::read_to_string(path)
-        .map_err(|error| ScenarioError::Io { path: path.to_owned(), error })?;
+    let text = std::fs::read_to_string(path).map_err(|error| ScenarioError::Io {
+        path: path.to_owned(),
+        error,
+    })?;
     parse(path, &text)
 }
 
 fn one_line(s: &str) -> String {
-    s.lines().map(str::trim).filter(|l| !l.is_empty()).collect::<Vec<_>>().join(" ")
+    s.lines()
+        .map(str::trim)
+        .filter(|l| !l.is_empty())
+        .collect::<Vec<_>>()
+        .join(" ")
 }
 
 #[cfg(test)]
@@ -100,8 +140,11 @@ mod tests {
 
     #[test]
     fn unknown_key_is_an_error_naming_it() {
-        let e = parse(Path::new("x.toml"), "name = \"a\"\ndescription = \"b\"\nbogus = 1\n")
-            .unwrap_err();
+        let e = parse(
+            Path::new("x.toml"),
+            "name = \"a\"\ndescription = \"b\"\nbogus = 1\n",
+        )
+        .unwrap_err();
         let msg = e.to_string();
         assert!(msg.contains("x.toml") && msg.contains("bogus"), "{msg}");
         assert!(!msg.contains('\n'));

@@ -6,6 +6,11 @@
 //! [`Repro::section`]. `REPORT.md` is written last, so a failed run leaves the previous
 //! report untouched rather than half written.
 
+mod chance;
+mod channels;
+mod planning;
+mod reactive;
+
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -52,7 +57,12 @@ impl Repro {
 type Section = (&'static str, fn(&mut Repro) -> Result<()>);
 
 /// Every section, in report order.
-const SECTIONS: &[Section] = &[];
+const SECTIONS: &[Section] = &[
+    ("channel models and PID", channels::run),
+    ("chance constraints", chance::run),
+    ("reactive", reactive::run),
+    ("receding horizon", planning::run),
+];
 
 pub fn run(_args: &[String]) -> Result<()> {
     let root = crate::root();
@@ -63,13 +73,22 @@ pub fn run(_args: &[String]) -> Result<()> {
         ProgressStyle::with_template("[{elapsed_precise}] {bar:30} {pos}/{len} {prefix}: {msg}")
             .expect("static template"),
     );
-    let mut r = Repro { out, root, sections: Vec::new(), figures: Vec::new(), bar };
+    let mut r = Repro {
+        out,
+        root,
+        sections: Vec::new(),
+        figures: Vec::new(),
+        bar,
+    };
     let start = Instant::now();
     for (name, f) in SECTIONS {
         r.bar.set_prefix(*name);
         let t = Instant::now();
         f(&mut r).with_context(|| format!("repro section {name}"))?;
-        r.bar.println(format!("{name}: done in {:.1} s", t.elapsed().as_secs_f64()));
+        r.bar.println(format!(
+            "{name}: done in {:.1} s",
+            t.elapsed().as_secs_f64()
+        ));
         r.bar.inc(1);
     }
     r.bar.finish_and_clear();

@@ -1,0 +1,144 @@
+//! The κ table: conservative on the boundary of its ellipse at every bearing, tight at
+//! the worst bearing, honest outside its grid, and E8's failure of the small-object κ.
+
+use std::f64::consts::PI;
+
+use nalgebra::{Matrix2, Vector2};
+use proptest::prelude::*;
+use thaus_chance::kappa::{
+    exact_radius_normalised, probability_on_ellipse, worst_bearing_normalised,
+};
+use thaus_chance::{KappaSource, KappaTable, collision_probability, small_object_kappa};
+
+/// Σ_C with major standard deviation `s1`, axis ratio `a`, rotated by `rot`.
+fn cov(s1: f64, a: f64, rot: f64) -> Matrix2<f64> {
+    let (s, c) = rot.sin_cos();
+    let q = Matrix2::new(c, -s, s, c);
+    q * Matrix2::new(s1 * s1, 0.0, 0.0, (a * s1).powi(2)) * q.transpose()
+}
+
+/// The point of bearing `t` on the ellipse dᵀΣ⁻¹d = κ.
+fn on_ellipse(cov: &Matrix2<f64>, kappa: f64, t: f64) -> Vector2<f64> {
+    cov.cholesky().unwrap().l() * Vector2::new(t.cos(), t.sin()) * kappa.sqrt()
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 256, ..ProptestConfig::default() })]
+
+    #[test]
+    fn conservative_on_the_ellipse_at_every_bearing(
+        ld in -4.0f64..(0.2f64).log10(), lrho in (0.05f64).log10()..(50f64).log10(),
+        la in -2.0f64..0.0, ls in -1.0f64..1.0, rot in 0.0..PI, t in 0.0..2.0 * PI,
+    ) {
+        let (delta, s1, a) = (10f64.powf(ld), 10f64.powf(ls), 10f64.powf(la));
+        let r = 10f64.powf(lrho) * s1;
+        let c = cov(s1, a, rot);
+        let k = KappaTable::builtin().unwrap().kappa(delta, r, &c).unwrap();
+        let p = collision_probability(&on_ellipse(&c, k.kappa, t), r, &c).unwrap();
+        prop_assert!(p <= delta * (1.0 + 1e-6), "P = {p:e} > δ = {delta:e} (κ = {}, {:?})", k.kappa, k.source);
+    }
+
+    #[test]
+    fn monotone_in_delta_and_radius(
+        ld in -4.0f64..-0.7, lrho in -1.3f64..1.69, la in -2.0f64..0.0,
+        fd in 1.0f64..2.0, fr in 1.0f64..1.5,
+    ) {
+        let t = KappaTable::builtin().unwrap();
+        let (delta, rho, a) = (10f64.powf(ld), 10f64.powf(lrho), 10f64.powf(la));
+        let c = cov(1.0, a, 0.3);
+        let k = |d: f64, r: f64| t.kappa(d, r, &c).unwrap().kappa;
+        prop_assert!(k(delta * fd, rho) <= k(delta, rho) + 1e-9);
+        prop_assert!(k(delta, rho * fr) + 1e-9 >= k(delta, rho));
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 48, ..ProptestConfig::default() })]
+
+    /// Tight wherever a tight κ exists: when the probability at zero separation exceeds
+    /// δ at least twice (below that, κ sits on the κ = 0 kink of the table; see the docs).
+    #[test]
+    fn tight_at_the_worst_bearing(
+        ld in -4.0f64..(0.2f64).log10(), lrho in (0.05f64).log10()..(50f64).log10(), la in -2.0f64..0.0,
+    ) {
+        let (delta, rho, a) = (10f64.powf(ld), 10f64.powf(lrho), 10f64.powf(la));
+        prop_assume!(probability_on_ellipse(0.0, 0.0, rho, a) >= 2.0 * delta);
+        let k = KappaTable::builtin().unwrap().at_delta(delta).unwrap().kappa_normalised(rho, a, rho / a);
+        let w = worst_bearing_normalised(k.kappa.sqrt(), rho, a, 96);
+        prop_assert!(w.probability >= 0.9 * delta, "ratio {} at δ {delta}, ρ {rho}, a {a}", w.probability / delta);
+        prop_assert!(w.probability <= delta * (1.0 + 1e-6));
+    }
+}
+
+#[test]
+fn nodes_reproduce_the_exact_solve() {
+    let t = KappaTable::builtin().unwrap();
+    let g = *t.grid();
+    for (i, j, k) in [
+        (0, 0, 0),
+        (16, 12, 8),
+        (28, 25, 16),
+        (8, 20, 3),
+        (24, 5, 12),
+    ] {
+        let exact = exact_radius_normalised(g.delta.node(i), g.rho.node(j), g.ratio.node(k));
+        let (stored, _) = t.node(i, j, k);
+        assert!(
+            stored >= exact && stored - exact <= 2e-9 * (1.0 + exact),
+            "node ({i},{j},{k}): {stored} vs {exact}"
+        );
+    }
+}
+
+#[test]
+fn small_object_kappa_is_not_conservative_where_e8_says() {
+    // Spec E8: isotropic, δ = 0.01, R/σ = 1: κ_small = 7.82, exact 9.19, P(κ_small) = 0.0175.
+    let i = Matrix2::identity();
+    let small = small_object_kappa(0.01, 1.0, &i).unwrap();
+    assert!((small.kappa - 7.82).abs() < 0.005 && !small.clamped);
+    let exact = thaus_chance::exact_kappa(0.01, 1.0, &i).unwrap();
+    assert!((exact - 9.19).abs() < 0.005, "exact κ {exact}");
+    let p = collision_probability(&Vector2::new(small.kappa.sqrt(), 0.0), 1.0, &i).unwrap();
+    assert!((p - 0.0175).abs() < 5e-5, "P at κ_small = {p}");
+    let table = KappaTable::builtin().unwrap().kappa(0.01, 1.0, &i).unwrap();
+    assert!(
+        table.kappa >= exact && table.kappa <= exact * 1.01,
+        "table κ {}",
+        table.kappa
+    );
+    // For a small object it is nearly exact.
+    let small = small_object_kappa(1e-4, 0.05, &i).unwrap();
+    let exact = thaus_chance::exact_kappa(1e-4, 0.05, &i).unwrap();
+    assert!((small.kappa - exact).abs() < 0.01 * exact);
+    // And it clamps when its log argument reaches 1.
+    assert!(small_object_kappa(0.3, 1.0, &(i * 100.0)).unwrap().clamped);
+}
+
+#[test]
+fn outside_the_grid_is_conservative_and_says_so() {
+    let t = KappaTable::builtin().unwrap();
+    let cases = [
+        (5e-5, 1.0, cov(1.0, 0.5, 0.2), KappaSource::HalfPlane), // δ below the grid
+        (0.4, 1.0, cov(1.0, 0.5, 0.2), KappaSource::TableEdge),  // δ above it
+        (0.01, 0.02, cov(1.0, 0.5, 0.2), KappaSource::TableEdge), // R/σ_max below it
+        (0.01, 80.0, cov(1.0, 0.5, 0.2), KappaSource::HalfPlane), // R/σ_max above it
+        (0.01, 1.0, cov(1.0, 0.005, 0.2), KappaSource::HalfPlane), // axis ratio below 0.01
+    ];
+    for (delta, r, c, source) in cases {
+        let k = t.kappa(delta, r, &c).unwrap();
+        assert!(!k.in_grid);
+        assert_eq!(k.source, source, "δ {delta}, R {r}");
+        let (p, _) = thaus_chance::worst_bearing(k.kappa, r, &c).unwrap();
+        assert!(p <= delta * (1.0 + 1e-6), "δ {delta}, R {r}: P {p}");
+    }
+    assert!(t.kappa(0.01, 1.0, &Matrix2::identity()).unwrap().in_grid);
+}
+
+#[test]
+fn table_round_trips_through_text() {
+    let t = KappaTable::builtin().unwrap();
+    let back = KappaTable::from_text(&t.to_text()).unwrap();
+    assert_eq!(t.max_difference(&back), Some((0.0, 0.0)));
+    assert!(KappaTable::from_text("axis,delta,-4,0.25,15\n").is_err());
+    assert!(KappaTable::from_text(&t.to_text().replace("\n0,0,0,", "\n0,0,0,x")).is_err());
+}

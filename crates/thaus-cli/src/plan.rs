@@ -1,0 +1,145 @@
+//! `thaus plan SCENARIO.toml [--mode ol|pcl] [--kappa table|small-object] [--horizon M]`:
+//! one horizon solve of the scenario's `[planning]` problem, as JSON.
+//!
+//! The output format is stable; every array is in stage order:
+//!
+//! | key | content |
+//! |---|---|
+//! | `mode`, `kappa`, `dt`, `horizon` | the problem solved |
+//! | `status` | `converged`, `budget_exceeded` or `infeasible` |
+//! | `fallback` | `null`, or for `infeasible` the fallback returned: `previous_tail`, `stop_and_keep_clear` or `last_iterate` |
+//! | `iterations`, `solve_time_us`, `kkt_residual` | SCP iterations, wall time, KKT residual of the last convex subproblem |
+//! | `cost`, `max_violation` | exact expected cost; largest constraint violation (0 when feasible) |
+//! | `controls` | m rows of [X, Y, N] |
+//! | `means` | m+1 rows of [x, y, psi, u, v, r] |
+//! | `covariances` | m+1 rows of 36 numbers, row-major |
+//! | `diver_means` | per diver, m+1 rows of [x, y, vx, vy] |
+//! | `goals` | m+1 rows of [x, y] |
+//! | `kappa_values` | per diver, m rows (stages 1..m) of κ |
+//! | `collision_probability` | per diver, m rows of the exact P(collision) at the planned beliefs |
+
+use std::path::PathBuf;
+
+use anyhow::{Context, Result, bail};
+use clap::{Args, ValueEnum};
+use serde_json::{Value, json};
+use thaus::rhc::{Fallback, KappaSource, Mode, Plan, PlanStatus, Planner};
+
+/// Arguments of `thaus plan`.
+#[derive(Debug, Args)]
+pub struct PlanArgs {
+    /// The scenario file, with a `[planning]` section.
+    pub file: PathBuf,
+    /// Belief propagation: open loop or partially closed loop (default: the file's).
+    #[arg(long, value_enum)]
+    pub mode: Option<ModeArg>,
+    /// κ source (default: the file's).
+    #[arg(long, value_enum)]
+    pub kappa: Option<KappaArg>,
+    /// Horizon m (default: the file's).
+    #[arg(long)]
+    pub horizon: Option<usize>,
+}
+
+/// `--mode`.
+#[derive(Debug, Clone, Copy, ValueEnum)]
+pub enum ModeArg {
+    /// OLRHC.
+    Ol,
+    /// PCLRHC.
+    Pcl,
+}
+
+/// `--kappa`.
+#[derive(Debug, Clone, Copy, ValueEnum)]
+pub enum KappaArg {
+    /// The exact table.
+    Table,
+    /// The small-object formula.
+    SmallObject,
+}
+
+pub fn plan(args: &PlanArgs) -> Result<()> {
+    let scenario = thaus::scenario::load(&args.file)?;
+    let Some(spec) = &scenario.planning else {
+        bail!("{}: no [planning] section", args.file.display());
+    };
+    let mut problem = spec.problem("planning")?;
+    if let Some(m) = args.mode {
+        problem.mode = match m {
+            ModeArg::Ol => Mode::OpenLoop,
+            ModeArg::Pcl => Mode::PartiallyClosedLoop,
+        };
+    }
+    if let Some(k) = args.kappa {
+        problem.collision.kappa = match k {
+            KappaArg::Table => KappaSource::Table,
+            KappaArg::SmallObject => KappaSource::SmallObject,
+        };
+    }
+    if let Some(m) = args.horizon {
+        problem.horizon = m;
+    }
+    let (robot, divers) = spec.beliefs("planning")?;
+    let settings = spec.settings("planning")?;
+    let mut planner = Planner::new(problem, settings).context("--horizon")?;
+    planner.step(&robot, &divers)?;
+    let out = plan_json(&planner, planner.plan());
+    println!("{}", serde_json::to_string_pretty(&out)?);
+    Ok(())
+}
+
+/// The JSON of one plan (the format of the module docs).
+pub fn plan_json(planner: &Planner, plan: &Plan) -> Value {
+    let p = planner.problem();
+    let nd = p.divers.len();
+    let m = p.horizon;
+    let r = p.combined_radius();
+    let rows = |v: &[f64]| Value::from(v.to_vec());
+    let mut probability = vec![Vec::with_capacity(m); nd];
+    let mut kappa = vec![Vec::with_capacity(m); nd];
+    for i in 1..=m {
+        for d in 0..nd {
+            let sc = plan.covariances[i].fixed_view::<2, 2>(0, 0).into_owned()
+                + plan.diver_covariances[d][i].fixed_view::<2, 2>(0, 0);
+            let off = nalgebra::Vector2::new(
+                plan.means[i][0] - plan.diver_means[d][i][0],
+                plan.means[i][1] - plan.diver_means[d][i][1],
+            );
+            let pr = thaus::chance::collision_probability(&off, r, &sc).unwrap_or(f64::NAN);
+            probability[d].push(pr);
+            kappa[d].push(plan.kappa[(i - 1) * nd + d]);
+        }
+    }
+    json!({
+        "mode": match p.mode { Mode::OpenLoop => "ol", Mode::PartiallyClosedLoop => "pcl" },
+        "kappa": match p.collision.kappa { KappaSource::Table => "table", KappaSource::SmallObject => "small-object" },
+        "dt": p.model.dt(),
+        "horizon": m,
+        "status": match plan.status {
+            PlanStatus::Converged => "converged",
+            PlanStatus::BudgetExceeded => "budget_exceeded",
+            PlanStatus::Infeasible => "infeasible",
+        },
+        "fallback": plan.fallback.map(|f| match f {
+            Fallback::PreviousTail => "previous_tail",
+            Fallback::StopAndKeepClear => "stop_and_keep_clear",
+            Fallback::LastIterate => "last_iterate",
+        }),
+        "iterations": plan.iterations,
+        "solve_time_us": plan.solve_time.as_secs_f64() * 1e6,
+        "kkt_residual": plan.kkt_residual,
+        "cost": plan.cost,
+        "max_violation": plan.max_violation,
+        "controls": plan.controls.iter().map(|c| rows(c.as_slice())).collect::<Vec<_>>(),
+        "means": plan.means.iter().map(|x| rows(x.as_slice())).collect::<Vec<_>>(),
+        "covariances": plan.covariances.iter().map(|c| {
+            // nalgebra stores column-major; the format is row-major.
+            rows(c.transpose().as_slice())
+        }).collect::<Vec<_>>(),
+        "diver_means": plan.diver_means.iter().map(|d| d.iter().map(|x| rows(x.as_slice())).collect::<Vec<_>>()).collect::<Vec<_>>(),
+        "goals": plan.goals.iter().map(|g| rows(g.as_slice())).collect::<Vec<_>>(),
+        "kappa_values": kappa,
+        "collision_probability": probability,
+    })
+}

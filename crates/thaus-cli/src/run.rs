@@ -1,0 +1,269 @@
+//! `thaus run SCENARIO.toml --out DIR`: one closed-loop run of a scenario (S3, S4).
+//!
+//! Writes `DIR/truth.csv` (`t,x,y,psi,u,v,r,X,Y,N`: true robot state and the applied,
+//! saturated command), `DIR/divers.csv` (`t,diver,x,y,vx,vy`: true diver states),
+//! `DIR/summary.json` (`min_separation`, `final_goal_error`, `final_heading_error`,
+//! `steps`, the settling time, and for a swimming reference diver the three measures of
+//! Fig. 13) and `DIR/paths.svg` (the robot's and the divers' paths, the 0.5 m circle
+//! around each diver's start and the final goal).
+//!
+//! The scenario is validated and the run simulated in memory before anything is
+//! written; each file is written to a temporary name and renamed, so a failure leaves no
+//! partial output.
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result, anyhow};
+use clap::{Args, ValueEnum};
+use plotters::prelude::*;
+use serde_json::json;
+use thaus::scenario::world::{ClosedLoop, VehicleKind};
+use thaus::sim::{
+    Summary, TrackingMetrics, Trajectory, run as simulate, summarize, tracking_metrics,
+};
+
+/// Arguments of `thaus run`.
+#[derive(Debug, Args)]
+pub struct RunArgs {
+    /// The scenario file (with `[world]`, `[[divers]]`, `[[controllers]]`, `[metrics]`).
+    pub scenario: PathBuf,
+    /// Output directory (created if needed).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Which `[[controllers]]` entry to run (default: the first).
+    #[arg(long)]
+    pub controller: Option<String>,
+    /// Override the scenario's plant.
+    #[arg(long, value_enum)]
+    pub vehicle: Option<Vehicle>,
+}
+
+/// The plant, for `--vehicle`.
+#[derive(Debug, Clone, Copy, ValueEnum)]
+pub enum Vehicle {
+    /// The coupled model of Table IV.
+    Coupled,
+    /// The decoupled channel models of Table I.
+    Decoupled,
+}
+
+/// Runs the command.
+pub fn run(args: &RunArgs) -> Result<()> {
+    let scenario = thaus::scenario::load(&args.scenario)?;
+    let cl = scenario.closed_loop()?.ok_or_else(|| {
+        anyhow!(
+            "{}: not a closed-loop scenario (no [world] section)",
+            args.scenario.display()
+        )
+    })?;
+    let cl = match args.vehicle {
+        None => cl,
+        Some(Vehicle::Coupled) => cl.with_vehicle(VehicleKind::Coupled)?,
+        Some(Vehicle::Decoupled) => cl.with_vehicle(VehicleKind::Decoupled)?,
+    };
+    let mut controller = cl.controller(args.controller.as_deref())?;
+    let traj = simulate(&cl.world, controller.as_mut())?;
+    let summary = summarize(&traj, &cl.goal, &cl.summary)?;
+    let tracking = match cl.swim {
+        Some((a, b)) => Some(tracking_metrics(
+            &traj,
+            &cl.goal,
+            a,
+            b,
+            cl.return_band,
+            cl.swim_window,
+        )?),
+        None => None,
+    };
+    let files = [
+        ("truth.csv", truth_csv(&traj)),
+        ("divers.csv", divers_csv(&traj)),
+        (
+            "summary.json",
+            summary_json(
+                &scenario.name,
+                controller.name(),
+                cl.world.plant.name(),
+                &cl,
+                &summary,
+                tracking.as_ref(),
+            ),
+        ),
+        ("paths.svg", paths_svg(&scenario.name, &traj, &cl)?),
+    ];
+    write_all(&args.out, &files)?;
+    println!(
+        "{}",
+        serde_json::to_string(&json!({
+            "out": args.out.display().to_string(),
+            "min_separation": summary.min_separation,
+            "final_goal_error": summary.final_goal_error,
+            "final_heading_error": summary.final_heading_error,
+            "steps": summary.steps,
+        }))?
+    );
+    Ok(())
+}
+
+fn write_all(dir: &Path, files: &[(&str, String)]) -> Result<()> {
+    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    for (name, text) in files {
+        let path = dir.join(name);
+        let tmp = dir.join(format!(".{name}.tmp"));
+        std::fs::write(&tmp, text).with_context(|| format!("writing {}", tmp.display()))?;
+        std::fs::rename(&tmp, &path).with_context(|| format!("writing {}", path.display()))?;
+    }
+    Ok(())
+}
+
+fn truth_csv(t: &Trajectory) -> String {
+    let mut s = String::from("t,x,y,psi,u,v,r,X,Y,N\n");
+    for k in 0..t.times.len() {
+        let r = &t.robot[k];
+        let c = &t.commands[k];
+        let _ = writeln!(
+            s,
+            "{},{},{},{},{},{},{},{},{},{}",
+            t.times[k], r[0], r[1], r[2], r[3], r[4], r[5], c[0], c[1], c[2]
+        );
+    }
+    s
+}
+
+fn divers_csv(t: &Trajectory) -> String {
+    let mut s = String::from("t,diver,x,y,vx,vy\n");
+    for k in 0..t.times.len() {
+        for (i, d) in t.divers.iter().enumerate() {
+            let x = &d[k].state;
+            let _ = writeln!(
+                s,
+                "{},{},{},{},{},{}",
+                t.times[k], i, x[0], x[1], x[2], x[3]
+            );
+        }
+    }
+    s
+}
+
+fn summary_json(
+    scenario: &str,
+    controller: &str,
+    plant: &str,
+    cl: &ClosedLoop,
+    s: &Summary,
+    tracking: Option<&TrackingMetrics>,
+) -> String {
+    let mut v = json!({
+        "scenario": scenario,
+        "controller": controller,
+        "vehicle": plant,
+        "seed": cl.world.seed,
+        "steps": s.steps,
+        "dt": cl.world.dt,
+        "min_separation": s.min_separation,
+        "min_separation_time": s.min_separation_time,
+        "final_goal_error": s.final_goal_error,
+        "final_heading_error": s.final_heading_error,
+        "final_window": cl.summary.final_window,
+        "last_goal_error": s.last_goal_error,
+        "last_heading_error": s.last_heading_error,
+        "settling_time": s.settling_time,
+    });
+    if let Some(m) = tracking {
+        v["peak_error"] = json!(m.peak_error);
+        v["peak_time"] = json!(m.peak_time);
+        v["return_time"] = json!(m.return_time);
+        v["swim_mean_error"] = json!(m.swim_mean_error);
+    }
+    let mut text = serde_json::to_string_pretty(&v).unwrap_or_default();
+    text.push('\n');
+    text
+}
+
+fn register_font() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| {
+        let bytes: &'static [u8] = include_bytes!("../../../data/fonts/DejaVuSans.ttf");
+        let _ = plotters::style::register_font("sans-serif", FontStyle::Normal, bytes);
+    });
+}
+
+fn paths_svg(name: &str, t: &Trajectory, cl: &ClosedLoop) -> Result<String> {
+    register_font();
+    let robot: Vec<(f64, f64)> = t.robot.iter().map(|r| (r[1], r[0])).collect();
+    let divers: Vec<Vec<(f64, f64)>> = t
+        .divers
+        .iter()
+        .map(|d| d.iter().map(|s| (s.state[1], s.state[0])).collect())
+        .collect();
+    let last = t.times.len().saturating_sub(1);
+    let g = &t.divers[cl.goal.reference][last];
+    let goal = cl.goal.goal(g.state[0], g.state[1], g.heading);
+    // East (y) to the right, north (x) up: the plan view of spec §1.
+    let mut lo = (f64::INFINITY, f64::INFINITY);
+    let mut hi = (f64::NEG_INFINITY, f64::NEG_INFINITY);
+    for &(e, n) in robot.iter().chain(divers.iter().flatten()) {
+        lo = (lo.0.min(e), lo.1.min(n));
+        hi = (hi.0.max(e), hi.1.max(n));
+    }
+    let pad = 1.0;
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, (800, 700)).into_drawing_area();
+        let e = |err: DrawingAreaErrorKind<_>| anyhow!("drawing: {err:?}");
+        root.fill(&WHITE).map_err(e)?;
+        let mut chart = ChartBuilder::on(&root)
+            .caption(
+                format!("{name}: paths ({})", cl.world.plant.name()),
+                ("sans-serif", 20),
+            )
+            .margin(12)
+            .x_label_area_size(40)
+            .y_label_area_size(50)
+            .build_cartesian_2d(lo.0 - pad..hi.0 + pad, lo.1 - pad..hi.1 + pad)
+            .map_err(e)?;
+        chart
+            .configure_mesh()
+            .x_desc("y (east, m)")
+            .y_desc("x (north, m)")
+            .draw()
+            .map_err(e)?;
+        chart
+            .draw_series(LineSeries::new(robot.clone(), BLUE.stroke_width(2)))
+            .map_err(e)?
+            .label("robot")
+            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], BLUE.stroke_width(2)));
+        for d in &divers {
+            chart
+                .draw_series(LineSeries::new(d.clone(), RED.stroke_width(2)))
+                .map_err(e)?;
+            let (e0, n0) = d[0];
+            let circle: Vec<(f64, f64)> = (0..=64)
+                .map(|i| {
+                    let a = i as f64 / 64.0 * std::f64::consts::TAU;
+                    (e0 + 0.5 * a.cos(), n0 + 0.5 * a.sin())
+                })
+                .collect();
+            chart
+                .draw_series(LineSeries::new(circle, RED.mix(0.6)))
+                .map_err(e)?;
+        }
+        chart
+            .draw_series(std::iter::once(Circle::new(
+                (goal.y, goal.x),
+                5,
+                GREEN.filled(),
+            )))
+            .map_err(e)?
+            .label("final goal")
+            .legend(|(x, y)| Circle::new((x + 9, y), 4, GREEN.filled()));
+        chart
+            .configure_series_labels()
+            .border_style(BLACK)
+            .draw()
+            .map_err(e)?;
+        root.present().map_err(e)?;
+    }
+    Ok(svg)
+}

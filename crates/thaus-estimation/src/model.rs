@@ -1,0 +1,327 @@
+//! The model abstraction every filter and propagator of this crate works on.
+
+use nalgebra::{SMatrix, SVector};
+use thaus_core::validate;
+
+use crate::EstimationError;
+
+/// A discrete-time stochastic model with `N` states, `U` inputs and `P` measurements:
+///
+/// x_{i} = f_d(x_{i−1}, τ_{i−1}) + ω_{i−1},  ω ~ 𝒩(0, W)   (paper eq. 22 / eq. 24)
+/// y_{i} = C x_{i} + γ_{i},                 γ ~ 𝒩(0, V)   (paper eq. 23 / eq. 24)
+///
+/// The measurement model is linear, as it is for the robot (C = [I₃ 0]) and for the
+/// diver (C_D = [I₂ 0]); the nonlinearity the EKF handles is that of the discrete map.
+/// Models with no input use `U = 0`.
+///
+/// Implementations must be cheap to call and must not allocate: the planner calls
+/// [`step_with_jacobians`](Model::step_with_jacobians) thousands of times a second.
+pub trait Model<const N: usize, const U: usize, const P: usize> {
+    /// The discrete map f_d(x, τ) (noise-free).
+    fn step(&self, x: &SVector<f64, N>, u: &SVector<f64, U>) -> SVector<f64, N>;
+
+    /// f_d(x, τ) together with the Jacobians A = ∂f_d/∂x and B = ∂f_d/∂τ of the
+    /// *discrete* map at (x, τ) (spec §4, erratum E5).
+    fn step_with_jacobians(
+        &self,
+        x: &SVector<f64, N>,
+        u: &SVector<f64, U>,
+    ) -> (SVector<f64, N>, SMatrix<f64, N, N>, SMatrix<f64, N, U>);
+
+    /// f_d(x, τ) and A only, for the filter's prediction. The default calls
+    /// [`step_with_jacobians`](Model::step_with_jacobians) and drops B; override it
+    /// when B is expensive.
+    fn step_with_jacobian(
+        &self,
+        x: &SVector<f64, N>,
+        u: &SVector<f64, U>,
+    ) -> (SVector<f64, N>, SMatrix<f64, N, N>) {
+        let (next, a, _) = self.step_with_jacobians(x, u);
+        (next, a)
+    }
+
+    /// The per-step process-noise covariance W (symmetric positive semi-definite).
+    fn process_cov(&self) -> SMatrix<f64, N, N>;
+
+    /// The measurement matrix C.
+    fn measurement_matrix(&self) -> SMatrix<f64, P, N>;
+
+    /// The measurement-noise covariance V (symmetric positive definite).
+    fn measurement_cov(&self) -> SMatrix<f64, P, P>;
+
+    /// The innovation ν = y − ŷ. The default is the plain difference; the robot wraps
+    /// the yaw component so that a measurement of −π + ε against a prediction of
+    /// π − ε is a small innovation, not a 2π one.
+    #[inline]
+    fn innovation(&self, y: &SVector<f64, P>, y_hat: &SVector<f64, P>) -> SVector<f64, P> {
+        y - y_hat
+    }
+
+    /// The state error a − b (for NEES and for comparing states). The default is the
+    /// plain difference; the robot wraps the yaw component.
+    #[inline]
+    fn difference(&self, a: &SVector<f64, N>, b: &SVector<f64, N>) -> SVector<f64, N> {
+        a - b
+    }
+
+    /// Brings a state back to its canonical form after an update (the robot wraps ψ
+    /// into [−π, π)). The default does nothing.
+    #[inline]
+    fn normalize(&self, _x: &mut SVector<f64, N>) {}
+}
+
+/// Checks what the filters assume of a model: W symmetric positive semi-definite, V
+/// symmetric positive definite, C finite.
+///
+/// [`Ekf::new`](crate::Ekf::new) calls it once; the propagator does not (it runs in the
+/// planner's inner loop), so validate a model once before propagating with it.
+///
+/// # Errors
+/// [`EstimationError::Input`] naming `process_cov`, `measurement_cov` or
+/// `measurement_matrix` and the offending value.
+pub fn validate_model<M, const N: usize, const U: usize, const P: usize>(
+    model: &M,
+) -> Result<(), EstimationError>
+where
+    M: Model<N, U, P> + ?Sized,
+{
+    validate::psd("process_cov", &model.process_cov())?;
+    validate::pd("measurement_cov", &model.measurement_cov())?;
+    finite_matrix("measurement_matrix", &model.measurement_matrix())?;
+    Ok(())
+}
+
+/// The measurement matrix C of a model, applied by row/column selection when C only
+/// selects states (every row a unit vector, as for the robot's [I₃ 0] and the diver's
+/// [I₂ 0]). Detecting that costs P·N comparisons per call, far less than the products
+/// with C it replaces, which are most of an update's arithmetic.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct MeasurementMap<const N: usize, const P: usize> {
+    c: SMatrix<f64, P, N>,
+    selection: Option<[usize; P]>,
+}
+
+impl<const N: usize, const P: usize> MeasurementMap<N, P> {
+    #[inline]
+    pub(crate) fn of<M, const U: usize>(model: &M) -> Self
+    where
+        M: Model<N, U, P> + ?Sized,
+    {
+        let c = model.measurement_matrix();
+        let mut idx = [0; P];
+        let mut selection = true;
+        for (r, slot) in idx.iter_mut().enumerate() {
+            let mut hit = None;
+            for j in 0..N {
+                let e = c[(r, j)];
+                if e == 1.0 && hit.is_none() {
+                    hit = Some(j);
+                } else if e != 0.0 {
+                    selection = false;
+                }
+            }
+            match hit {
+                Some(j) => *slot = j,
+                None => selection = false,
+            }
+        }
+        Self {
+            c,
+            selection: selection.then_some(idx),
+        }
+    }
+
+    /// C·X.
+    #[inline]
+    pub(crate) fn left<const K: usize>(&self, x: &SMatrix<f64, N, K>) -> SMatrix<f64, P, K> {
+        match self.selection {
+            Some(idx) => SMatrix::from_fn(|r, k| x[(idx[r], k)]),
+            None => self.c * x,
+        }
+    }
+
+    /// X·Cᵀ.
+    #[inline]
+    pub(crate) fn right_t<const K: usize>(&self, x: &SMatrix<f64, K, N>) -> SMatrix<f64, K, P> {
+        match self.selection {
+            Some(idx) => SMatrix::from_fn(|k, r| x[(k, idx[r])]),
+            None => x * self.c.transpose(),
+        }
+    }
+}
+
+pub(crate) fn finite_matrix<const R: usize, const C: usize>(
+    field: &str,
+    m: &SMatrix<f64, R, C>,
+) -> Result<(), EstimationError> {
+    for (k, v) in m.iter().enumerate() {
+        validate::finite(&format!("{field}[{}][{}]", k % R, k / R), *v)?;
+    }
+    Ok(())
+}
+
+/// A linear time-invariant model x' = A x + B τ + ω, y = C x + γ: the model of the
+/// linear Kalman filter, which is the EKF on this model (its Jacobians are A and B
+/// everywhere).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LinearModel<const N: usize, const U: usize, const P: usize> {
+    a: SMatrix<f64, N, N>,
+    b: SMatrix<f64, N, U>,
+    w: SMatrix<f64, N, N>,
+    c: SMatrix<f64, P, N>,
+    v: SMatrix<f64, P, P>,
+}
+
+impl<const N: usize, const U: usize, const P: usize> LinearModel<N, U, P> {
+    /// A linear model from its matrices.
+    ///
+    /// # Errors
+    /// [`EstimationError::Input`] if any entry is not finite, W is not symmetric
+    /// positive semi-definite, or V is not symmetric positive definite (naming `a`,
+    /// `b`, `process_cov`, `measurement_matrix` or `measurement_cov`).
+    pub fn new(
+        a: SMatrix<f64, N, N>,
+        b: SMatrix<f64, N, U>,
+        w: SMatrix<f64, N, N>,
+        c: SMatrix<f64, P, N>,
+        v: SMatrix<f64, P, P>,
+    ) -> Result<Self, EstimationError> {
+        finite_matrix("a", &a)?;
+        finite_matrix("b", &b)?;
+        let model = Self { a, b, w, c, v };
+        validate_model(&model)?;
+        Ok(model)
+    }
+
+    /// The state-transition matrix A.
+    pub fn a(&self) -> &SMatrix<f64, N, N> {
+        &self.a
+    }
+
+    /// The input matrix B.
+    pub fn b(&self) -> &SMatrix<f64, N, U> {
+        &self.b
+    }
+}
+
+impl<const N: usize, const U: usize, const P: usize> Model<N, U, P> for LinearModel<N, U, P> {
+    #[inline]
+    fn step(&self, x: &SVector<f64, N>, u: &SVector<f64, U>) -> SVector<f64, N> {
+        self.a * x + self.b * u
+    }
+
+    #[inline]
+    fn step_with_jacobians(
+        &self,
+        x: &SVector<f64, N>,
+        u: &SVector<f64, U>,
+    ) -> (SVector<f64, N>, SMatrix<f64, N, N>, SMatrix<f64, N, U>) {
+        (self.step(x, u), self.a, self.b)
+    }
+
+    #[inline]
+    fn process_cov(&self) -> SMatrix<f64, N, N> {
+        self.w
+    }
+
+    #[inline]
+    fn measurement_matrix(&self) -> SMatrix<f64, P, N> {
+        self.c
+    }
+
+    #[inline]
+    fn measurement_cov(&self) -> SMatrix<f64, P, P> {
+        self.v
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{Matrix1, Matrix1x2, Matrix2, Matrix2x1};
+    use thaus_core::InputError;
+
+    type Matrices = (
+        Matrix2<f64>,
+        Matrix2x1<f64>,
+        Matrix2<f64>,
+        Matrix1x2<f64>,
+        Matrix1<f64>,
+    );
+
+    fn matrices() -> Matrices {
+        (
+            Matrix2::new(1.0, 0.1, 0.0, 1.0),
+            Matrix2x1::new(0.0, 0.1),
+            Matrix2::from_diagonal_element(0.01),
+            Matrix1x2::new(1.0, 0.0),
+            Matrix1::new(0.04),
+        )
+    }
+
+    #[test]
+    fn linear_model_rejects_bad_covariances() {
+        let (a, b, w, c, v) = matrices();
+        assert!(LinearModel::new(a, b, w, c, v).is_ok());
+        let bad_w = Matrix2::new(0.01, 0.0, 0.0, -0.01);
+        assert!(matches!(
+            LinearModel::new(a, b, bad_w, c, v),
+            Err(EstimationError::Input(InputError::NotPositive { field, .. })) if field == "process_cov"
+        ));
+        assert!(matches!(
+            LinearModel::new(a, b, w, c, Matrix1::new(0.0)),
+            Err(EstimationError::Input(InputError::NotPositive { field, .. })) if field == "measurement_cov"
+        ));
+        let asym_w = Matrix2::new(0.01, 0.005, 0.0, 0.01);
+        assert!(matches!(
+            LinearModel::new(a, b, asym_w, c, v),
+            Err(EstimationError::Input(InputError::NotSymmetric { .. }))
+        ));
+        let mut nan_a = a;
+        nan_a[(1, 0)] = f64::NAN;
+        assert!(matches!(
+            LinearModel::new(nan_a, b, w, c, v),
+            Err(EstimationError::Input(InputError::NotFinite { field, .. })) if field == "a[1][0]"
+        ));
+    }
+
+    #[test]
+    fn measurement_map_selection_agrees_with_the_product() {
+        use nalgebra::{Matrix2x4, Matrix4};
+        let x = Matrix4::from_fn(|i, j| 1.0 + i as f64 * 0.7 - j as f64 * 1.3);
+        let mut c_sel = Matrix2x4::zeros();
+        c_sel[(0, 2)] = 1.0;
+        c_sel[(1, 0)] = 1.0;
+        let mut c_gen = c_sel;
+        c_gen[(0, 1)] = 0.5;
+        let mut c_two = c_sel;
+        c_two[(1, 3)] = 1.0;
+        let v = Matrix2::identity();
+        for (c, is_sel) in [(c_sel, true), (c_gen, false), (c_two, false)] {
+            let m = LinearModel::new(
+                Matrix4::identity(),
+                SMatrix::<f64, 4, 0>::zeros(),
+                Matrix4::zeros(),
+                c,
+                v,
+            )
+            .unwrap();
+            let map = MeasurementMap::of(&m);
+            assert_eq!(map.selection.is_some(), is_sel);
+            assert_eq!(map.left(&x), c * x);
+            assert_eq!(map.right_t(&x), x * c.transpose());
+        }
+    }
+
+    #[test]
+    fn linear_model_jacobians_are_its_matrices() {
+        let (a, b, w, c, v) = matrices();
+        let m = LinearModel::new(a, b, w, c, v).unwrap();
+        let x = SVector::<f64, 2>::new(1.0, 2.0);
+        let u = SVector::<f64, 1>::new(3.0);
+        let (next, ja, jb) = m.step_with_jacobians(&x, &u);
+        assert_eq!(next, a * x + b * u);
+        assert_eq!(ja, a);
+        assert_eq!(jb, b);
+    }
+}

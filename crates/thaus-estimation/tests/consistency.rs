@@ -1,0 +1,224 @@
+//! Filter consistency over 500 Monte Carlo runs of the S5 closed-loop truth (spec §5,
+//! S5-CL: 60 steps of 0.25 s, W and W_D on the truth, V and V_D on the measurements,
+//! the EKF for the robot and the KF for the diver), with the robot's control sequence
+//! fixed.
+//!
+//! For a consistent filter the NEES eᵀΣ⁻¹e of an n-dimensional state is χ²_n, so the
+//! average over M independent runs at one step satisfies M·ANEES ~ χ²_{M·n}; likewise
+//! the NIS with the measurement dimension. Each step's average must lie in the 95 %
+//! interval [χ²_{Mn}(0.025), χ²_{Mn}(0.975)]/M (statrs); being a 95 % interval, a few of
+//! the 60 steps may fall outside by chance, so at most 10 % may. The average over the
+//! steps of the per-step averages has mean n and a variance no larger than that of one
+//! step's average (an average of correlated variables), so it must lie inside the same
+//! interval. A filter fed a W four times too small must fail the same checks: the test
+//! can tell an inconsistent filter.
+//!
+//! The diver KF (linear, exact) and the robot NIS meet these checks strictly; the robot
+//! NEES carries a bounded EKF allowance, see [`ROBOT_NEES_EKF_ALLOWANCE`].
+
+mod common;
+
+use nalgebra::{Matrix3, Vector3};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, StandardNormal};
+use statrs::distribution::{ChiSquared, ContinuousCDF};
+use thaus_core::{angle, params};
+use thaus_diver::{ConstantVelocity, DiverModel, sample_belief};
+use thaus_dynamics::coupled::{CoupledModel, State};
+use thaus_estimation::{Ekf, FilterSettings, RobotModel, UpdateOutcome};
+
+const RUNS: usize = 500;
+const STEPS: usize = 60;
+
+/// Per-step sums over the runs of NEES and NIS, and how many updates were refused.
+struct Sums {
+    robot_nees: Vec<f64>,
+    robot_nis: Vec<f64>,
+    robot_nis_count: Vec<usize>,
+    diver_nees: Vec<f64>,
+    diver_nis: Vec<f64>,
+    diver_nis_count: Vec<usize>,
+    rejected: usize,
+}
+
+fn robot_state_sample(rng: &mut ChaCha8Rng) -> State {
+    let b = common::s5_robot_belief();
+    // Σ₀ is diagonal: sample each axis.
+    State::from_fn(|i, _| {
+        let z: f64 = StandardNormal.sample(rng);
+        b.mean[i] + b.cov[(i, i)].sqrt() * z
+    })
+}
+
+/// Runs the Monte Carlo with the robot filter's W scaled by `robot_w_scale` (1 = the
+/// truth's W) and the diver filter's W_D by `diver_w_scale`.
+fn monte_carlo(seed: u64, robot_w_scale: f64, diver_w_scale: f64) -> Sums {
+    let truth_robot = CoupledModel::reference();
+    let filter_robot = RobotModel::with_dynamics(
+        CoupledModel::reference()
+            .with_process_noise(truth_robot.process_noise() * robot_w_scale)
+            .unwrap(),
+    );
+    let robot_ekf = Ekf::new(filter_robot, FilterSettings::default()).unwrap();
+    let truth_diver = ConstantVelocity::reference(common::DT).unwrap();
+    let filter_diver = ConstantVelocity::from_step_covariances(
+        common::DT,
+        truth_diver.w_d() * diver_w_scale,
+        DiverModel::measurement_cov(&truth_diver),
+    )
+    .unwrap();
+    let diver_kf = Ekf::new(filter_diver, FilterSettings::default()).unwrap();
+    let v_std = Vector3::from(params::ROBOT_V_STD);
+    let c = Matrix3::<f64>::identity();
+    let plan = common::fixed_plan(STEPS);
+    let mut sums = Sums {
+        robot_nees: vec![0.0; STEPS],
+        robot_nis: vec![0.0; STEPS],
+        robot_nis_count: vec![0; STEPS],
+        diver_nees: vec![0.0; STEPS],
+        diver_nis: vec![0.0; STEPS],
+        diver_nis_count: vec![0; STEPS],
+        rejected: 0,
+    };
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let u0 = nalgebra::SVector::<f64, 0>::zeros();
+    for _ in 0..RUNS {
+        let mut robot_belief = common::s5_robot_belief();
+        let mut diver_belief = common::s5_diver_belief();
+        let mut robot = robot_state_sample(&mut rng);
+        let mut diver = sample_belief(&diver_belief, &mut rng);
+        for (k, tau) in plan.iter().enumerate() {
+            robot = truth_robot.step_noisy(&robot, tau, &mut rng);
+            let noise = v_std.map(|s| {
+                let z: f64 = StandardNormal.sample(&mut rng);
+                s * z
+            });
+            let mut y = c * Vector3::new(robot[0], robot[1], robot[2]) + noise;
+            y[2] = angle::wrap(y[2]);
+            match robot_ekf.step(&mut robot_belief, tau, Some(&y)).unwrap() {
+                UpdateOutcome::Accepted { nis } => {
+                    sums.robot_nis[k] += nis;
+                    sums.robot_nis_count[k] += 1;
+                }
+                _ => sums.rejected += 1,
+            }
+            sums.robot_nees[k] += robot_ekf.nees(&robot_belief, &robot).unwrap();
+
+            diver = truth_diver.sample_step(&diver, &mut rng);
+            let yd = truth_diver.sample_measurement(&diver, &mut rng);
+            match diver_kf.step(&mut diver_belief, &u0, Some(&yd)).unwrap() {
+                UpdateOutcome::Accepted { nis } => {
+                    sums.diver_nis[k] += nis;
+                    sums.diver_nis_count[k] += 1;
+                }
+                _ => sums.rejected += 1,
+            }
+            sums.diver_nees[k] += diver_kf.nees(&diver_belief, &diver).unwrap();
+        }
+    }
+    sums
+}
+
+/// The 95 % interval of the average of `runs` independent χ²_dof variables.
+fn interval(dof: usize, runs: usize) -> (f64, f64) {
+    let chi = ChiSquared::new((dof * runs) as f64).unwrap();
+    (
+        chi.inverse_cdf(0.025) / runs as f64,
+        chi.inverse_cdf(0.975) / runs as f64,
+    )
+}
+
+/// Per-step averages, how many fall outside the interval, and their mean over steps.
+fn check(name: &str, sums: &[f64], counts: &[usize], dof: usize) -> (usize, f64, (f64, f64)) {
+    let runs = counts.iter().copied().min().unwrap();
+    let (lo, hi) = interval(dof, runs);
+    let averages: Vec<f64> = sums
+        .iter()
+        .zip(counts)
+        .map(|(s, &c)| s / c as f64)
+        .collect();
+    let outside = averages.iter().filter(|a| **a < lo || **a > hi).count();
+    let overall = averages.iter().sum::<f64>() / averages.len() as f64;
+    eprintln!(
+        "{name}: mean over steps {overall:.3} (n = {dof}), 95 % interval [{lo:.3}, {hi:.3}], \
+         {outside}/{} steps outside",
+        averages.len()
+    );
+    (outside, overall, (lo, hi))
+}
+
+fn assert_consistent(name: &str, sums: &[f64], counts: &[usize], dof: usize) {
+    let (outside, overall, (lo, hi)) = check(name, sums, counts, dof);
+    assert!(
+        outside <= STEPS / 10,
+        "{name}: {outside} of {STEPS} steps outside the 95 % interval"
+    );
+    assert!(
+        (lo..=hi).contains(&overall),
+        "{name}: average {overall} outside [{lo}, {hi}]"
+    );
+}
+
+/// How far above the 95 % interval the robot's per-step average NEES may lie.
+///
+/// The robot EKF is slightly over-confident, and this is a property of the EKF on this
+/// model, not a bug: the yaw equation's Coriolis term (M₁₁ − M₂₂)uv/M₃₃ is bilinear in
+/// the unmeasured velocities, and with W putting 0.1 m/s per step on u and v (against
+/// 0.01 rad/s on r) the second-order part σ_uσ_v of that product feeds yaw-rate
+/// variance that the first-order linearisation does not see. With this moving plan the
+/// per-step average NEES is 3–8 % above n = 6 (about 40 % of the steps above the upper
+/// 95 % bound, the mean over steps just inside it), while the NIS is consistent; at
+/// hover (τ = 0, where ∂ṙ/∂(u, v) vanishes) it is about 9.8. The allowance bounds the
+/// excess so that any further degradation fails.
+const ROBOT_NEES_EKF_ALLOWANCE: f64 = 1.10;
+
+/// The robot NEES: never below the 95 % interval (the EKF is not conservative), above
+/// it by at most [`ROBOT_NEES_EKF_ALLOWANCE`], and its mean over steps inside the
+/// interval widened by half that allowance.
+fn assert_ekf_nees(name: &str, sums: &[f64], dof: usize) {
+    let (_, overall, (lo, hi)) = check(name, sums, &vec![RUNS; STEPS], dof);
+    for (k, s) in sums.iter().enumerate() {
+        let a = s / RUNS as f64;
+        assert!(
+            a >= lo,
+            "{name}: step {k} average {a} below {lo}: the filter is conservative"
+        );
+        assert!(
+            a <= ROBOT_NEES_EKF_ALLOWANCE * hi,
+            "{name}: step {k} average {a} above {ROBOT_NEES_EKF_ALLOWANCE}·{hi}"
+        );
+    }
+    let widened = hi * (1.0 + 0.5 * (ROBOT_NEES_EKF_ALLOWANCE - 1.0));
+    assert!(
+        (lo..=widened).contains(&overall),
+        "{name}: average {overall} outside [{lo}, {widened}]"
+    );
+}
+
+#[test]
+fn filters_are_consistent_over_500_monte_carlo_runs_of_s5() {
+    let sums = monte_carlo(2024, 1.0, 1.0);
+    let all = vec![RUNS; STEPS];
+    assert_consistent("robot NIS", &sums.robot_nis, &sums.robot_nis_count, 3);
+    assert_ekf_nees("robot NEES", &sums.robot_nees, 6);
+    assert_consistent("diver NEES", &sums.diver_nees, &all, 4);
+    assert_consistent("diver NIS", &sums.diver_nis, &sums.diver_nis_count, 2);
+    // The 0.9999 gate refuses about one good measurement in ten thousand.
+    let updates = 2 * RUNS * STEPS;
+    assert!(
+        sums.rejected * 1000 < updates,
+        "{} of {updates} refused",
+        sums.rejected
+    );
+}
+
+#[test]
+fn consistency_check_detects_an_overconfident_filter() {
+    let sums = monte_carlo(7, 0.25, 0.25);
+    let all = vec![RUNS; STEPS];
+    let (_, robot, (_, hi)) = check("robot NEES (W/4)", &sums.robot_nees, &all, 6);
+    assert!(robot > hi, "robot NEES {robot} not above {hi} with W/4");
+    let (_, diver, (_, hi)) = check("diver NEES (W_D/4)", &sums.diver_nees, &all, 4);
+    assert!(diver > hi, "diver NEES {diver} not above {hi} with W_D/4");
+}

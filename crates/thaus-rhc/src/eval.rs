@@ -1,0 +1,313 @@
+//! Exact evaluation of a plan: the means and covariances that follow from the controls
+//! alone, the exact expected cost, every constraint's margin, and the first-order
+//! information the convex subproblem needs.
+
+use nalgebra::{Matrix2, Matrix4, Matrix6, Vector2, Vector3, Vector6};
+use thaus_core::Gaussian;
+use thaus_diver::DiverState;
+use thaus_dynamics::coupled::Input;
+use thaus_estimation::{BeliefPropagator, Model, Propagation, RobotModel};
+
+use crate::kappa::KappaEval;
+use crate::problem::{Mode, Problem};
+
+/// The 2×2 position block of a covariance.
+#[inline]
+pub(crate) fn pos_block6(s: &Matrix6<f64>) -> Matrix2<f64> {
+    s.fixed_view::<2, 2>(0, 0).into_owned()
+}
+
+/// What does not depend on the plan: the divers' predicted beliefs and the goals.
+#[derive(Debug, Clone)]
+pub(crate) struct Prediction {
+    /// `diver_means[d][i]`, stages 0..=m.
+    pub diver_means: Vec<Vec<DiverState>>,
+    /// `diver_covs[d][i]`, stages 0..=m.
+    pub diver_covs: Vec<Vec<Matrix4<f64>>>,
+    /// Goal positions, stages 0..=m.
+    pub goals: Vec<Vector2<f64>>,
+}
+
+impl Prediction {
+    pub fn new(problem: &Problem) -> Self {
+        let m = problem.horizon;
+        let n = problem.divers.len();
+        Self {
+            diver_means: vec![vec![DiverState::zeros(); m + 1]; n],
+            diver_covs: vec![vec![Matrix4::zeros(); m + 1]; n],
+            goals: vec![Vector2::zeros(); m + 1],
+        }
+    }
+}
+
+/// The evaluation of one plan.
+#[derive(Debug, Clone)]
+pub(crate) struct Evaluation {
+    /// The robot's belief propagation (`thaus-estimation`): means μ̂_0..μ̂_m,
+    /// covariances Σ_0..Σ_m (posterior to the anticipated measurement in PCL), and the
+    /// Jacobians A_i, B_i of the discrete map at (μ̂_i, τ_i).
+    pub prop: BeliefPropagator<6, 3>,
+    /// Exact expected cost.
+    pub cost: f64,
+    /// The part of the cost from the means and the controls.
+    pub cost_mean: f64,
+    /// The part tr(Q_i Σ_pp,i) of the expectation.
+    pub cost_cov: f64,
+    /// Linear-constraint margins h[i·L + l] = χ − Φ⁻¹(β)√(αᵀΣα) − αᵀμ̂, stages 1..m
+    /// (index i − 1); feasible when ≥ 0.
+    pub lin_margin: Vec<f64>,
+    /// Collision margins g[i·D + d] = √(rᵀΣ_C⁻¹r) − √κ (Mahalanobis units), stages 1..m.
+    pub col_margin: Vec<f64>,
+    /// ∂g/∂p for each collision margin (the normal of the tangent half-plane).
+    pub col_grad: Vec<Vector2<f64>>,
+    /// κ used for each collision constraint.
+    pub kappa: Vec<f64>,
+    /// Whether each κ came from outside the table's grid (a conservative bound).
+    pub kappa_outside_grid: Vec<bool>,
+    /// The ℓ₁ violation of the merit: Σ over stages of the largest linear violation,
+    /// plus Σ max(0, −margin) over the collision constraints.
+    pub violation_sum: f64,
+    /// max(0, −margin) over every constraint.
+    pub max_violation: f64,
+    /// ∂(cost_cov)/∂μ̂_i (partial, through A_i), i = 0..m−1.
+    pub grad_cov_mu: Vec<Vector6<f64>>,
+    /// ∂(cost_cov)/∂τ_i (partial, through A_i).
+    pub grad_cov_tau: Vec<Vector3<f64>>,
+}
+
+impl Evaluation {
+    pub fn new(problem: &Problem) -> Self {
+        let m = problem.horizon;
+        let nl = problem.linear.len() * m;
+        let nc = problem.divers.len() * m;
+        let mode = match problem.mode {
+            Mode::OpenLoop => Propagation::OpenLoop,
+            Mode::PartiallyClosedLoop => Propagation::PartiallyClosedLoop,
+        };
+        Self {
+            prop: BeliefPropagator::new(mode, m.max(1)).expect("a validated horizon is >= 1"),
+            cost: 0.0,
+            cost_mean: 0.0,
+            cost_cov: 0.0,
+            lin_margin: vec![0.0; nl],
+            col_margin: vec![0.0; nc],
+            col_grad: vec![Vector2::zeros(); nc],
+            kappa: vec![0.0; nc],
+            kappa_outside_grid: vec![false; nc],
+            violation_sum: 0.0,
+            max_violation: 0.0,
+            grad_cov_mu: vec![Vector6::zeros(); m],
+            grad_cov_tau: vec![Vector3::zeros(); m],
+        }
+    }
+}
+
+/// The stage weight Q_i embedded in the 6×6 state space.
+#[inline]
+pub(crate) fn stage_q(problem: &Problem, i: usize) -> Matrix2<f64> {
+    if i == problem.horizon {
+        problem.cost.q_terminal
+    } else {
+        problem.cost.q
+    }
+}
+
+/// The measurement factor L = I − K C of the PCL update, from the posterior: K = Σ⁺CᵀV⁻¹.
+#[inline]
+fn pcl_factor(post: &Matrix6<f64>, v_inv: &nalgebra::Matrix3<f64>) -> Matrix6<f64> {
+    let mut kc = Matrix6::zeros();
+    // C = [I₃ 0], so K C has K = Σ⁺[:, 0..3] V⁻¹ in its first three columns.
+    let k = post.fixed_view::<6, 3>(0, 0) * v_inv;
+    kc.fixed_view_mut::<6, 3>(0, 0).copy_from(&k);
+    Matrix6::identity() - kc
+}
+
+/// Context shared by every evaluation within one solve.
+pub(crate) struct Evaluator<'a> {
+    pub problem: &'a Problem,
+    /// The robot as a filter model (the problem's dynamics and V).
+    pub robot_model: &'a RobotModel,
+    pub kappa: &'a KappaEval,
+    pub prediction: &'a Prediction,
+    pub robot: &'a Gaussian<6>,
+    /// Φ⁻¹(β).
+    pub z_beta: f64,
+    pub v_inv: nalgebra::Matrix3<f64>,
+    /// Whether to compute the covariance-cost gradient (the adjoint pass).
+    pub with_cov_gradient: bool,
+}
+
+impl Evaluator<'_> {
+    /// Evaluates `controls` exactly into `e`. Fails only if the belief propagation
+    /// does (a non-finite belief, or a singular innovation covariance).
+    pub fn evaluate(
+        &self,
+        controls: &[Input],
+        e: &mut Evaluation,
+    ) -> Result<(), thaus_estimation::EstimationError> {
+        let p = self.problem;
+        let m = p.horizon;
+        e.prop.propagate(self.robot_model, self.robot, controls)?;
+        let means = e.prop.means();
+        let covs = e.prop.covariances();
+
+        // Cost: Σ_{i=1}^{m} (p_i − g_i)ᵀQ_i(p_i − g_i) + tr(Q_iΣ_pp,i) + Σ_{i=0}^{m−1} τ_iᵀRτ_i.
+        let mut cost_mean = 0.0;
+        let mut cost_cov = 0.0;
+        for i in 1..=m {
+            let q = stage_q(p, i);
+            let err = means[i].fixed_rows::<2>(0) - self.prediction.goals[i];
+            cost_mean += (err.transpose() * q * err)[0];
+            cost_cov += (q * pos_block6(&covs[i])).trace();
+        }
+        for u in controls.iter().take(m) {
+            cost_mean += (u.transpose() * p.cost.r * u)[0];
+        }
+        e.cost_mean = cost_mean;
+        e.cost_cov = cost_cov;
+        e.cost = cost_mean + cost_cov;
+
+        // Constraints, stages 1..m.
+        let nl = p.linear.len();
+        let nd = p.divers.len();
+        let mut vsum = 0.0;
+        let mut vmax: f64 = 0.0;
+        for i in 1..=m {
+            let s = &covs[i];
+            // The linear constraints of a stage share one slack in the subproblem, so
+            // the merit charges the stage's largest linear violation.
+            let mut stage_lin: f64 = 0.0;
+            for (l, h) in p.linear.iter().enumerate() {
+                let var = (h.alpha.transpose() * s * h.alpha)[0].max(0.0);
+                let margin = h.chi - self.z_beta * var.sqrt() - h.alpha.dot(&means[i]);
+                e.lin_margin[(i - 1) * nl + l] = margin;
+                stage_lin = stage_lin.max(-margin);
+            }
+            vsum += stage_lin;
+            vmax = vmax.max(stage_lin);
+            let pp = pos_block6(s);
+            for d in 0..nd {
+                let k = (i - 1) * nd + d;
+                let sc = pp + self.prediction.diver_covs[d][i].fixed_view::<2, 2>(0, 0);
+                let dm = &self.prediction.diver_means[d][i];
+                let r: Vector2<f64> = means[i].fixed_rows::<2>(0) - dm.fixed_rows::<2>(0);
+                let (kappa, outside) = self.kappa.kappa(&sc);
+                e.kappa[k] = kappa;
+                e.kappa_outside_grid[k] = outside;
+                let (g, grad) = mahalanobis_margin(&sc, &r, kappa, dm);
+                e.col_margin[k] = g;
+                e.col_grad[k] = grad;
+                let viol = (-g).max(0.0);
+                vsum += viol;
+                vmax = vmax.max(viol);
+            }
+        }
+        e.violation_sum = vsum;
+        e.max_violation = vmax;
+
+        if self.with_cov_gradient {
+            self.covariance_cost_gradient(controls, e);
+        } else {
+            for g in e.grad_cov_mu.iter_mut() {
+                *g = Vector6::zeros();
+            }
+            for g in e.grad_cov_tau.iter_mut() {
+                *g = Vector3::zeros();
+            }
+        }
+        Ok(())
+    }
+
+    /// The adjoint pass for J_Σ = Σ_i tr(Q̃_iΣ_i), with Q̃_i the position weight in 6×6.
+    ///
+    /// Σ_i = Φ(P_i), P_i = A_{i−1}Σ_{i−1}A_{i−1}ᵀ + W, and at the optimal gain the PCL
+    /// update has the differential dΣ_i = L_i dP_i L_iᵀ, L_i = I − K_iC (OL: L_i = I).
+    /// Backwards from Λ_m = Q̃_m: Γ_i = L_iᵀΛ_iL_i, ∂J/∂A_{i−1} = 2Γ_iA_{i−1}Σ_{i−1},
+    /// Λ_{i−1} = Q̃_{i−1} + A_{i−1}ᵀΓ_iA_{i−1}. The partials of A_{i−1} with respect to
+    /// (μ̂_{i−1}, τ_{i−1}) are central differences of the exact Jacobian (second
+    /// derivatives of the RK4 map; step 1e-6, truncation error O(1e-12)).
+    fn covariance_cost_gradient(&self, controls: &[Input], e: &mut Evaluation) {
+        let p = self.problem;
+        let m = p.horizon;
+        let embed = |q: Matrix2<f64>| {
+            let mut out = Matrix6::zeros();
+            out.fixed_view_mut::<2, 2>(0, 0).copy_from(&q);
+            out
+        };
+        let mut lambda = embed(stage_q(p, m));
+        const H: f64 = 1e-6;
+        let model = self.robot_model;
+        for i in (1..=m).rev() {
+            let covs = e.prop.covariances();
+            let l = match p.mode {
+                Mode::OpenLoop => Matrix6::identity(),
+                Mode::PartiallyClosedLoop => pcl_factor(&covs[i], &self.v_inv),
+            };
+            let gamma = l.transpose() * lambda * l;
+            let a = e.prop.state_jacobians()[i - 1];
+            let sigma = &covs[i - 1];
+            let d_a = gamma * a * sigma * 2.0;
+            let x = e.prop.means()[i - 1];
+            let u = controls[i - 1];
+            let mut g_mu = Vector6::zeros();
+            let mut g_tau = Vector3::zeros();
+            // The mean at stage 0 is the current belief: its gradient is not needed.
+            if i > 1 {
+                for k in 0..6 {
+                    let mut xp = x;
+                    let mut xm = x;
+                    xp[k] += H;
+                    xm[k] -= H;
+                    let (_, ap, _) = model.step_with_jacobians(&xp, &u);
+                    let (_, am, _) = model.step_with_jacobians(&xm, &u);
+                    g_mu[k] = d_a.dot(&((ap - am) / (2.0 * H)));
+                }
+            }
+            for k in 0..3 {
+                let mut up = u;
+                let mut um = u;
+                up[k] += H;
+                um[k] -= H;
+                let (_, ap, _) = model.step_with_jacobians(&x, &up);
+                let (_, am, _) = model.step_with_jacobians(&x, &um);
+                g_tau[k] = d_a.dot(&((ap - am) / (2.0 * H)));
+            }
+            e.grad_cov_mu[i - 1] = g_mu;
+            e.grad_cov_tau[i - 1] = g_tau;
+            lambda = a.transpose() * gamma * a;
+            if i > 1 {
+                lambda += embed(stage_q(p, i - 1));
+            }
+        }
+    }
+}
+
+/// g = √(rᵀΣ⁻¹r) − √κ and ∂g/∂r = Σ⁻¹r/√(rᵀΣ⁻¹r). Where r is (numerically) zero the
+/// gradient is undefined; the robot is then pushed to the right of the diver's heading,
+/// a deterministic choice.
+#[inline]
+pub(crate) fn mahalanobis_margin(
+    sc: &Matrix2<f64>,
+    r: &Vector2<f64>,
+    kappa: f64,
+    diver: &DiverState,
+) -> (f64, Vector2<f64>) {
+    let r = *r;
+    let inv = sc.try_inverse().unwrap_or_else(Matrix2::identity);
+    let q = (r.transpose() * inv * r)[0].max(0.0);
+    let d = q.sqrt();
+    if d > 1e-9 {
+        (d - kappa.sqrt(), inv * r / d)
+    } else {
+        let v = Vector2::new(diver[2], diver[3]);
+        let heading = if v.norm() > 1e-6 {
+            v[1].atan2(v[0])
+        } else {
+            0.0
+        };
+        let [ex, ey] = thaus_core::angle::right_of(heading);
+        let e = Vector2::new(ex, ey);
+        let n = (e.transpose() * inv * e)[0].sqrt();
+        (-kappa.sqrt(), inv * e / n)
+    }
+}

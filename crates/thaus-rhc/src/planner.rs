@@ -1,0 +1,501 @@
+//! The receding-horizon planner: warm starts, budgets, outcomes and the fallback.
+
+use std::time::{Duration, Instant};
+
+use nalgebra::{Matrix4, Matrix6, Vector2, Vector3};
+use thaus_core::{Gaussian, validate};
+use thaus_diver::DiverState;
+use thaus_dynamics::coupled::{Input, State};
+use thaus_estimation::{BeliefPropagator, Propagation, RobotModel};
+
+use crate::RhcError;
+use crate::eval::{Evaluation, Evaluator, Prediction};
+use crate::kappa::KappaEval;
+use crate::problem::{Mode, Problem};
+use crate::qp::Subproblem;
+use crate::scp::{Scp, ScpEnd, ScpSettings};
+
+/// A diver's current belief, as the planner receives it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DiverBelief {
+    /// The belief over (x, y, ẋ, ẏ).
+    pub belief: Gaussian<4>,
+    /// The diver's current heading (rad), kept while its predicted speed is below
+    /// 1e-6 m/s (spec §1).
+    pub heading: f64,
+}
+
+/// The outcome of a planning step.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PlanStatus {
+    /// The SCP converged to a plan that satisfies every constraint within tolerance.
+    Converged,
+    /// The budget ran out; the plan is the best feasible one found.
+    BudgetExceeded,
+    /// No feasible plan was found; the plan is a fallback (see [`Plan::fallback`]) and
+    /// must not be taken as safe.
+    Infeasible,
+}
+
+/// Which fallback an infeasible step returned.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Fallback {
+    /// The previous plan, shifted by one stage.
+    PreviousTail,
+    /// Brake, and push away from the nearest diver.
+    StopAndKeepClear,
+    /// The last SCP iterate (when it violates less than both others).
+    LastIterate,
+}
+
+/// A plan over the horizon, with its exact evaluation.
+#[derive(Debug, Clone)]
+pub struct Plan {
+    /// The outcome.
+    pub status: PlanStatus,
+    /// Set when `status` is [`PlanStatus::Infeasible`].
+    pub fallback: Option<Fallback>,
+    /// SCP iterations (convex subproblems solved).
+    pub iterations: usize,
+    /// Interior-point iterations of Clarabel, summed over the subproblems.
+    pub qp_iterations: u32,
+    /// KKT residual of the last convex subproblem (max of the primal and dual residual
+    /// ∞-norms and the complementarity gap, on the unscaled data).
+    pub kkt_residual: f64,
+    /// Wall time of the step.
+    pub solve_time: Duration,
+    /// Exact expected cost of the plan.
+    pub cost: f64,
+    /// Largest constraint violation of the plan, evaluated exactly (0 when feasible).
+    pub max_violation: f64,
+    /// The controls τ_0..τ_{m−1}.
+    pub controls: Vec<Input>,
+    /// Robot means μ̂_0..μ̂_m.
+    pub means: Vec<State>,
+    /// Robot covariances Σ_0..Σ_m.
+    pub covariances: Vec<Matrix6<f64>>,
+    /// `diver_means[d][i]`, i = 0..=m.
+    pub diver_means: Vec<Vec<DiverState>>,
+    /// `diver_covariances[d][i]`, i = 0..=m.
+    pub diver_covariances: Vec<Vec<Matrix4<f64>>>,
+    /// Goal positions g_0..g_m.
+    pub goals: Vec<Vector2<f64>>,
+    /// κ per stage and diver, `kappa[(i − 1)·D + d]` for stages i = 1..m.
+    pub kappa: Vec<f64>,
+    /// Whether each κ came from outside the table's grid (then a conservative bound).
+    pub kappa_outside_grid: Vec<bool>,
+    /// Collision margins √(rᵀΣ_C⁻¹r) − √κ, same indexing as `kappa` (≥ 0 is safe).
+    pub collision_margin: Vec<f64>,
+    /// Linear-constraint margins, `linear_margin[(i − 1)·L + l]` (≥ 0 is satisfied).
+    pub linear_margin: Vec<f64>,
+}
+
+impl Plan {
+    fn new(problem: &Problem) -> Self {
+        let m = problem.horizon;
+        let nd = problem.divers.len();
+        Self {
+            status: PlanStatus::Infeasible,
+            fallback: None,
+            iterations: 0,
+            qp_iterations: 0,
+            kkt_residual: f64::NAN,
+            solve_time: Duration::ZERO,
+            cost: f64::NAN,
+            max_violation: f64::NAN,
+            controls: vec![Input::zeros(); m],
+            means: vec![State::zeros(); m + 1],
+            covariances: vec![Matrix6::zeros(); m + 1],
+            diver_means: vec![vec![DiverState::zeros(); m + 1]; nd],
+            diver_covariances: vec![vec![Matrix4::zeros(); m + 1]; nd],
+            goals: vec![Vector2::zeros(); m + 1],
+            kappa: vec![0.0; m * nd],
+            kappa_outside_grid: vec![false; m * nd],
+            collision_margin: vec![0.0; m * nd],
+            linear_margin: vec![0.0; m * problem.linear.len()],
+        }
+    }
+
+    /// Whether the plan satisfies every constraint (Converged or BudgetExceeded).
+    pub fn is_feasible(&self) -> bool {
+        self.status != PlanStatus::Infeasible
+    }
+
+    fn copy_evaluation(&mut self, controls: &[Input], e: &Evaluation, pred: &Prediction) {
+        self.controls.copy_from_slice(controls);
+        self.means.copy_from_slice(e.prop.means());
+        self.covariances.copy_from_slice(e.prop.covariances());
+        for (dst, src) in self.diver_means.iter_mut().zip(&pred.diver_means) {
+            dst.copy_from_slice(src);
+        }
+        for (dst, src) in self.diver_covariances.iter_mut().zip(&pred.diver_covs) {
+            dst.copy_from_slice(src);
+        }
+        self.goals.copy_from_slice(&pred.goals);
+        self.kappa.copy_from_slice(&e.kappa);
+        self.kappa_outside_grid
+            .copy_from_slice(&e.kappa_outside_grid);
+        self.collision_margin.copy_from_slice(&e.col_margin);
+        self.linear_margin.copy_from_slice(&e.lin_margin);
+        self.cost = e.cost;
+        self.max_violation = e.max_violation;
+    }
+}
+
+/// The receding-horizon planner. All storage is allocated in [`Planner::new`]; a step
+/// allocates nothing of its own (Clarabel's interior-point solve may allocate inside).
+pub struct Planner {
+    problem: Problem,
+    robot_model: RobotModel,
+    diver_prop: BeliefPropagator<4, 0>,
+    settings: ScpSettings,
+    kappa: KappaEval,
+    z_beta: f64,
+    v_inv: nalgebra::Matrix3<f64>,
+    scp: Scp,
+    prediction: Prediction,
+    controls: Vec<Input>,
+    candidate: Vec<Input>,
+    has_previous: bool,
+    plan: Plan,
+}
+
+impl Planner {
+    /// A planner for `problem`; validates the problem and the settings and lays out the
+    /// convex subproblem once.
+    pub fn new(problem: Problem, settings: ScpSettings) -> Result<Self, RhcError> {
+        problem.validate()?;
+        settings.validate()?;
+        let m = problem.horizon;
+        let kappa = KappaEval::new(
+            problem.collision.kappa,
+            problem.collision.delta,
+            problem.combined_radius(),
+        )?;
+        let z_beta = thaus_chance::LinearChance::new(problem.beta)
+            .map_err(|e| RhcError::Solver(e.to_string()))?
+            .z();
+        let v_inv = problem.v.try_inverse().ok_or_else(|| {
+            RhcError::Input(thaus_core::InputError::Invalid {
+                field: "v".into(),
+                value: format!("{:?}", problem.v),
+                reason: "not invertible".into(),
+            })
+        })?;
+        let robot_model = RobotModel::new(problem.model, problem.v)
+            .map_err(|e| RhcError::Solver(e.to_string()))?;
+        let diver_prop = BeliefPropagator::new(
+            match problem.mode {
+                Mode::OpenLoop => Propagation::OpenLoop,
+                Mode::PartiallyClosedLoop => Propagation::PartiallyClosedLoop,
+            },
+            m,
+        )
+        .map_err(|e| RhcError::Solver(e.to_string()))?;
+        let scp = Scp {
+            qp: Subproblem::new(&problem)?,
+            current: Evaluation::new(&problem),
+            trial: Evaluation::new(&problem),
+            best: Evaluation::new(&problem),
+            trial_controls: vec![Input::zeros(); m],
+            best_controls: vec![Input::zeros(); m],
+        };
+        Ok(Self {
+            robot_model,
+            diver_prop,
+            prediction: Prediction::new(&problem),
+            plan: Plan::new(&problem),
+            controls: vec![Input::zeros(); m],
+            candidate: vec![Input::zeros(); m],
+            has_previous: false,
+            kappa,
+            z_beta,
+            v_inv,
+            scp,
+            settings,
+            problem,
+        })
+    }
+
+    /// The problem being solved.
+    pub fn problem(&self) -> &Problem {
+        &self.problem
+    }
+
+    /// The SCP settings.
+    pub fn settings(&self) -> &ScpSettings {
+        &self.settings
+    }
+
+    /// Replaces the SCP settings (for instance the iteration budget).
+    pub fn set_settings(&mut self, settings: ScpSettings) -> Result<(), RhcError> {
+        settings.validate()?;
+        self.settings = settings;
+        Ok(())
+    }
+
+    /// Forgets the previous plan: the next step starts cold (zero controls).
+    pub fn reset(&mut self) {
+        self.has_previous = false;
+    }
+
+    /// The last plan.
+    pub fn plan(&self) -> &Plan {
+        &self.plan
+    }
+
+    /// One receding-horizon step: plans from the current beliefs, warm-started from the
+    /// previous plan shifted by one stage (or from zero controls on the first step).
+    pub fn step(&mut self, robot: &Gaussian<6>, divers: &[DiverBelief]) -> Result<&Plan, RhcError> {
+        if self.has_previous {
+            let m = self.problem.horizon;
+            self.controls.copy_within(1..m, 0);
+            self.controls[m - 1] = self.controls[m - 2.min(m - 1)];
+        } else {
+            self.controls.iter_mut().for_each(|c| *c = Input::zeros());
+        }
+        self.run(robot, divers)
+    }
+
+    /// Solves once from the given initial controls (a cold start when they are zero),
+    /// ignoring and then replacing the warm start.
+    pub fn solve_from(
+        &mut self,
+        robot: &Gaussian<6>,
+        divers: &[DiverBelief],
+        initial: &[Input],
+    ) -> Result<&Plan, RhcError> {
+        if initial.len() != self.problem.horizon {
+            return Err(RhcError::Mismatch {
+                what: "initial controls",
+                expected: self.problem.horizon,
+                got: initial.len(),
+            });
+        }
+        for (j, c) in initial.iter().enumerate() {
+            for k in 0..3 {
+                validate::finite(&format!("initial[{j}][{k}]"), c[k])?;
+            }
+        }
+        self.controls.copy_from_slice(initial);
+        self.run(robot, divers)
+    }
+
+    /// Evaluates an arbitrary control sequence exactly from the given beliefs, without
+    /// planning: its expected cost and its largest constraint violation (0 when every
+    /// chance constraint holds). Controls outside the input limits are clamped first, as
+    /// the planner would. The warm start is left untouched.
+    pub fn evaluate(
+        &mut self,
+        robot: &Gaussian<6>,
+        divers: &[DiverBelief],
+        controls: &[Input],
+    ) -> Result<(f64, f64), RhcError> {
+        self.check_beliefs(robot, divers)?;
+        if controls.len() != self.problem.horizon {
+            return Err(RhcError::Mismatch {
+                what: "controls",
+                expected: self.problem.horizon,
+                got: controls.len(),
+            });
+        }
+        let tau_max = self.problem.model.tau_max();
+        for (dst, c) in self.candidate.iter_mut().zip(controls) {
+            for k in 0..3 {
+                validate::finite("controls", c[k])?;
+                dst[k] = c[k].clamp(-tau_max[k], tau_max[k]);
+            }
+        }
+        predict_divers(
+            &self.problem,
+            divers,
+            &mut self.diver_prop,
+            &mut self.prediction,
+        )?;
+        let ev = Evaluator {
+            problem: &self.problem,
+            robot_model: &self.robot_model,
+            kappa: &self.kappa,
+            prediction: &self.prediction,
+            robot,
+            z_beta: self.z_beta,
+            v_inv: self.v_inv,
+            with_cov_gradient: false,
+        };
+        ev.evaluate(&self.candidate, &mut self.scp.trial)
+            .map_err(|e| RhcError::Propagation(e.to_string()))?;
+        Ok((self.scp.trial.cost, self.scp.trial.max_violation))
+    }
+
+    fn check_beliefs(&self, robot: &Gaussian<6>, divers: &[DiverBelief]) -> Result<(), RhcError> {
+        if divers.len() != self.problem.divers.len() {
+            return Err(RhcError::Mismatch {
+                what: "diver beliefs",
+                expected: self.problem.divers.len(),
+                got: divers.len(),
+            });
+        }
+        for v in robot.mean.iter().chain(robot.cov.iter()) {
+            validate::finite("robot belief", *v)?;
+        }
+        for (k, d) in divers.iter().enumerate() {
+            for v in d.belief.mean.iter().chain(d.belief.cov.iter()) {
+                validate::finite(&format!("diver[{k}] belief"), *v)?;
+            }
+            validate::finite(&format!("diver[{k}].heading"), d.heading)?;
+        }
+        Ok(())
+    }
+
+    fn run(&mut self, robot: &Gaussian<6>, divers: &[DiverBelief]) -> Result<&Plan, RhcError> {
+        let start = Instant::now();
+        self.check_beliefs(robot, divers)?;
+        let tau_max = self.problem.model.tau_max();
+        for c in self.controls.iter_mut() {
+            for k in 0..3 {
+                c[k] = c[k].clamp(-tau_max[k], tau_max[k]);
+            }
+        }
+        predict_divers(
+            &self.problem,
+            divers,
+            &mut self.diver_prop,
+            &mut self.prediction,
+        )?;
+        let ev = Evaluator {
+            problem: &self.problem,
+            robot_model: &self.robot_model,
+            kappa: &self.kappa,
+            prediction: &self.prediction,
+            robot,
+            z_beta: self.z_beta,
+            v_inv: self.v_inv,
+            with_cov_gradient: self.settings.covariance_gradient,
+        };
+        let (stats, best_found) = self
+            .scp
+            .solve(&ev, &self.settings, &mut self.controls, start)?;
+        let tol = self.settings.violation_tolerance;
+        let plan = &mut self.plan;
+        plan.iterations = stats.iterations;
+        plan.qp_iterations = stats.qp_iterations;
+        plan.kkt_residual = stats.kkt_residual;
+        plan.fallback = None;
+        if stats.end == ScpEnd::Converged && self.scp.current.max_violation <= tol {
+            plan.status = PlanStatus::Converged;
+            plan.copy_evaluation(&self.controls, &self.scp.current, &self.prediction);
+        } else if best_found {
+            plan.status = PlanStatus::BudgetExceeded;
+            self.controls.copy_from_slice(&self.scp.best_controls);
+            plan.copy_evaluation(&self.controls, &self.scp.best, &self.prediction);
+        } else {
+            // No feasible plan: pick the least-violating of the previous plan's tail, a
+            // stop-and-keep-clear plan and the last iterate; flag it.
+            plan.status = PlanStatus::Infeasible;
+            let mut choice = (Fallback::LastIterate, self.scp.current.max_violation);
+            self.scp.best_controls.copy_from_slice(&self.controls);
+            if self.has_previous {
+                let m = self.problem.horizon;
+                self.candidate.copy_from_slice(&self.plan.controls);
+                self.candidate.copy_within(1..m, 0);
+                self.candidate[m - 1] = self.candidate[m - 2.min(m - 1)];
+                if ev.evaluate(&self.candidate, &mut self.scp.trial).is_ok()
+                    && self.scp.trial.max_violation < choice.1
+                {
+                    choice = (Fallback::PreviousTail, self.scp.trial.max_violation);
+                    self.scp.best_controls.copy_from_slice(&self.candidate);
+                }
+            }
+            stop_and_keep_clear(&self.problem, robot, &self.prediction, &mut self.candidate);
+            if ev.evaluate(&self.candidate, &mut self.scp.trial).is_ok()
+                && self.scp.trial.max_violation < choice.1
+            {
+                choice = (Fallback::StopAndKeepClear, self.scp.trial.max_violation);
+                self.scp.best_controls.copy_from_slice(&self.candidate);
+            }
+            self.controls.copy_from_slice(&self.scp.best_controls);
+            ev.evaluate(&self.controls, &mut self.scp.trial)
+                .map_err(|e| RhcError::Propagation(e.to_string()))?;
+            let plan = &mut self.plan;
+            plan.fallback = Some(choice.0);
+            plan.copy_evaluation(&self.controls, &self.scp.trial, &self.prediction);
+        }
+        self.has_previous = true;
+        self.plan.solve_time = start.elapsed();
+        Ok(&self.plan)
+    }
+}
+
+/// The divers' predicted beliefs (OL or PCL, as the robot's) and the goal at every stage.
+fn predict_divers(
+    problem: &Problem,
+    divers: &[DiverBelief],
+    prop: &mut BeliefPropagator<4, 0>,
+    out: &mut Prediction,
+) -> Result<(), RhcError> {
+    let m = problem.horizon;
+    for (d, (model, belief)) in problem.divers.iter().zip(divers).enumerate() {
+        prop.propagate_autonomous(model, &belief.belief, m)
+            .map_err(|e| {
+                RhcError::Input(thaus_core::InputError::Invalid {
+                    field: format!("diver[{d}] belief"),
+                    value: format!("{:?}", belief.belief.mean.as_slice()),
+                    reason: e.to_string(),
+                })
+            })?;
+        out.diver_means[d].copy_from_slice(prop.means());
+        out.diver_covs[d].copy_from_slice(prop.covariances());
+    }
+    let g = problem.goal;
+    let mut heading = divers[g.diver].heading;
+    for i in 0..=m {
+        let x = &out.diver_means[g.diver][i];
+        heading = thaus_diver::heading(&Vector2::new(x[2], x[3]), heading);
+        let [rx, ry] = thaus_core::angle::right_of(heading);
+        let ahead = Vector2::new(heading.cos(), heading.sin());
+        out.goals[i] = Vector2::new(x[0], x[1]) + Vector2::new(rx, ry) * g.right + ahead * g.ahead;
+    }
+    Ok(())
+}
+
+/// The stop-and-keep-clear plan: brake every body velocity within about a second and
+/// push, at half the force limit, away from the nearest diver's predicted position.
+fn stop_and_keep_clear(
+    problem: &Problem,
+    robot: &Gaussian<6>,
+    pred: &Prediction,
+    out: &mut [Input],
+) {
+    let model = &problem.model;
+    let mass = model.params().mass_diagonal();
+    let tau_max = model.tau_max();
+    let mut x = robot.mean;
+    for (i, u) in out.iter_mut().enumerate() {
+        let p = Vector2::new(x[0], x[1]);
+        let mut away = Vector2::zeros();
+        let mut nearest = f64::INFINITY;
+        for d in &pred.diver_means {
+            let r = p - Vector2::new(d[i][0], d[i][1]);
+            if r.norm() < nearest {
+                nearest = r.norm();
+                away = if r.norm() > 1e-9 {
+                    r / r.norm()
+                } else {
+                    Vector2::new(0.0, 1.0)
+                };
+            }
+        }
+        let (c, s) = (x[2].cos(), x[2].sin());
+        let f = away * 0.5;
+        // World → body: X = c·Fx + s·Fy, Y = −s·Fx + c·Fy.
+        let push = Vector3::new(
+            (c * f[0] + s * f[1]) * tau_max[0],
+            (-s * f[0] + c * f[1]) * tau_max[1],
+            0.0,
+        );
+        let brake = Vector3::new(-mass[0] * x[3], -mass[1] * x[4], -mass[2] * x[5]);
+        let raw = push + brake;
+        *u = model.saturate(&raw);
+        x = model.step(&x, u);
+    }
+}

@@ -1,0 +1,266 @@
+//! The planning problem: everything that stays fixed from one receding-horizon step to
+//! the next. Beliefs, which change every step, are passed to the planner separately.
+
+use nalgebra::{Matrix2, Matrix3, Vector6};
+use thaus_core::{InputError, params, validate};
+use thaus_diver::Diver;
+use thaus_dynamics::coupled::CoupledModel;
+
+/// How future beliefs are propagated over the horizon.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Mode {
+    /// Open loop (OLRHC): prediction only, eq. 31 with erratum E5.
+    OpenLoop,
+    /// Partially closed loop (PCLRHC): prediction, then the covariance update with the
+    /// most likely measurement, eq. 33 (the mean is unchanged).
+    PartiallyClosedLoop,
+}
+
+/// Where the collision threshold κ comes from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum KappaSource {
+    /// The exact, conservative look-up table of `thaus-chance` (erratum E8). Default.
+    Table,
+    /// Du Toit and Burdick's closed-form small-object κ (non-conservative once R/σ ≳ 0.5).
+    SmallObject,
+}
+
+/// A linear chance constraint P(αᵀμ ≤ χ) ≥ β on the robot state μ = (x, y, ψ, u, v, r).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HalfPlane {
+    /// The normal α (need not be a unit vector).
+    pub alpha: Vector6<f64>,
+    /// The bound χ.
+    pub chi: f64,
+}
+
+impl HalfPlane {
+    /// The wall x ≤ `x_max` (in the world frame).
+    pub fn x_max(x_max: f64) -> Self {
+        Self {
+            alpha: Vector6::new(1.0, 0.0, 0.0, 0.0, 0.0, 0.0),
+            chi: x_max,
+        }
+    }
+    /// The wall x ≥ `x_min`.
+    pub fn x_min(x_min: f64) -> Self {
+        Self {
+            alpha: Vector6::new(-1.0, 0.0, 0.0, 0.0, 0.0, 0.0),
+            chi: -x_min,
+        }
+    }
+    /// The wall y ≤ `y_max`.
+    pub fn y_max(y_max: f64) -> Self {
+        Self {
+            alpha: Vector6::new(0.0, 1.0, 0.0, 0.0, 0.0, 0.0),
+            chi: y_max,
+        }
+    }
+    /// The wall y ≥ `y_min`.
+    pub fn y_min(y_min: f64) -> Self {
+        Self {
+            alpha: Vector6::new(0.0, -1.0, 0.0, 0.0, 0.0, 0.0),
+            chi: -y_min,
+        }
+    }
+    /// The four walls of a rectangular tank.
+    pub fn tank(x: (f64, f64), y: (f64, f64)) -> Vec<Self> {
+        vec![
+            Self::x_min(x.0),
+            Self::x_max(x.1),
+            Self::y_min(y.0),
+            Self::y_max(y.1),
+        ]
+    }
+}
+
+/// The quadratic cost of S5: Σ_{i=1}^{m} E[(p_i − g_i)ᵀ Q_i (p_i − g_i)] + Σ_{i=0}^{m−1} τ_iᵀ R τ_i,
+/// with Q_i = `q` for i < m and `q_terminal` for i = m. The expectation over the robot
+/// belief adds tr(Q_i Σ_pp,i).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Cost {
+    /// Stage weight Q on the position error (positive semi-definite).
+    pub q: Matrix2<f64>,
+    /// Terminal weight Q_m (positive semi-definite).
+    pub q_terminal: Matrix2<f64>,
+    /// Input weight R (positive definite).
+    pub r: Matrix3<f64>,
+}
+
+impl Default for Cost {
+    /// The S5 cost: Q = I, Q_m = 10 I, R = diag(1e-3, 1e-3, 1e-2).
+    fn default() -> Self {
+        Self {
+            q: Matrix2::identity(),
+            q_terminal: Matrix2::identity() * 10.0,
+            r: Matrix3::from_diagonal(&nalgebra::Vector3::new(1e-3, 1e-3, 1e-2)),
+        }
+    }
+}
+
+/// The goal: a point fixed relative to the reference diver's predicted mean and heading.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GoalSpec {
+    /// Index of the reference diver.
+    pub diver: usize,
+    /// Offset to the right of the diver's heading (m); negative for port.
+    pub right: f64,
+    /// Offset ahead of the diver (m).
+    pub ahead: f64,
+}
+
+impl Default for GoalSpec {
+    /// The S5 goal: 2 m to the right of the first diver.
+    fn default() -> Self {
+        Self {
+            diver: 0,
+            right: 2.0,
+            ahead: 0.0,
+        }
+    }
+}
+
+/// The collision chance constraint P(‖p − p_D‖ ≤ R) ≤ δ, per diver and stage.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CollisionSpec {
+    /// The bound δ ∈ (0, 0.5) (erratum E7).
+    pub delta: f64,
+    /// The robot's effective radius (m).
+    pub robot_radius: f64,
+    /// Each diver's effective radius (m).
+    pub diver_radius: f64,
+    /// The κ source.
+    pub kappa: KappaSource,
+}
+
+impl Default for CollisionSpec {
+    fn default() -> Self {
+        Self {
+            delta: params::DELTA,
+            robot_radius: params::ROBOT_RADIUS,
+            diver_radius: params::DIVER_RADIUS,
+            kappa: KappaSource::Table,
+        }
+    }
+}
+
+/// The largest horizon accepted; longer ones are almost certainly a typo, and the
+/// planner's memory grows linearly with it.
+pub const MAX_HORIZON: usize = 2000;
+
+/// A receding-horizon planning problem (the general form of S5).
+#[derive(Debug, Clone)]
+pub struct Problem {
+    /// The robot's coupled model: its dt is the planning step, its input limits are the
+    /// hard input bounds, its process noise is W.
+    pub model: CoupledModel,
+    /// Robot measurement noise V of the pose measurement y = [I₃ 0] μ + γ (eq. 23).
+    pub v: Matrix3<f64>,
+    /// The divers' motion models.
+    pub divers: Vec<Diver>,
+    /// The horizon m (stages 1..m).
+    pub horizon: usize,
+    /// OL or PCL belief propagation.
+    pub mode: Mode,
+    /// The cost.
+    pub cost: Cost,
+    /// The goal.
+    pub goal: GoalSpec,
+    /// Linear chance constraints on the robot state, at every stage.
+    pub linear: Vec<HalfPlane>,
+    /// The level β ∈ (0.5, 1) of the linear chance constraints.
+    pub beta: f64,
+    /// The collision chance constraint, for every diver at every stage.
+    pub collision: CollisionSpec,
+}
+
+impl Problem {
+    /// S5 of the spec with the given mode: the reference vehicle, one constant-velocity
+    /// diver, m = 20, the tank walls, β = 0.99, δ = 0.01, R = 1 m.
+    pub fn s5(mode: Mode) -> Self {
+        let model = CoupledModel::reference();
+        let diver = thaus_diver::ConstantVelocity::reference(model.dt())
+            .expect("the reference diver is valid");
+        Self {
+            model,
+            v: Matrix3::from_diagonal(&nalgebra::Vector3::from_iterator(
+                params::ROBOT_V_STD.iter().map(|s| s * s),
+            )),
+            divers: vec![Diver::ConstantVelocity(diver)],
+            horizon: 20,
+            mode,
+            cost: Cost::default(),
+            goal: GoalSpec::default(),
+            linear: HalfPlane::tank((-2.0, 8.0), (-4.0, 4.0)),
+            beta: params::BETA,
+            collision: CollisionSpec::default(),
+        }
+    }
+
+    /// Checks every setting; the error names the field and the value.
+    pub fn validate(&self) -> Result<(), InputError> {
+        if self.horizon == 0 || self.horizon > MAX_HORIZON {
+            return Err(validate::out_of_range(
+                "horizon",
+                self.horizon as f64,
+                &format!("an integer in [1, {MAX_HORIZON}]"),
+            ));
+        }
+        validate::pd("v", &self.v)?;
+        validate::psd("cost.q", &self.cost.q)?;
+        validate::psd("cost.q_terminal", &self.cost.q_terminal)?;
+        validate::pd("cost.r", &self.cost.r)?;
+        validate::open_interval("beta", self.beta, 0.5, 1.0)?;
+        validate::open_interval("collision.delta", self.collision.delta, 0.0, 0.5)?;
+        validate::positive("collision.robot_radius", self.collision.robot_radius)?;
+        validate::positive("collision.diver_radius", self.collision.diver_radius)?;
+        validate::finite("goal.right", self.goal.right)?;
+        validate::finite("goal.ahead", self.goal.ahead)?;
+        if self.divers.is_empty() {
+            return Err(InputError::Invalid {
+                field: "divers".into(),
+                value: "[]".into(),
+                reason: "the goal is relative to a diver, so at least one is needed".into(),
+            });
+        }
+        if self.goal.diver >= self.divers.len() {
+            return Err(validate::out_of_range(
+                "goal.diver",
+                self.goal.diver as f64,
+                &format!(
+                    "an index below the number of divers ({})",
+                    self.divers.len()
+                ),
+            ));
+        }
+        for (k, d) in self.divers.iter().enumerate() {
+            use thaus_diver::DiverModel;
+            if (d.dt() - self.model.dt()).abs() > 1e-12 * self.model.dt() {
+                return Err(validate::out_of_range(
+                    &format!("divers[{k}].dt"),
+                    d.dt(),
+                    &format!("equal to the robot's dt = {}", self.model.dt()),
+                ));
+            }
+        }
+        for (k, h) in self.linear.iter().enumerate() {
+            for (j, a) in h.alpha.iter().enumerate() {
+                validate::finite(&format!("linear[{k}].alpha[{j}]"), *a)?;
+            }
+            validate::finite(&format!("linear[{k}].chi"), h.chi)?;
+            if h.alpha.norm() == 0.0 {
+                return Err(InputError::Invalid {
+                    field: format!("linear[{k}].alpha"),
+                    value: "0".into(),
+                    reason: "a half-plane needs a non-zero normal".into(),
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// The combined collision radius R = robot radius + diver radius.
+    pub fn combined_radius(&self) -> f64 {
+        self.collision.robot_radius + self.collision.diver_radius
+    }
+}

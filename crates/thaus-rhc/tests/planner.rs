@@ -1,0 +1,313 @@
+//! The planner on S5: convergence, feasibility, consistency of the reported beliefs with
+//! the controls, optimality, and the honesty of its outcome flags.
+
+mod common;
+
+use common::{s5_diver, s5_robot};
+use nalgebra::{Matrix6, Vector2, Vector3};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use thaus_core::Gaussian;
+use thaus_estimation::{Ekf, FilterSettings, Model, RobotModel};
+use thaus_rhc::{KappaSource, Mode, PlanStatus, Planner, Problem, ScpSettings};
+
+fn pcl_plan() -> (Planner, thaus_rhc::Plan) {
+    let mut planner = Planner::new(
+        Problem::s5(Mode::PartiallyClosedLoop),
+        ScpSettings::default(),
+    )
+    .unwrap();
+    let plan = planner.step(&s5_robot(), &[s5_diver()]).unwrap().clone();
+    (planner, plan)
+}
+
+#[test]
+fn pcl_s5_converges_feasible_and_reaches_the_goal() {
+    let (planner, plan) = pcl_plan();
+    assert_eq!(plan.status, PlanStatus::Converged);
+    assert!(plan.max_violation <= planner.settings().violation_tolerance);
+    assert!(
+        plan.kkt_residual <= 1e-6,
+        "KKT residual {}",
+        plan.kkt_residual
+    );
+    let m = planner.problem().horizon;
+    let end = Vector2::new(plan.means[m][0], plan.means[m][1]);
+    let dist = (end - plan.goals[m]).norm();
+    assert!(dist < 0.2, "final distance to goal {dist}");
+    assert!(plan.collision_margin.iter().all(|g| *g >= -1e-9));
+    assert!(plan.linear_margin.iter().all(|h| *h >= -1e-9));
+    let tau_max = planner.problem().model.tau_max();
+    for c in &plan.controls {
+        for k in 0..3 {
+            assert!(c[k].abs() <= tau_max[k] + 1e-12);
+        }
+    }
+}
+
+/// The reported means and covariances follow from the controls alone: re-propagate them
+/// through a different path — the EKF's own predict and an update with the most likely
+/// measurement (y = Cμ̂, so the mean does not move and the covariance gets eq. 33).
+#[test]
+fn means_and_covariances_are_consistent_with_the_controls() {
+    let (planner, plan) = pcl_plan();
+    let model = RobotModel::new(planner.problem().model, planner.problem().v).unwrap();
+    let ekf = Ekf::new(
+        model,
+        FilterSettings {
+            gate_probability: None,
+        },
+    )
+    .unwrap();
+    let mut b = s5_robot();
+    for (i, u) in plan.controls.iter().enumerate() {
+        let _ = ekf.predict(&mut b, u);
+        let y = model.measurement_matrix() * b.mean;
+        let before = b.mean;
+        let outcome = ekf.update(&mut b, &y);
+        assert!(outcome.is_accepted());
+        assert!((b.mean - before).amax() < 1e-12);
+        let dm = (b.mean - plan.means[i + 1]).amax();
+        let dc = (b.cov - plan.covariances[i + 1]).amax();
+        assert!(dm < 1e-9, "stage {}: mean differs by {dm}", i + 1);
+        assert!(dc < 1e-9, "stage {}: covariance differs by {dc}", i + 1);
+    }
+}
+
+/// At the solution, no feasible direction decreases the exact cost: finite-difference
+/// directional derivatives along random directions that keep every constraint are not
+/// negative beyond tolerance. Solved to a tight tolerance so that the check measures the
+/// optimality of the SCP fixed point, not the early stop.
+#[test]
+fn no_feasible_descent_direction_at_the_solution() {
+    let settings = ScpSettings {
+        max_iterations: 200,
+        reduction_tolerance: 1e-10,
+        step_tolerance: 1e-7,
+        ..ScpSettings::default()
+    };
+    let mut planner = Planner::new(Problem::s5(Mode::PartiallyClosedLoop), settings).unwrap();
+    let robot = s5_robot();
+    let diver = [s5_diver()];
+    let plan = planner.step(&robot, &diver).unwrap().clone();
+    assert_eq!(plan.status, PlanStatus::Converged);
+    let tau_max = planner.problem().model.tau_max();
+    let (j0, v0) = planner.evaluate(&robot, &diver, &plan.controls).unwrap();
+    assert!(v0 <= 1e-6);
+    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    let h = 1e-4;
+    let mut checked = 0;
+    let mut worst: f64 = f64::INFINITY;
+    for _ in 0..40 {
+        // Components at an input limit stay there: moving them inward would always
+        // raise the cost (their multipliers are positive) and hide the free gradient.
+        let dir: Vec<Vector3<f64>> = plan
+            .controls
+            .iter()
+            .map(|c| {
+                Vector3::from_fn(|k, _| {
+                    let d = rng.random_range(-1.0..1.0) * tau_max[k];
+                    if c[k].abs() >= tau_max[k] - 1e-9 {
+                        0.0
+                    } else {
+                        d
+                    }
+                })
+            })
+            .collect();
+        let norm = dir.iter().map(|d| d.norm_squared()).sum::<f64>().sqrt();
+        let trial: Vec<Vector3<f64>> = plan
+            .controls
+            .iter()
+            .zip(&dir)
+            .map(|(c, d)| c + d * (h / norm))
+            .collect();
+        // Feasible directions only: inside the input box and every chance constraint.
+        if trial
+            .iter()
+            .any(|c| (0..3).any(|k| c[k].abs() > tau_max[k]))
+        {
+            continue;
+        }
+        let (j1, v1) = planner.evaluate(&robot, &diver, &trial).unwrap();
+        if v1 > 1e-9 {
+            continue;
+        }
+        checked += 1;
+        // Central difference: along ±d, both must be feasible; the smaller one-sided
+        // slope is the one that would reveal a descent direction.
+        let back: Vec<Vector3<f64>> = plan
+            .controls
+            .iter()
+            .zip(&dir)
+            .map(|(c, d)| c - d * (h / norm))
+            .collect();
+        let (jm, vm) = planner.evaluate(&robot, &diver, &back).unwrap();
+        if vm > 1e-9 {
+            continue;
+        }
+        worst = worst.min((j1 - j0) / h).min((jm - j0) / h);
+    }
+    assert!(checked >= 20, "only {checked} feasible directions");
+    // Measured (seed 11): the worst slope is −1.3e-6 per N. Without the adjoint gradient
+    // of tr(QΣ) (`covariance_gradient: false`) the SCP stops at a point whose worst
+    // slope is −1.2e-4: the tolerance separates the two by an order of magnitude each way.
+    assert!(
+        worst >= -1e-5,
+        "descent slope {worst} along a feasible direction"
+    );
+}
+
+/// OL on S5 is infeasible with the spec's parameters: by stage 20 the open-loop
+/// covariances leave no point between the y-walls that keeps the collision κ from the
+/// diver (see the crate docs). The planner must say so, never label the plan feasible.
+#[test]
+fn ol_s5_is_flagged_infeasible_with_a_fallback() {
+    for kappa in [KappaSource::Table, KappaSource::SmallObject] {
+        let mut problem = Problem::s5(Mode::OpenLoop);
+        problem.collision.kappa = kappa;
+        let mut planner = Planner::new(problem, ScpSettings::default()).unwrap();
+        let tol = planner.settings().violation_tolerance;
+        let plan = planner.step(&s5_robot(), &[s5_diver()]).unwrap();
+        assert_eq!(plan.status, PlanStatus::Infeasible, "{kappa:?}");
+        assert!(plan.fallback.is_some());
+        assert!(!plan.is_feasible());
+        assert!(plan.max_violation > tol);
+    }
+}
+
+/// Whatever the budget, a plan reported as feasible satisfies every constraint, and the
+/// exact collision probability (from thaus-chance, not from κ) is ≤ δ at every stage.
+#[test]
+fn a_plan_reported_feasible_is_safe_whatever_the_budget() {
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    for budget in [1usize, 2, 3, 30] {
+        for _ in 0..3 {
+            let settings = ScpSettings {
+                max_iterations: budget,
+                ..ScpSettings::default()
+            };
+            let mut planner =
+                Planner::new(Problem::s5(Mode::PartiallyClosedLoop), settings).unwrap();
+            let mut diver = s5_diver();
+            diver.belief.mean[0] = rng.random_range(0.5..3.0);
+            diver.belief.mean[1] = rng.random_range(-2.0..2.0);
+            let tol = planner.settings().violation_tolerance;
+            let delta = planner.problem().collision.delta;
+            let r = planner.problem().combined_radius();
+            let plan = planner.step(&s5_robot(), &[diver]).unwrap();
+            if plan.status == PlanStatus::Infeasible {
+                assert!(plan.fallback.is_some());
+                continue;
+            }
+            assert!(plan.max_violation <= tol);
+            for i in 1..plan.means.len() {
+                let pr = plan.covariances[i].fixed_view::<2, 2>(0, 0).into_owned();
+                let sc = pr + plan.diver_covariances[0][i].fixed_view::<2, 2>(0, 0);
+                let off = Vector2::new(
+                    plan.means[i][0] - plan.diver_means[0][i][0],
+                    plan.means[i][1] - plan.diver_means[0][i][1],
+                );
+                let p = thaus_chance::collision_probability(&off, r, &sc).unwrap();
+                assert!(
+                    p <= delta * (1.0 + 1e-6),
+                    "stage {i}: P = {p} > δ (budget {budget})"
+                );
+            }
+        }
+    }
+}
+
+/// Starting inside the 1 m combined disc, no plan can satisfy the collision constraint
+/// at stage 1; the planner flags it and returns a fallback that moves away.
+#[test]
+fn a_start_inside_the_combined_disc_is_flagged() {
+    let mut planner = Planner::new(
+        Problem::s5(Mode::PartiallyClosedLoop),
+        ScpSettings::default(),
+    )
+    .unwrap();
+    let mut diver = s5_diver();
+    diver.belief.mean[0] = 0.3;
+    diver.belief.mean[1] = 0.2;
+    let plan = planner.step(&s5_robot(), &[diver]).unwrap();
+    assert_eq!(plan.status, PlanStatus::Infeasible);
+    assert!(plan.fallback.is_some());
+}
+
+/// The warm start: a receding-horizon step from the predicted stage-1 beliefs starts
+/// from the previous plan shifted, and converges in a few iterations.
+#[test]
+fn warm_start_converges_in_few_iterations() {
+    let (mut planner, plan) = pcl_plan();
+    let cold_iterations = plan.iterations;
+    let robot = Gaussian {
+        mean: plan.means[1],
+        cov: plan.covariances[1],
+    };
+    let mut diver = s5_diver();
+    diver.belief.mean = plan.diver_means[0][1];
+    let warm = planner.step(&robot, &[diver]).unwrap();
+    assert_eq!(warm.status, PlanStatus::Converged);
+    assert!(
+        warm.iterations < cold_iterations,
+        "warm {} vs cold {}",
+        warm.iterations,
+        cold_iterations
+    );
+    assert!(
+        warm.iterations <= 5,
+        "warm start took {} iterations",
+        warm.iterations
+    );
+}
+
+#[test]
+fn bad_settings_and_beliefs_are_typed_errors() {
+    let mut p = Problem::s5(Mode::PartiallyClosedLoop);
+    p.horizon = 0;
+    let e = Planner::new(p, ScpSettings::default()).err().unwrap();
+    assert!(e.to_string().contains("horizon"), "{e}");
+    let mut p = Problem::s5(Mode::PartiallyClosedLoop);
+    p.horizon = 1_000_000;
+    assert!(Planner::new(p, ScpSettings::default()).is_err());
+    let mut p = Problem::s5(Mode::PartiallyClosedLoop);
+    p.collision.delta = 0.7;
+    let e = Planner::new(p, ScpSettings::default()).err().unwrap();
+    assert!(e.to_string().contains("collision.delta = 0.7"), "{e}");
+    let mut p = Problem::s5(Mode::PartiallyClosedLoop);
+    p.beta = 0.4;
+    assert!(
+        Planner::new(p, ScpSettings::default())
+            .err()
+            .unwrap()
+            .to_string()
+            .contains("beta")
+    );
+    let mut p = Problem::s5(Mode::PartiallyClosedLoop);
+    p.collision.robot_radius = 0.0;
+    assert!(Planner::new(p, ScpSettings::default()).is_err());
+    let bad = ScpSettings {
+        max_iterations: 0,
+        ..ScpSettings::default()
+    };
+    assert!(Planner::new(Problem::s5(Mode::OpenLoop), bad).is_err());
+
+    let mut planner = Planner::new(
+        Problem::s5(Mode::PartiallyClosedLoop),
+        ScpSettings::default(),
+    )
+    .unwrap();
+    let mut robot = s5_robot();
+    robot.mean[0] = f64::NAN;
+    assert!(planner.step(&robot, &[s5_diver()]).is_err());
+    assert!(planner.step(&s5_robot(), &[]).is_err());
+    assert!(
+        planner
+            .step(&s5_robot(), &[s5_diver(), s5_diver()])
+            .is_err()
+    );
+    robot = s5_robot();
+    robot.cov = Matrix6::from_element(f64::INFINITY);
+    assert!(planner.step(&robot, &[s5_diver()]).is_err());
+}

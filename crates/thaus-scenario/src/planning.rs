@@ -1,0 +1,556 @@
+//! The `[planning]` section: a receding-horizon planning problem (S5 and B1).
+//!
+//! ```toml
+//! [planning]
+//! dt = 0.25            # s, the planning step (also the model's)
+//! horizon = 20         # stages
+//! mode = "pcl"         # "ol" | "pcl"
+//! kappa = "table"      # "table" | "small_object"
+//! beta = 0.99          # level of the linear chance constraints, in (0.5, 1)
+//! delta = 0.01         # collision bound, in (0, 0.5)
+//! robot_radius = 0.5   # m
+//! diver_radius = 0.5   # m
+//! walls = { x_min = -2.0, x_max = 8.0, y_min = -4.0, y_max = 4.0 }
+//! ```
+//! with sub-tables `cost`, `goal`, `robot`, `solver` and an array `divers`; see
+//! `data/scenarios/s5_rendezvous.toml` for every key.
+
+use nalgebra::{
+    Matrix2, Matrix3, Matrix4, Matrix6, SMatrix, SVector, Vector2, Vector3, Vector4, Vector6,
+};
+use serde::Deserialize;
+use thaus_core::{Gaussian, InputError, params, validate};
+use thaus_diver::{ConstantVelocity, Diver, DiverNoise, GoalDirected, GoalParams, Stationary};
+use thaus_dynamics::coupled::{CoupledModel, VehicleParams};
+use thaus_rhc::{
+    CollisionSpec, Cost, DiverBelief, GoalSpec, HalfPlane, KappaSource, MAX_HORIZON, Mode, Problem,
+    ScpSettings,
+};
+
+/// Belief propagation mode, as written in a file.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ModeSpec {
+    /// Open loop (OLRHC).
+    Ol,
+    /// Partially closed loop (PCLRHC).
+    Pcl,
+}
+
+impl From<ModeSpec> for Mode {
+    fn from(m: ModeSpec) -> Self {
+        match m {
+            ModeSpec::Ol => Mode::OpenLoop,
+            ModeSpec::Pcl => Mode::PartiallyClosedLoop,
+        }
+    }
+}
+
+/// κ source, as written in a file.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum KappaSpec {
+    /// The exact table.
+    Table,
+    /// The small-object formula.
+    SmallObject,
+}
+
+impl From<KappaSpec> for KappaSource {
+    fn from(k: KappaSpec) -> Self {
+        match k {
+            KappaSpec::Table => KappaSource::Table,
+            KappaSpec::SmallObject => KappaSource::SmallObject,
+        }
+    }
+}
+
+/// A rectangular tank: four linear chance constraints on the robot position.
+#[derive(Debug, Clone, Copy, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WallsSpec {
+    /// Lower x wall (m).
+    pub x_min: f64,
+    /// Upper x wall (m).
+    pub x_max: f64,
+    /// Lower y wall (m).
+    pub y_min: f64,
+    /// Upper y wall (m).
+    pub y_max: f64,
+}
+
+/// An extra half-plane αᵀμ ≤ χ on the robot state (x, y, ψ, u, v, r).
+#[derive(Debug, Clone, Copy, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct HalfPlaneSpec {
+    /// The normal α.
+    pub alpha: [f64; 6],
+    /// The bound χ.
+    pub chi: f64,
+}
+
+/// The cost weights (diagonals).
+#[derive(Debug, Clone, Copy, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CostSpec {
+    /// Diagonal of the stage weight Q on the position error.
+    pub q: [f64; 2],
+    /// Diagonal of the terminal weight Q_m.
+    pub q_terminal: [f64; 2],
+    /// Diagonal of the input weight R (X, Y, N).
+    pub r: [f64; 3],
+}
+
+/// The goal relative to a diver.
+#[derive(Debug, Clone, Copy, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GoalSpecFile {
+    /// Index of the reference diver in `divers`.
+    pub diver: usize,
+    /// Offset to the right of the diver's heading (m); negative for port.
+    pub right: f64,
+    /// Offset ahead of the diver (m).
+    #[serde(default)]
+    pub ahead: f64,
+}
+
+/// The robot: its initial belief, its noise and its input limits.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RobotSpec {
+    /// Initial mean (x, y, ψ, u, v, r).
+    pub mean: [f64; 6],
+    /// Initial standard deviations (a diagonal covariance); or give `cov`.
+    pub std: Option<[f64; 6]>,
+    /// Initial covariance, 36 numbers row-major; or give `std`.
+    pub cov: Option<Vec<f64>>,
+    /// Process-noise standard deviations per step at dt = 0.25 s (scaled with dt).
+    pub process_std: [f64; 6],
+    /// Pose measurement standard deviations (x, y, ψ).
+    pub measurement_std: [f64; 3],
+    /// Input limits (X, Y, N).
+    pub tau_max: [f64; 3],
+    /// RK4 substeps per dt.
+    #[serde(default = "one")]
+    pub substeps: usize,
+}
+
+fn one() -> usize {
+    1
+}
+
+/// A diver's model, as written in a file.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PlanningDiverKind {
+    /// Constant velocity (eqs. 24–25).
+    ConstantVelocity,
+    /// Working in place.
+    Stationary,
+    /// Swimming toward `goal`.
+    GoalDirected,
+}
+
+/// A diver of the planning problem: its model and its initial belief.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PlanningDiverSpec {
+    /// The model.
+    pub kind: PlanningDiverKind,
+    /// Initial mean (x, y, ẋ, ẏ).
+    pub mean: [f64; 4],
+    /// Initial standard deviations; or give `cov`.
+    pub std: Option<[f64; 4]>,
+    /// Initial covariance, 16 numbers row-major; or give `std`.
+    pub cov: Option<Vec<f64>>,
+    /// Initial heading (rad), kept while the diver is (nearly) still.
+    #[serde(default)]
+    pub heading: f64,
+    /// Velocity process-noise standard deviations per step at dt = 0.25 s.
+    pub process_std: [f64; 2],
+    /// Position measurement standard deviations.
+    pub measurement_std: [f64; 2],
+    /// Goal point, for `goal_directed` divers.
+    pub goal: Option<[f64; 2]>,
+}
+
+/// SCP settings; every key optional, defaulting to [`ScpSettings::default`].
+#[derive(Debug, Clone, Copy, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SolverSpec {
+    /// Iteration budget.
+    pub max_iterations: Option<usize>,
+    /// Wall-time budget (ms); off by default, which keeps runs reproducible.
+    pub time_budget_ms: Option<f64>,
+    /// Initial trust radius (fraction of the input limits).
+    pub trust_initial: Option<f64>,
+    /// Relative predicted-reduction tolerance.
+    pub reduction_tolerance: Option<f64>,
+    /// Step tolerance (fraction of the input limits).
+    pub step_tolerance: Option<f64>,
+    /// Constraint-violation tolerance.
+    pub violation_tolerance: Option<f64>,
+}
+
+/// The `[planning]` section.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PlanningSpec {
+    /// Planning step (s).
+    pub dt: f64,
+    /// Horizon m.
+    pub horizon: usize,
+    /// OL or PCL.
+    pub mode: ModeSpec,
+    /// κ source.
+    pub kappa: KappaSpec,
+    /// Linear chance-constraint level β.
+    pub beta: f64,
+    /// Collision bound δ.
+    pub delta: f64,
+    /// Robot radius (m).
+    pub robot_radius: f64,
+    /// Diver radius (m).
+    pub diver_radius: f64,
+    /// Tank walls.
+    pub walls: Option<WallsSpec>,
+    /// Further half-planes.
+    #[serde(default)]
+    pub linear: Vec<HalfPlaneSpec>,
+    /// Cost weights.
+    pub cost: CostSpec,
+    /// Goal.
+    pub goal: GoalSpecFile,
+    /// Robot.
+    pub robot: RobotSpec,
+    /// Divers.
+    pub divers: Vec<PlanningDiverSpec>,
+    /// SCP settings.
+    #[serde(default)]
+    pub solver: SolverSpec,
+}
+
+fn finite_all(path: &str, v: &[f64]) -> Result<(), InputError> {
+    for (i, x) in v.iter().enumerate() {
+        validate::finite(&format!("{path}[{i}]"), *x)?;
+    }
+    Ok(())
+}
+
+fn non_negative_all(path: &str, v: &[f64]) -> Result<(), InputError> {
+    for (i, x) in v.iter().enumerate() {
+        validate::non_negative(&format!("{path}[{i}]"), *x)?;
+    }
+    Ok(())
+}
+
+fn diag<const N: usize>(std: &[f64; N]) -> SMatrix<f64, N, N> {
+    SMatrix::from_diagonal(&SVector::from_iterator(std.iter().map(|s| s * s)))
+}
+
+/// A covariance from exactly one of `std` (diagonal) and `cov` (row-major), checked
+/// symmetric positive semi-definite.
+fn covariance<const N: usize>(
+    path: &str,
+    std: &Option<[f64; N]>,
+    cov: &Option<Vec<f64>>,
+) -> Result<SMatrix<f64, N, N>, InputError> {
+    let m = match (std, cov) {
+        (Some(s), None) => {
+            non_negative_all(&format!("{path}.std"), s)?;
+            diag(s)
+        }
+        (None, Some(c)) => {
+            if c.len() != N * N {
+                return Err(InputError::Invalid {
+                    field: format!("{path}.cov"),
+                    value: format!("{} numbers", c.len()),
+                    reason: format!("needs {} (row-major {N}×{N})", N * N),
+                });
+            }
+            finite_all(&format!("{path}.cov"), c)?;
+            SMatrix::from_row_slice(c)
+        }
+        (Some(_), Some(_)) => {
+            return Err(InputError::Invalid {
+                field: format!("{path}.cov"),
+                value: "both std and cov".into(),
+                reason: "give one of std and cov".into(),
+            });
+        }
+        (None, None) => {
+            return Err(InputError::Invalid {
+                field: format!("{path}.std"),
+                value: "missing".into(),
+                reason: "give std or cov".into(),
+            });
+        }
+    };
+    validate::psd(&format!("{path}.cov"), &m)?;
+    Ok(m)
+}
+
+impl PlanningSpec {
+    /// Checks every key by building everything once.
+    pub fn validate(&self, path: &str) -> Result<(), InputError> {
+        self.problem(path)?;
+        self.beliefs(path)?;
+        self.settings(path)?;
+        Ok(())
+    }
+
+    /// The planning problem.
+    pub fn problem(&self, path: &str) -> Result<Problem, InputError> {
+        let p = |k: &str| format!("{path}.{k}");
+        validate::positive(&p("dt"), self.dt)?;
+        if self.horizon == 0 || self.horizon > MAX_HORIZON {
+            return Err(validate::out_of_range(
+                &p("horizon"),
+                self.horizon as f64,
+                &format!("an integer in [1, {MAX_HORIZON}]"),
+            ));
+        }
+        let r = &self.robot;
+        finite_all(&p("robot.mean"), &r.mean)?;
+        non_negative_all(&p("robot.process_std"), &r.process_std)?;
+        for (i, s) in r.measurement_std.iter().enumerate() {
+            validate::positive(&format!("{}[{i}]", p("robot.measurement_std")), *s)?;
+        }
+        for (i, s) in r.tau_max.iter().enumerate() {
+            validate::positive(&format!("{}[{i}]", p("robot.tau_max")), *s)?;
+        }
+        if r.substeps == 0 {
+            return Err(validate::out_of_range(&p("robot.substeps"), 0.0, ">= 1"));
+        }
+        let w = diag(&r.process_std) * (self.dt / params::DT_REF);
+        let model = CoupledModel::new(VehicleParams::table_iv(), self.dt, r.substeps)
+            .and_then(|m| m.with_tau_max(Vector3::from(r.tau_max)))
+            .and_then(|m| m.with_process_noise(w))
+            .map_err(|e| InputError::Invalid {
+                field: p("robot"),
+                value: String::new(),
+                reason: e.to_string(),
+            })?;
+        let mut divers = Vec::with_capacity(self.divers.len());
+        for (k, d) in self.divers.iter().enumerate() {
+            divers.push(self.diver_model(&format!("{path}.divers[{k}]"), d)?);
+        }
+        for (i, q) in self.cost.q.iter().chain(&self.cost.q_terminal).enumerate() {
+            let key = if i < 2 { "cost.q" } else { "cost.q_terminal" };
+            validate::non_negative(&format!("{}[{}]", p(key), i % 2), *q)?;
+        }
+        for (i, v) in self.cost.r.iter().enumerate() {
+            validate::positive(&format!("{}[{i}]", p("cost.r")), *v)?;
+        }
+        let mut linear = Vec::new();
+        if let Some(w) = &self.walls {
+            for (k, v) in [
+                ("x_min", w.x_min),
+                ("x_max", w.x_max),
+                ("y_min", w.y_min),
+                ("y_max", w.y_max),
+            ] {
+                validate::finite(&p(&format!("walls.{k}")), v)?;
+            }
+            if w.x_min >= w.x_max {
+                return Err(validate::out_of_range(
+                    &p("walls.x_max"),
+                    w.x_max,
+                    "> walls.x_min",
+                ));
+            }
+            if w.y_min >= w.y_max {
+                return Err(validate::out_of_range(
+                    &p("walls.y_max"),
+                    w.y_max,
+                    "> walls.y_min",
+                ));
+            }
+            linear.extend(HalfPlane::tank((w.x_min, w.x_max), (w.y_min, w.y_max)));
+        }
+        for (k, h) in self.linear.iter().enumerate() {
+            finite_all(&p(&format!("linear[{k}].alpha")), &h.alpha)?;
+            validate::finite(&p(&format!("linear[{k}].chi")), h.chi)?;
+            linear.push(HalfPlane {
+                alpha: Vector6::from(h.alpha),
+                chi: h.chi,
+            });
+        }
+        let problem = Problem {
+            model,
+            v: diag(&r.measurement_std),
+            divers,
+            horizon: self.horizon,
+            mode: self.mode.into(),
+            cost: Cost {
+                q: Matrix2::from_diagonal(&Vector2::from(self.cost.q)),
+                q_terminal: Matrix2::from_diagonal(&Vector2::from(self.cost.q_terminal)),
+                r: Matrix3::from_diagonal(&Vector3::from(self.cost.r)),
+            },
+            goal: GoalSpec {
+                diver: self.goal.diver,
+                right: self.goal.right,
+                ahead: self.goal.ahead,
+            },
+            linear,
+            beta: self.beta,
+            collision: CollisionSpec {
+                delta: self.delta,
+                robot_radius: self.robot_radius,
+                diver_radius: self.diver_radius,
+                kappa: self.kappa.into(),
+            },
+        };
+        // The problem's own validation names its fields without the section prefix.
+        problem.validate().map_err(|e| prefix(path, e))?;
+        Ok(problem)
+    }
+
+    fn diver_model(&self, path: &str, d: &PlanningDiverSpec) -> Result<Diver, InputError> {
+        non_negative_all(&format!("{path}.process_std"), &d.process_std)?;
+        for (i, s) in d.measurement_std.iter().enumerate() {
+            validate::positive(&format!("{path}.measurement_std[{i}]"), *s)?;
+        }
+        let noise = DiverNoise {
+            w_d: diag(&d.process_std),
+            v_d: diag(&d.measurement_std),
+        };
+        let wrap = |e: thaus_diver::DiverError| InputError::Invalid {
+            field: path.to_owned(),
+            value: String::new(),
+            reason: e.to_string(),
+        };
+        Ok(match d.kind {
+            PlanningDiverKind::ConstantVelocity => {
+                if d.goal.is_some() {
+                    return Err(InputError::Invalid {
+                        field: format!("{path}.goal"),
+                        value: format!("{:?}", d.goal),
+                        reason: "only goal_directed divers have a goal".into(),
+                    });
+                }
+                Diver::ConstantVelocity(ConstantVelocity::new(self.dt, &noise).map_err(wrap)?)
+            }
+            PlanningDiverKind::Stationary => Diver::Stationary(
+                Stationary::new(self.dt, thaus_diver::default_position_jitter(), noise.v_d)
+                    .map_err(wrap)?,
+            ),
+            PlanningDiverKind::GoalDirected => {
+                let Some(g) = d.goal else {
+                    return Err(InputError::Invalid {
+                        field: format!("{path}.goal"),
+                        value: "missing".into(),
+                        reason: "a goal_directed diver needs a goal [x, y]".into(),
+                    });
+                };
+                finite_all(&format!("{path}.goal"), &g)?;
+                let params = GoalParams::toward(Vector2::from(g));
+                Diver::GoalDirected(GoalDirected::new(self.dt, &params, &noise).map_err(wrap)?)
+            }
+        })
+    }
+
+    /// The initial beliefs of the robot and of every diver.
+    pub fn beliefs(&self, path: &str) -> Result<(Gaussian<6>, Vec<DiverBelief>), InputError> {
+        let r = &self.robot;
+        let robot_cov: Matrix6<f64> = covariance(&format!("{path}.robot"), &r.std, &r.cov)?;
+        let robot = Gaussian::new(&format!("{path}.robot"), Vector6::from(r.mean), robot_cov)?;
+        let mut divers = Vec::with_capacity(self.divers.len());
+        for (k, d) in self.divers.iter().enumerate() {
+            let dp = format!("{path}.divers[{k}]");
+            let cov: Matrix4<f64> = covariance(&dp, &d.std, &d.cov)?;
+            let belief = Gaussian::new(&dp, Vector4::from(d.mean), cov)?;
+            validate::finite(&format!("{dp}.heading"), d.heading)?;
+            divers.push(DiverBelief {
+                belief,
+                heading: thaus_core::angle::wrap(d.heading),
+            });
+        }
+        Ok((robot, divers))
+    }
+
+    /// The SCP settings.
+    pub fn settings(&self, path: &str) -> Result<ScpSettings, InputError> {
+        let d = ScpSettings::default();
+        let s = &self.solver;
+        let settings = ScpSettings {
+            max_iterations: s.max_iterations.unwrap_or(d.max_iterations),
+            time_budget: match s.time_budget_ms {
+                Some(ms) => {
+                    validate::positive(&format!("{path}.solver.time_budget_ms"), ms)?;
+                    Some(std::time::Duration::from_secs_f64(ms / 1e3))
+                }
+                None => None,
+            },
+            trust_initial: s.trust_initial.unwrap_or(d.trust_initial),
+            reduction_tolerance: s.reduction_tolerance.unwrap_or(d.reduction_tolerance),
+            step_tolerance: s.step_tolerance.unwrap_or(d.step_tolerance),
+            violation_tolerance: s.violation_tolerance.unwrap_or(d.violation_tolerance),
+            ..d
+        };
+        settings
+            .validate()
+            .map_err(|e| prefix(&format!("{path}.solver"), rename_scp(e)))?;
+        Ok(settings)
+    }
+}
+
+/// `scp.x` → `x`, for messages under `planning.solver`.
+fn rename_scp(e: InputError) -> InputError {
+    map_field(e, |f| f.strip_prefix("scp.").unwrap_or(f).to_owned())
+}
+
+/// Prefixes the field of an error with the section path.
+fn prefix(path: &str, e: InputError) -> InputError {
+    map_field(e, |f| format!("{path}.{f}"))
+}
+
+fn map_field(e: InputError, f: impl Fn(&str) -> String) -> InputError {
+    match e {
+        InputError::NotFinite { field, value } => InputError::NotFinite {
+            field: f(&field),
+            value,
+        },
+        InputError::OutOfRange {
+            field,
+            value,
+            expected,
+        } => InputError::OutOfRange {
+            field: f(&field),
+            value,
+            expected,
+        },
+        InputError::NotSymmetric {
+            field,
+            row,
+            col,
+            a,
+            b,
+        } => InputError::NotSymmetric {
+            field: f(&field),
+            row,
+            col,
+            a,
+            b,
+        },
+        InputError::NotPositive {
+            field,
+            kind,
+            min_eigenvalue,
+        } => InputError::NotPositive {
+            field: f(&field),
+            kind,
+            min_eigenvalue,
+        },
+        InputError::Invalid {
+            field,
+            value,
+            reason,
+        } => InputError::Invalid {
+            field: f(&field),
+            value,
+            reason,
+        },
+        other => other,
+    }
+}

@@ -1,0 +1,87 @@
+//! Benchmark B1 (spec §5) in criterion: S5 receding-horizon solves across horizons, cold
+//! (zero initial plan) and warm (the previous step's plan shifted, at the beliefs it
+//! predicted for stage 1). Inputs come from `data/scenarios/s5_rendezvous.toml`, the file
+//! the tests and `cargo xtask bench` read.
+
+use std::hint::black_box;
+use std::time::Duration;
+
+use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
+use nalgebra::Vector3;
+use thaus::core::Gaussian;
+use thaus::rhc::{DiverBelief, Mode, Planner};
+
+fn b1(c: &mut Criterion) {
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../data/scenarios/s5_rendezvous.toml"
+    );
+    let scenario = thaus::scenario::load(path).expect("S5 loads");
+    let spec = scenario.planning.as_ref().expect("S5 has [planning]");
+    let (robot0, divers0) = spec.beliefs("planning").expect("S5 beliefs");
+    let settings = spec.settings("planning").expect("S5 settings");
+    let mut group = c.benchmark_group("b1");
+    group
+        .sample_size(10)
+        .measurement_time(Duration::from_secs(3));
+    let cases = [
+        ("pcl", Mode::PartiallyClosedLoop, 10),
+        ("pcl", Mode::PartiallyClosedLoop, 20),
+        ("pcl", Mode::PartiallyClosedLoop, 40),
+        ("pcl", Mode::PartiallyClosedLoop, 80),
+        ("pcl", Mode::PartiallyClosedLoop, 160),
+        ("ol", Mode::OpenLoop, 10),
+        ("ol", Mode::OpenLoop, 20),
+    ];
+    for (name, mode, m) in cases {
+        let mut problem = spec.problem("planning").expect("S5 problem");
+        problem.mode = mode;
+        problem.horizon = m;
+        let mut planner = Planner::new(problem, settings).expect("planner");
+        let zeros = vec![Vector3::zeros(); m];
+        let first = planner
+            .solve_from(&robot0, &divers0, &zeros)
+            .expect("cold solve")
+            .clone();
+        let robot1 = Gaussian {
+            mean: first.means[1],
+            cov: first.covariances[1],
+        };
+        let divers1: Vec<DiverBelief> = divers0
+            .iter()
+            .enumerate()
+            .map(|(d, b)| DiverBelief {
+                belief: Gaussian {
+                    mean: first.diver_means[d][1],
+                    cov: first.diver_covariances[d][1],
+                },
+                heading: b.heading,
+            })
+            .collect();
+        let mut shifted = first.controls.clone();
+        shifted.rotate_left(1);
+        shifted[m - 1] = shifted[m - 2];
+        group.bench_function(BenchmarkId::new(format!("{name}_cold"), m), |b| {
+            b.iter(|| {
+                black_box(
+                    planner
+                        .solve_from(&robot0, &divers0, &zeros)
+                        .map(|p| p.cost),
+                )
+            })
+        });
+        group.bench_function(BenchmarkId::new(format!("{name}_warm"), m), |b| {
+            b.iter(|| {
+                black_box(
+                    planner
+                        .solve_from(&robot1, &divers1, &shifted)
+                        .map(|p| p.cost),
+                )
+            })
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(benches, b1);
+criterion_main!(benches);

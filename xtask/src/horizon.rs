@@ -1,0 +1,161 @@
+//! Benchmark B1 (spec §5): receding-horizon solve times for S5 across horizons.
+//!
+//! PCL for m ∈ {10, 20, 40, 80, 160} and OL for m ∈ {10, 20}, each cold (zero initial
+//! plan, from the S5 beliefs) and warm (from the previous receding-horizon step's plan
+//! shifted by one stage, at the beliefs that step predicted for stage 1). The diver keeps
+//! swimming and the walls are S5's. Every case is solved `REPS` times in this process;
+//! the wall time of each solve gives the median and the 90th percentile.
+
+use std::time::Instant;
+
+use anyhow::{Context, Result};
+use serde_json::{Value, json};
+use thaus::core::Gaussian;
+use thaus::rhc::{DiverBelief, Mode, Planner};
+
+/// Solves per case.
+const REPS: usize = 25;
+
+/// One measured case.
+pub struct Case {
+    pub mode: &'static str,
+    pub m: usize,
+    pub start: &'static str,
+    pub median_us: f64,
+    pub p90_us: f64,
+    pub iterations: usize,
+    pub status: String,
+}
+
+fn percentile(sorted: &[f64], q: f64) -> f64 {
+    let k = ((sorted.len() - 1) as f64 * q).round() as usize;
+    sorted[k]
+}
+
+/// Runs every B1 case and returns them.
+pub fn run_cases(progress: &dyn Fn(&str)) -> Result<Vec<Case>> {
+    let path = crate::root().join("data/scenarios/s5_rendezvous.toml");
+    let scenario = thaus::scenario::load(&path)?;
+    let spec = scenario
+        .planning
+        .as_ref()
+        .context("S5 has no [planning] section")?;
+    let (robot0, divers0) = spec.beliefs("planning")?;
+    let settings = spec.settings("planning")?;
+    let cases: &[(&'static str, Mode, usize)] = &[
+        ("pcl", Mode::PartiallyClosedLoop, 10),
+        ("pcl", Mode::PartiallyClosedLoop, 20),
+        ("pcl", Mode::PartiallyClosedLoop, 40),
+        ("pcl", Mode::PartiallyClosedLoop, 80),
+        ("pcl", Mode::PartiallyClosedLoop, 160),
+        ("ol", Mode::OpenLoop, 10),
+        ("ol", Mode::OpenLoop, 20),
+    ];
+    let mut out = Vec::new();
+    for &(name, mode, m) in cases {
+        progress(&format!("B1 {name} m={m}"));
+        let mut problem = spec.problem("planning")?;
+        problem.mode = mode;
+        problem.horizon = m;
+        let mut planner = Planner::new(problem, settings)?;
+        let zeros = vec![nalgebra::Vector3::zeros(); m];
+        // The first receding-horizon step, cold; its plan gives the warm case.
+        let first = planner.solve_from(&robot0, &divers0, &zeros)?.clone();
+        let robot1 = Gaussian {
+            mean: first.means[1],
+            cov: first.covariances[1],
+        };
+        let divers1: Vec<DiverBelief> = divers0
+            .iter()
+            .enumerate()
+            .map(|(d, b)| DiverBelief {
+                belief: Gaussian {
+                    mean: first.diver_means[d][1],
+                    cov: first.diver_covariances[d][1],
+                },
+                heading: b.heading,
+            })
+            .collect();
+        let mut shifted = first.controls.clone();
+        shifted.rotate_left(1);
+        shifted[m - 1] = shifted[m - 2];
+        for (start, robot, divers, initial) in [
+            ("cold", &robot0, &divers0, &zeros),
+            ("warm", &robot1, &divers1, &shifted),
+        ] {
+            let mut times = Vec::with_capacity(REPS);
+            let mut iterations = 0;
+            let mut status = String::new();
+            for _ in 0..REPS {
+                let t = Instant::now();
+                let plan = planner.solve_from(robot, divers, initial)?;
+                times.push(t.elapsed().as_secs_f64() * 1e6);
+                iterations = plan.iterations;
+                status = format!("{:?}", plan.status);
+            }
+            times.sort_by(f64::total_cmp);
+            out.push(Case {
+                mode: name,
+                m,
+                start,
+                median_us: percentile(&times, 0.5),
+                p90_us: percentile(&times, 0.9),
+                iterations,
+                status,
+            });
+        }
+    }
+    Ok(out)
+}
+
+/// Writes `target/bench/horizon.json` and prints a table with the targets.
+pub fn write(cases: &[Case]) -> Result<Value> {
+    let entries: Vec<Value> = cases
+        .iter()
+        .map(|c| {
+            json!({
+                "mode": c.mode, "m": c.m, "start": c.start,
+                "median_us": c.median_us, "p90_us": c.p90_us,
+                "iterations": c.iterations, "status": c.status,
+            })
+        })
+        .collect();
+    let find = |mode: &str, m: usize, start: &str| {
+        cases
+            .iter()
+            .find(|c| c.mode == mode && c.m == m && c.start == start)
+            .map(|c| c.median_us)
+    };
+    let growth = match (find("pcl", 20, "warm"), find("pcl", 160, "warm")) {
+        (Some(a), Some(b)) => (b / a).powf(1.0 / 3.0),
+        _ => f64::NAN,
+    };
+    let summary = json!({
+        "benchmark": "B1",
+        "reps_per_case": REPS,
+        "cases": entries,
+        "targets": {
+            "warm_pcl_m20_median_us": { "measured": find("pcl", 20, "warm"), "target": 1000.0 },
+            "cold_pcl_m20_median_us": { "measured": find("pcl", 20, "cold"), "target": 5000.0 },
+            "warm_growth_per_doubling_20_to_160": { "measured": growth, "target": 2.3 },
+        },
+    });
+    let dir = crate::root().join("target/bench");
+    std::fs::create_dir_all(&dir)?;
+    std::fs::write(
+        dir.join("horizon.json"),
+        serde_json::to_string_pretty(&summary)?,
+    )?;
+    println!(
+        "{:<5} {:>4} {:<5} {:>12} {:>12} {:>5}  status",
+        "mode", "m", "start", "median µs", "p90 µs", "iter"
+    );
+    for c in cases {
+        println!(
+            "{:<5} {:>4} {:<5} {:>12.0} {:>12.0} {:>5}  {}",
+            c.mode, c.m, c.start, c.median_us, c.p90_us, c.iterations, c.status
+        );
+    }
+    println!("warm growth per doubling (m = 20 → 160): {growth:.2}");
+    Ok(summary)
+}

@@ -1,0 +1,250 @@
+//! Paper Sec. V: S5 solved by OLRHC and PCLRHC (Figs. 14 and 15), with both κ sources,
+//! and the exact collision probability of every planned stage.
+
+use anyhow::{Context, Result};
+use thaus::chance::collision_probability;
+use thaus::rhc::{KappaSource, Mode, Plan, PlanStatus, Planner};
+
+use super::Repro;
+use crate::plot::{Chart, Series, circle, ellipse};
+
+/// Belief ellipses are drawn at this many standard deviations.
+const ELLIPSE_SIGMAS: f64 = 2.0;
+
+struct Row {
+    mode: Mode,
+    kappa: KappaSource,
+    plan: Plan,
+    delta: f64,
+    probability: Vec<f64>,
+    min_separation: f64,
+    goal_distance: f64,
+}
+
+fn mode_name(m: Mode) -> &'static str {
+    match m {
+        Mode::OpenLoop => "OL",
+        Mode::PartiallyClosedLoop => "PCL",
+    }
+}
+
+fn kappa_name(k: KappaSource) -> &'static str {
+    match k {
+        KappaSource::Table => "table",
+        KappaSource::SmallObject => "small-object",
+    }
+}
+
+pub fn run(r: &mut Repro) -> Result<()> {
+    let scenario = thaus::scenario::load(r.scenario("s5_rendezvous.toml"))?;
+    let spec = scenario.planning.as_ref().context("S5 has no [planning]")?;
+    let (robot, divers) = spec.beliefs("planning")?;
+    let settings = spec.settings("planning")?;
+    let mut rows = Vec::new();
+    for mode in [Mode::OpenLoop, Mode::PartiallyClosedLoop] {
+        for kappa in [KappaSource::Table, KappaSource::SmallObject] {
+            r.progress(&format!("S5 {} / {}", mode_name(mode), kappa_name(kappa)));
+            let mut problem = spec.problem("planning")?;
+            problem.mode = mode;
+            problem.collision.kappa = kappa;
+            let radius = problem.combined_radius();
+            let delta = problem.collision.delta;
+            let mut planner = Planner::new(problem, settings)?;
+            let plan = planner.step(&robot, &divers)?.clone();
+            let m = plan.controls.len();
+            let mut probability = Vec::with_capacity(m);
+            let mut min_separation = f64::INFINITY;
+            for i in 1..=m {
+                let sc = plan.covariances[i].fixed_view::<2, 2>(0, 0).into_owned()
+                    + plan.diver_covariances[0][i].fixed_view::<2, 2>(0, 0);
+                let off = nalgebra::Vector2::new(
+                    plan.means[i][0] - plan.diver_means[0][i][0],
+                    plan.means[i][1] - plan.diver_means[0][i][1],
+                );
+                probability.push(collision_probability(&off, radius, &sc)?);
+                min_separation = min_separation.min(off.norm());
+            }
+            let goal_distance = ((plan.means[m][0] - plan.goals[m][0]).powi(2)
+                + (plan.means[m][1] - plan.goals[m][1]).powi(2))
+            .sqrt();
+            rows.push(Row {
+                mode,
+                kappa,
+                plan,
+                delta,
+                probability,
+                min_separation,
+                goal_distance,
+            });
+        }
+    }
+    for (stem, mode, title) in [
+        (
+            "fig14_olrhc",
+            Mode::OpenLoop,
+            "Fig. 14 analogue: OLRHC plan for S5 (table κ)",
+        ),
+        (
+            "fig15_pclrhc",
+            Mode::PartiallyClosedLoop,
+            "Fig. 15 analogue: PCLRHC plan for S5 (table κ)",
+        ),
+    ] {
+        let row = rows
+            .iter()
+            .find(|x| x.mode == mode && x.kappa == KappaSource::Table)
+            .context("case computed above")?;
+        r.figure(stem, &figure(title, &row.plan))?;
+    }
+    r.section(report(&rows));
+    Ok(())
+}
+
+/// Plan view, as the other figures: east (y) to the right, north (x) up.
+fn figure(title: &str, plan: &Plan) -> Chart {
+    let m = plan.controls.len();
+    let swap = |v: Vec<(f64, f64)>| v.into_iter().map(|(x, y)| (y, x)).collect::<Vec<_>>();
+    let mut series = vec![
+        Series::line(
+            "robot plan (means)",
+            0,
+            plan.means.iter().map(|x| (x[1], x[0])).collect(),
+        ),
+        Series::line(
+            "diver prediction (means)",
+            1,
+            plan.diver_means[0].iter().map(|x| (x[1], x[0])).collect(),
+        ),
+        Series::points("goal", 2, plan.goals.iter().map(|g| (g[1], g[0])).collect()),
+    ];
+    for i in (0..=m).step_by(4.max(m / 5)) {
+        let rc = plan.covariances[i];
+        let dc = plan.diver_covariances[0][i];
+        let label = |s: &str| if i == 0 { s.to_owned() } else { String::new() };
+        series.push(Series::dashed(
+            &label(&format!("robot belief ({ELLIPSE_SIGMAS}σ)")),
+            0,
+            swap(ellipse(
+                (plan.means[i][0], plan.means[i][1]),
+                [[rc[(0, 0)], rc[(0, 1)]], [rc[(1, 0)], rc[(1, 1)]]],
+                ELLIPSE_SIGMAS,
+                72,
+            )),
+        ));
+        series.push(Series::dashed(
+            &label(&format!("diver belief ({ELLIPSE_SIGMAS}σ)")),
+            1,
+            swap(ellipse(
+                (plan.diver_means[0][i][0], plan.diver_means[0][i][1]),
+                [[dc[(0, 0)], dc[(0, 1)]], [dc[(1, 0)], dc[(1, 1)]]],
+                ELLIPSE_SIGMAS,
+                72,
+            )),
+        ));
+    }
+    let last = &plan.means[m];
+    let diver = &plan.diver_means[0][m];
+    series.push(Series::line(
+        "robot 0.5 m circle (stage m)",
+        6,
+        swap(circle((last[0], last[1]), 0.5, 72)),
+    ));
+    series.push(Series::line(
+        "diver 0.5 m circle (stage m)",
+        3,
+        swap(circle((diver[0], diver[1]), 0.5, 72)),
+    ));
+    Chart {
+        title: title.to_owned(),
+        x_label: "east y (m)".into(),
+        y_label: "north x (m)".into(),
+        series,
+        x_range: Some((-4.0, 4.0)),
+        y_range: Some((-2.0, 8.0)),
+        equal_aspect: true,
+        ..Chart::default()
+    }
+}
+
+fn status(plan: &Plan) -> String {
+    match plan.status {
+        PlanStatus::Converged => "converged".into(),
+        PlanStatus::BudgetExceeded => "budget exceeded (best feasible)".into(),
+        PlanStatus::Infeasible => format!(
+            "**infeasible**, fallback {:?}",
+            plan.fallback.unwrap_or(thaus::rhc::Fallback::LastIterate)
+        ),
+    }
+}
+
+fn report(rows: &[Row]) -> String {
+    let mut md = String::from("## S5: OLRHC vs PCLRHC (Figs. 14–15)\n\n");
+    md.push_str(
+        "Paper: OL is pushed away from the goal by the growth of uncertainty; PCL reaches \
+         close to the goal. One horizon solve of `data/scenarios/s5_rendezvous.toml` \
+         (m = 20, dt = 0.25 s) per row; `exact max P` is the largest exact collision \
+         probability over stages 1..m (from `thaus-chance`), against δ = 0.01.\n\n",
+    );
+    md.push_str("| mode | κ | status | iterations | cost | final distance to goal (m) | min predicted separation (m) | exact max P | max violation |\n|---|---|---|---|---|---|---|---|---|\n");
+    for row in rows {
+        let maxp = row.probability.iter().copied().fold(0.0f64, f64::max);
+        md.push_str(&format!(
+            "| {} | {} | {} | {} | {:.3} | {:.3} | {:.3} | {:.3e}{} | {:.3e} |\n",
+            mode_name(row.mode),
+            kappa_name(row.kappa),
+            status(&row.plan),
+            row.plan.iterations,
+            row.plan.cost,
+            row.goal_distance,
+            row.min_separation,
+            maxp,
+            if maxp <= row.delta {
+                " ≤ δ"
+            } else {
+                " > δ"
+            },
+            row.plan.max_violation,
+        ));
+    }
+    md.push_str("\nExact collision probability at every stage:\n\n| stage |");
+    for row in rows {
+        md.push_str(&format!(
+            " {} / {} |",
+            mode_name(row.mode),
+            kappa_name(row.kappa)
+        ));
+    }
+    md.push_str("\n|---|");
+    for _ in rows {
+        md.push_str("---|");
+    }
+    md.push('\n');
+    let m = rows.first().map_or(0, |r| r.probability.len());
+    for i in 0..m {
+        md.push_str(&format!("| {} |", i + 1));
+        for row in rows {
+            md.push_str(&format!(" {:.2e} |", row.probability[i]));
+        }
+        md.push('\n');
+    }
+    let pcl_table = rows
+        .iter()
+        .find(|r| r.mode == Mode::PartiallyClosedLoop && r.kappa == KappaSource::Table);
+    if let Some(row) = pcl_table {
+        let ok = row.plan.status != PlanStatus::Infeasible
+            && row.probability.iter().all(|p| *p <= row.delta);
+        md.push_str(&format!(
+            "\nPCL with the table κ: exact P ≤ δ at every stage: **{}**.\n",
+            if ok { "yes" } else { "NO" }
+        ));
+    }
+    md.push_str(
+        "\nOL is infeasible under the spec's parameters: by the last stages the open-loop \
+         covariances (σ ≈ 1.1 m in x and 1.4 m in y for the robot) leave, between the \
+         y-walls tightened by Φ⁻¹(0.99)·σ, no position whose Mahalanobis distance from the \
+         diver reaches √κ. The planner reports it as infeasible and returns its least \
+         violating plan — the one drawn in Fig. 14 — which, as in the paper, stays away \
+         from the goal.\n",
+    );
+    md
+}
