@@ -18,6 +18,7 @@ const REPS: usize = 25;
 
 /// One measured case.
 pub struct Case {
+    pub formulation: &'static str,
     pub mode: &'static str,
     pub m: usize,
     pub start: &'static str,
@@ -42,22 +43,38 @@ pub fn run_cases(progress: &dyn Fn(&str)) -> Result<Vec<Case>> {
         .context("S5 has no [planning] section")?;
     let (robot0, divers0) = spec.beliefs("planning")?;
     let settings = spec.settings("planning")?;
-    let cases: &[(&'static str, Mode, usize)] = &[
-        ("pcl", Mode::PartiallyClosedLoop, 10),
-        ("pcl", Mode::PartiallyClosedLoop, 20),
-        ("pcl", Mode::PartiallyClosedLoop, 40),
-        ("pcl", Mode::PartiallyClosedLoop, 80),
-        ("pcl", Mode::PartiallyClosedLoop, 160),
-        ("ol", Mode::OpenLoop, 10),
-        ("ol", Mode::OpenLoop, 20),
+    use thaus::rhc::Formulation::{Banded, Condensed};
+    // B1 proper (banded, the default), then the condensed layout on the short horizons
+    // where it could compete, for the comparison the planner's docs quote.
+    let cases: &[(&'static str, Mode, usize, thaus::rhc::Formulation)] = &[
+        ("pcl", Mode::PartiallyClosedLoop, 10, Banded),
+        ("pcl", Mode::PartiallyClosedLoop, 20, Banded),
+        ("pcl", Mode::PartiallyClosedLoop, 40, Banded),
+        ("pcl", Mode::PartiallyClosedLoop, 80, Banded),
+        ("pcl", Mode::PartiallyClosedLoop, 160, Banded),
+        ("ol", Mode::OpenLoop, 10, Banded),
+        ("ol", Mode::OpenLoop, 20, Banded),
+        ("pcl", Mode::PartiallyClosedLoop, 10, Condensed),
+        ("pcl", Mode::PartiallyClosedLoop, 20, Condensed),
+        ("pcl", Mode::PartiallyClosedLoop, 40, Condensed),
     ];
     let mut out = Vec::new();
-    for &(name, mode, m) in cases {
-        progress(&format!("B1 {name} m={m}"));
+    for &(name, mode, m, formulation) in cases {
+        let fname = match formulation {
+            Banded => "banded",
+            Condensed => "condensed",
+        };
+        progress(&format!("B1 {name} m={m} {fname}"));
         let mut problem = spec.problem("planning")?;
         problem.mode = mode;
         problem.horizon = m;
-        let mut planner = Planner::new(problem, settings)?;
+        let mut planner = Planner::new(
+            problem,
+            thaus::rhc::ScpSettings {
+                formulation,
+                ..settings
+            },
+        )?;
         let zeros = vec![nalgebra::Vector3::zeros(); m];
         // The first receding-horizon step, cold; its plan gives the warm case.
         let first = planner.solve_from(&robot0, &divers0, &zeros)?.clone();
@@ -95,6 +112,7 @@ pub fn run_cases(progress: &dyn Fn(&str)) -> Result<Vec<Case>> {
             }
             times.sort_by(f64::total_cmp);
             out.push(Case {
+                formulation: fname,
                 mode: name,
                 m,
                 start,
@@ -114,7 +132,7 @@ pub fn write(cases: &[Case]) -> Result<Value> {
         .iter()
         .map(|c| {
             json!({
-                "mode": c.mode, "m": c.m, "start": c.start,
+                "formulation": c.formulation, "mode": c.mode, "m": c.m, "start": c.start,
                 "median_us": c.median_us, "p90_us": c.p90_us,
                 "iterations": c.iterations, "status": c.status,
             })

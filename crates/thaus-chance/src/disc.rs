@@ -5,8 +5,8 @@
 //! one-dimensional integral in the eigenframe of Σ_C. See the crate documentation for
 //! the derivation and the error bound.
 
+use crate::erf::erfc;
 use nalgebra::{Matrix2, Vector2};
-use statrs::function::erf::erfc;
 use statrs::function::gamma::{gamma_lr, ln_gamma};
 
 use crate::{ChanceError, check_cov, check_radius};
@@ -183,11 +183,11 @@ pub fn probability_isotropic(dist: f64, r: f64, sigma: f64) -> f64 {
 
 /// The quadrature behind [`probability_eigenframe`], with its diagnostics.
 ///
-/// With x₂ = R sin θ along the minor axis,
-/// P = ∫ (R cos θ / s₂) φ((R sin θ − m₂)/s₂) · G(R cos θ) dθ,
-/// G(c) = Φ((c − m₁)/s₁) − Φ((−c − m₁)/s₁), over the window of θ where the Gaussian factor
-/// and G are not below Φ(−7); break points at m₂ ± 2s₂; x₂ itself as the variable where
-/// |x₂| ≤ 0.9R on the whole window.
+/// With x₂ = R·t(3 − t²)/2 along the minor axis (chord c(t) = R(1 − t²)√(4 − t²)/2),
+/// P = ∫ (3R(1 − t²)/2s₂) φ((x₂(t) − m₂)/s₂) · G(c(t)) dt,
+/// G(c) = Φ((c − m₁)/s₁) − Φ((−c − m₁)/s₁), over the window where the Gaussian factor
+/// and G are not below Φ(−7); break points at m₂ ± 2s₂ and m₂ ± 4.5s₂; x₂ itself as the
+/// variable where |x₂| ≤ 0.9R on the whole window, else x₂ = R·t(3 − t²)/2.
 pub(crate) fn probability_quadrature(
     m1: f64,
     m2: f64,
@@ -212,7 +212,7 @@ pub(crate) fn probability_quadrature_tol(
         error: 0.0,
         evaluations: 0,
     };
-    // G is below Φ(−L) unless R cos θ ≥ m₁ − L s₁, i.e. |x₂| ≤ c.
+    // G is below Φ(−L) unless the chord √(R² − x₂²) ≥ m₁ − L s₁, i.e. |x₂| ≤ c.
     let t = m1 - l * s1;
     let c = if t <= 0.0 {
         r
@@ -228,13 +228,32 @@ pub(crate) fn probability_quadrature_tol(
     }
     // Break points: the window ends and m₂ ± 2s₂, so each starting panel holds a
     // well-resolved piece of the Gaussian factor.
-    let mut pts = [lo, m2 - 2.0 * s2, m2 + 2.0 * s2, hi];
-    for p in &mut pts[1..3] {
+    let mut pts = [
+        lo,
+        m2 - 4.5 * s2,
+        m2 - 2.0 * s2,
+        m2 + 2.0 * s2,
+        m2 + 4.5 * s2,
+        hi,
+    ];
+    for p in &mut pts[1..5] {
         *p = p.clamp(lo, hi);
     }
     let inv_s2 = 1.0 / s2;
     let k1 = std::f64::consts::FRAC_1_SQRT_2 / s1;
-    let g = |half: f64| 0.5 * (erfc((m1 - half) * k1) - erfc((m1 + half) * k1));
+    // G(c) = ½[erfc((m₁ − c)k₁) − erfc((m₁ + c)k₁)]; the second term is < erfc(6)/2 = 1.1e-17
+    // once (m₁ + c)k₁ ≥ 6 and is then skipped (an absolute error of G ≤ 1.1e-17, so of P
+    // ≤ 1.1e-17, since the Gaussian factor integrates to ≤ 1).
+    // Likewise the first term is within erfc(6) of 2 below −6 and of 0 above 6.
+    let g = |half: f64| {
+        let (a, b) = ((m1 - half) * k1, (m1 + half) * k1);
+        if a >= 6.0 {
+            return 0.0;
+        }
+        let near = if a <= -6.0 { 2.0 } else { erfc(a) };
+        let far = if b >= 6.0 { 0.0 } else { erfc(b) };
+        0.5 * (near - far)
+    };
     let mut q = if lo >= -EDGE * r && hi <= EDGE * r {
         // Away from the disc's edge the integrand is smooth in x₂ itself.
         let f = |x2: f64| {
@@ -243,14 +262,19 @@ pub(crate) fn probability_quadrature_tol(
         };
         crate::quad::integrate(f, &pts, tol)
     } else {
-        // x₂ = R sin θ removes the square-root singularity of the chord at |x₂| = R.
+        // x₂ = R·t(3 − t²)/2 (t ∈ [−1, 1]) removes the square-root singularity of the chord
+        // at |x₂| = R without trigonometry: the chord is R(1 − t²)√(4 − t²)/2 and
+        // dx₂/dt = 3R(1 − t²)/2, both polynomial up to a square root bounded away from 0.
+        // Its inverse is t = 2 sin(asin(x₂/R)/3) (x₂/R = sin 3φ for t = 2 sin φ).
         for p in &mut pts {
-            *p = (*p / r).clamp(-1.0, 1.0).asin();
+            *p = 2.0 * ((*p / r).clamp(-1.0, 1.0).asin() / 3.0).sin();
         }
-        let f = |th: f64| {
-            let (sn, cs) = th.sin_cos();
-            let half = r * cs;
-            half * inv_s2 * norm_pdf((r * sn - m2) * inv_s2) * g(half)
+        let (half_r, jac) = (0.5 * r, 1.5 * r * inv_s2);
+        let f = |t: f64| {
+            let w = 1.0 - t * t;
+            let x2 = half_r * t * (3.0 - t * t);
+            let half = half_r * w * (4.0 - t * t).sqrt();
+            jac * w * norm_pdf((x2 - m2) * inv_s2) * g(half)
         };
         crate::quad::integrate(f, &pts, tol)
     };

@@ -24,19 +24,23 @@
 //!   = 1 − Q₁(‖d‖/σ, R/σ), summed as Σⱼ Pois(j; u)·P(Pois(v) ≥ j + 1), u = ‖d‖²/2σ²,
 //!   v = R²/2σ², from the mode outward until the weights drop below 1e-20
 //!   ([`disc::probability_isotropic`]).
-//! * General: the window |x₂ − m₂| ≤ 7s₂ and the window where G ≥ Φ(−7) (R cos θ ≥ m₁ − 7s₁)
+//! * General: the window |x₂ − m₂| ≤ 7s₂ and the window where G ≥ Φ(−7) (chord √(R² − x₂²) ≥ m₁ − 7s₁)
 //!   are kept; what is dropped is bounded by 3Φ(−7) < 4e-12 (G ≤ 1 and the Gaussian
 //!   factor integrates to ≤ 1). On |x₂| ≤ 0.9R the integrand is analytic in x₂; otherwise
-//!   x₂ = R sin θ removes the √ endpoint singularity (the integrand becomes
-//!   (R cos θ/s₂)·φ(·)·G(R cos θ), analytic in θ). Break points at m₂ ± 2s₂ localise the
-//!   Gaussian factor, then adaptive Gauss–Kronrod G10/K21 bisects the panel with the
-//!   largest |K21 − G10| until the sum of those estimates is ≤ 1e-10 (at most 128 panels,
-//!   stack arrays: no allocation). |K21 − G10| bounds the error of the 10-point Gauss rule;
-//!   the returned 21-point Kronrod value is, for analytic integrands, far more accurate
-//!   (measured: errors below 1e-12 where the estimate was 1e-8). Documented error bound:
-//!   truncation ≤ 4e-12 plus the quadrature estimate ≤ 1e-10; verified against 500
-//!   independent reference values (`data/chance/reference.csv`, polar trapezoidal rule of
-//!   `cargo xtask chance-reference`): largest error 4.2e-11, and against Monte Carlo.
+//!   x₂ = R·t(3 − t²)/2 removes the √ endpoint singularity without trigonometry (chord
+//!   R(1 − t²)√(4 − t²)/2, Jacobian 3R(1 − t²)/2: the integrand is analytic in t).
+//!   Break points at m₂ ± 2s₂ and m₂ ± 4.5s₂ localise the Gaussian factor, then adaptive
+//!   Gauss–Kronrod G10/K21 bisects the panel with the largest |K21 − G10| until the sum of
+//!   those estimates is ≤ 1e-10 (at most 128 panels, stack arrays: no allocation).
+//!   |K21 − G10| estimates the error of the 10-point Gauss rule; the returned 21-point
+//!   Kronrod value is, for analytic integrands, far more accurate (measured: the first
+//!   pass is already exact to rounding where the estimate is 1e-9). G uses the crate's
+//!   own erfc (fdlibm's rational approximations, absolute error < 1e-15, module `erf`),
+//!   and terms of G below erfc(6)/2 = 1.1e-17 are skipped (≤ 2.2e-17 on P). Documented
+//!   error bound: truncation ≤ 4e-12 plus the quadrature estimate ≤ 1e-10 plus < 1e-15 of
+//!   erfc; verified against 500 independent reference values (`data/chance/reference.csv`,
+//!   polar trapezoidal rule with statrs' erfc, `cargo xtask chance-reference`): largest
+//!   error 1.5e-11, and against Monte Carlo.
 //!
 //! # Small-object κ and the half-plane bound — [`small_object_kappa`], [`half_plane_kappa`]
 //! κ_small = −2 ln(δ·√det(2πΣ_C)/(πR²)) approximates the density as constant over the disc;
@@ -109,6 +113,7 @@
 //! ```
 
 pub mod disc;
+mod erf;
 pub mod kappa;
 pub mod linear;
 mod quad;

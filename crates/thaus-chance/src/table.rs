@@ -75,7 +75,7 @@ impl Axis {
     /// The cell holding log₁₀ x = `lx` (clamped to the grid) and the position in it.
     #[inline]
     fn locate(&self, lx: f64) -> (usize, f64) {
-        let f = ((lx - self.start) / self.step).clamp(0.0, (self.count - 1) as f64);
+        let f = ((lx - self.start) * (1.0 / self.step)).clamp(0.0, (self.count - 1) as f64);
         let i = (f as usize).min(self.count - 2);
         (i, f - i as f64)
     }
@@ -524,20 +524,36 @@ impl KappaLookup<'_> {
     /// the caller's promise).
     #[inline]
     pub fn kappa_unchecked(&self, radius: f64, cov: &Matrix2<f64>) -> Kappa {
-        // Only the eigenvalues are needed.
+        // Only the eigenvalues are needed, and only through R²/λ₁, λ₂/λ₁ and R²/λ₂: one
+        // division and no square root before the logarithms (λ₂ = det/λ₁ avoids the
+        // cancellation of mean − h for thin ellipses).
         let (a, b, c) = (cov[(0, 0)], 0.5 * (cov[(0, 1)] + cov[(1, 0)]), cov[(1, 1)]);
         let l1 = 0.5 * (a + c) + (0.25 * (a - c) * (a - c) + b * b).sqrt();
-        let l2 = (a * c - b * b) / l1;
-        let (s1, s2) = (l1.sqrt(), l2.sqrt());
-        self.kappa_normalised(radius / s1, (s2 / s1).min(1.0), radius / s2)
+        let inv_l1 = 1.0 / l1;
+        let r2 = radius * radius;
+        let rho2 = r2 * inv_l1;
+        let a2 = ((a * c - b * b) * inv_l1 * inv_l1).min(1.0);
+        self.kappa_squared(rho2, a2)
+    }
+
+    /// [`Self::kappa_normalised`] from ρ² and a² (one logarithm each, halved).
+    #[inline]
+    fn kappa_squared(&self, rho2: f64, a2: f64) -> Kappa {
+        let (lrho, la) = (0.5 * rho2.log10(), 0.5 * a2.log10());
+        self.kappa_logs(lrho, la, (rho2 / a2).sqrt())
     }
 
     /// κ for ρ = R/σ_max, a = σ_min/σ_max and q = R/σ_min (= ρ/a, passed to save a division).
     #[inline]
     pub fn kappa_normalised(&self, rho: f64, a: f64, q: f64) -> Kappa {
+        self.kappa_logs(rho.log10(), a.log10(), q)
+    }
+
+    /// κ from log₁₀ ρ, log₁₀ a and q = ρ/a.
+    #[inline]
+    fn kappa_logs(&self, lrho: f64, la: f64, q: f64) -> Kappa {
         let g = &self.table.grid;
         let r_hp = q + self.z;
-        let (lrho, la) = (rho.log10(), a.log10());
         let rho_below = lrho < g.rho.start;
         let outside = self.below || lrho > g.rho.log_end() || la < g.ratio.start;
         let in_grid = !(outside || rho_below || self.above);
@@ -551,7 +567,7 @@ impl KappaLookup<'_> {
         // Below the grid in ρ, the edge ρ₀ ≥ ρ is conservative; likewise δ above the grid
         // (the δ cell position is already clamped to the last node).
         let (lrho, q) = if rho_below {
-            (g.rho.start, 10f64.powf(g.rho.start) / a)
+            (g.rho.start, 10f64.powf(g.rho.start - la))
         } else {
             (lrho, q)
         };

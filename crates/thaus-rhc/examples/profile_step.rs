@@ -1,17 +1,31 @@
 //! Profiling driver: one cold S5 solve, then `N` (default 50) warm receding-horizon steps
 //! from the beliefs each plan predicted for its stage 1. Run under a profiler, e.g.
-//! `valgrind --tool=callgrind target/release/examples/profile_step 20`.
+//! `valgrind --tool=callgrind target/release/examples/profile_step 20 [m] [banded|condensed]`.
 
 use nalgebra::{Matrix4, Matrix6, Vector4, Vector6};
 use thaus_core::Gaussian;
-use thaus_rhc::{DiverBelief, Mode, Planner, Problem, ScpSettings};
+use thaus_rhc::{DiverBelief, Formulation, Mode, Planner, Problem, ScpSettings};
 
 fn main() -> Result<(), thaus_rhc::RhcError> {
-    let n: usize = std::env::args().nth(1).and_then(|a| a.parse().ok()).unwrap_or(50);
-    let m: usize = std::env::args().nth(2).and_then(|a| a.parse().ok()).unwrap_or(20);
+    let n: usize = std::env::args()
+        .nth(1)
+        .and_then(|a| a.parse().ok())
+        .unwrap_or(50);
+    let m: usize = std::env::args()
+        .nth(2)
+        .and_then(|a| a.parse().ok())
+        .unwrap_or(20);
+    let formulation = match std::env::args().nth(3).as_deref() {
+        Some("condensed") => Formulation::Condensed,
+        _ => Formulation::Banded,
+    };
     let mut problem = Problem::s5(Mode::PartiallyClosedLoop);
     problem.horizon = m;
-    let mut planner = Planner::new(problem, ScpSettings::default())?;
+    let settings = ScpSettings {
+        formulation,
+        ..ScpSettings::default()
+    };
+    let mut planner = Planner::new(problem, settings)?;
     let mut robot = Gaussian {
         mean: Vector6::zeros(),
         cov: Matrix6::from_diagonal(&Vector6::new(0.01, 0.01, 0.0025, 0.0025, 0.0025, 0.0001)),
@@ -29,9 +43,20 @@ fn main() -> Result<(), thaus_rhc::RhcError> {
         let plan = planner.step(&robot, &[diver])?;
         iterations += plan.iterations;
         total += plan.solve_time;
-        robot = Gaussian { mean: plan.means[1], cov: plan.covariances[1] };
-        diver.belief = Gaussian { mean: plan.diver_means[0][1], cov: plan.diver_covariances[0][1] };
+        robot = Gaussian {
+            mean: plan.means[1],
+            cov: plan.covariances[1],
+        };
+        diver.belief = Gaussian {
+            mean: plan.diver_means[0][1],
+            cov: plan.diver_covariances[0][1],
+        };
     }
-    println!("{} steps, {} SCP iterations, mean step {:?}", n + 1, iterations, total / (n as u32 + 1));
+    println!(
+        "{} steps, {} SCP iterations, mean step {:?}",
+        n + 1,
+        iterations,
+        total / (n as u32 + 1)
+    );
     Ok(())
 }

@@ -71,6 +71,7 @@
 //! # Ok::<(), thaus_rhc::RhcError>(())
 //! ```
 
+mod condensed;
 mod error;
 mod eval;
 mod kappa;
@@ -84,4 +85,4 @@ pub use planner::{DiverBelief, Fallback, Plan, PlanStatus, Planner};
 pub use problem::{
     CollisionSpec, Cost, GoalSpec, HalfPlane, KappaSource, MAX_HORIZON, Mode, Problem,
 };
-pub use scp::ScpSettings;
+pub use scp::{Formulation, ScpSettings};

@@ -12,7 +12,7 @@ use crate::RhcError;
 use crate::eval::{Evaluation, Evaluator, Prediction};
 use crate::kappa::KappaEval;
 use crate::problem::{Mode, Problem};
-use crate::qp::Subproblem;
+use crate::qp::Qp;
 use crate::scp::{Scp, ScpEnd, ScpSettings};
 
 /// A diver's current belief, as the planner receives it.
@@ -193,7 +193,7 @@ impl Planner {
         )
         .map_err(|e| RhcError::Solver(e.to_string()))?;
         let scp = Scp {
-            qp: Subproblem::new(&problem)?,
+            qp: Qp::new(&problem, settings.formulation)?,
             current: Evaluation::new(&problem),
             trial: Evaluation::new(&problem),
             best: Evaluation::new(&problem),

@@ -104,7 +104,7 @@ impl Layout {
 /// S5 for m = 10..160: 0.1 and 0.25 rad slow every horizon down, 0.5 and 1.0 cut the
 /// iterations of the long horizons by two or three times against none at all; 1.0 was
 /// fastest overall.
-const YAW_TRUST: f64 = 1.0;
+pub(crate) const YAW_TRUST: f64 = 1.0;
 
 /// Result of one subproblem solve.
 #[derive(Debug, Clone, Copy)]
@@ -125,21 +125,99 @@ pub(crate) struct QpResult {
     pub iterations: u32,
 }
 
-/// The QP of one SCP iteration and its persistent Clarabel solver.
-pub(crate) struct Subproblem {
-    lay: Layout,
-    p: CscMatrix<f64>,
-    a: CscMatrix<f64>,
-    q: Vec<f64>,
-    b: Vec<f64>,
+impl QpResult {
+    /// A subproblem Clarabel did not solve.
+    pub fn failed() -> Self {
+        Self {
+            solved: false,
+            objective: f64::NAN,
+            max_chance_dual: 0.0,
+            max_slack: 0.0,
+            kkt_residual: f64::INFINITY,
+            iterations: 0,
+        }
+    }
+}
+
+/// A QP in Clarabel's form, its persistent solver, and scratch for the KKT residual:
+/// shared by the banded and the condensed formulations.
+pub(crate) struct ClarabelQp {
+    pub p: CscMatrix<f64>,
+    pub a: CscMatrix<f64>,
+    pub q: Vec<f64>,
+    pub b: Vec<f64>,
     solver: DefaultSolver<f64>,
-    /// Scratch for the residual computation.
     resid_n: Vec<f64>,
     resid_m: Vec<f64>,
-    /// The control step δτ of the last solve.
-    pub step: Vec<Vector3<f64>>,
     /// Wall time of the last Clarabel solve (µs), for tracing.
     pub last_solve_us: f64,
+}
+
+impl ClarabelQp {
+    pub fn new(
+        p: CscMatrix<f64>,
+        a: CscMatrix<f64>,
+        q: Vec<f64>,
+        b: Vec<f64>,
+        cones: &[SupportedConeT<f64>],
+    ) -> Result<Self, RhcError> {
+        let solver = DefaultSolver::new(&p, &q, &a, &b, cones, settings(100))
+            .map_err(|e| RhcError::Solver(format!("{e:?}")))?;
+        let (n, rows) = (p.n, a.m);
+        Ok(Self {
+            p,
+            a,
+            q,
+            b,
+            solver,
+            resid_n: vec![0.0; n],
+            resid_m: vec![0.0; rows],
+            last_solve_us: 0.0,
+        })
+    }
+
+    /// Hands the current values to Clarabel (P too if `with_p`) and solves. Returns
+    /// Clarabel's iteration count when it reports a solution.
+    pub fn solve(&mut self, with_p: bool) -> Option<u32> {
+        let updated = if with_p {
+            self.solver.update_P(&self.p.nzval)
+        } else {
+            Ok(())
+        }
+        .and_then(|_| self.solver.update_A(&self.a.nzval))
+        .and_then(|_| self.solver.update_q(&self.q))
+        .and_then(|_| self.solver.update_b(&self.b));
+        if updated.is_err() {
+            return None;
+        }
+        let t0 = std::time::Instant::now();
+        self.solver.solve();
+        self.last_solve_us = t0.elapsed().as_secs_f64() * 1e6;
+        let sol = &self.solver.solution;
+        matches!(
+            sol.status,
+            SolverStatus::Solved | SolverStatus::AlmostSolved
+        )
+        .then_some(sol.iterations)
+    }
+
+    /// The primal solution.
+    pub fn x(&self) -> &[f64] {
+        &self.solver.solution.x
+    }
+
+    /// The dual solution.
+    pub fn z(&self) -> &[f64] {
+        &self.solver.solution.z
+    }
+}
+
+/// The banded QP of one SCP iteration.
+pub(crate) struct Subproblem {
+    lay: Layout,
+    pub qp: ClarabelQp,
+    /// The control step δτ of the last solve.
+    pub step: Vec<Vector3<f64>>,
 }
 
 /// Appends one column's entries in row order; used both to lay out the pattern and to
@@ -288,19 +366,10 @@ impl Subproblem {
         }
         let cones: Vec<SupportedConeT<f64>> =
             vec![ZeroConeT(6 * lay.m), NonnegativeConeT(rows - 6 * lay.m)];
-        let solver = DefaultSolver::new(&p, &q, &a, &b, &cones, settings(100))
-            .map_err(|e| RhcError::Solver(format!("{e:?}")))?;
         Ok(Self {
             lay,
-            p,
-            a,
-            q,
-            b,
-            solver,
-            resid_n: vec![0.0; n],
-            resid_m: vec![0.0; rows],
+            qp: ClarabelQp::new(p, a, q, b, &cones)?,
             step: vec![Vector3::zeros(); lay.m],
-            last_solve_us: 0.0,
         })
     }
 
@@ -319,7 +388,7 @@ impl Subproblem {
         let m = lay.m;
         // A values, in pattern order.
         let mut k = 0;
-        let nz = &mut self.a.nzval;
+        let nz = &mut self.qp.a.nzval;
         a_entries(&lay, problem, Some(e), |entry| {
             if let Some((_, v)) = entry {
                 nz[k] = v;
@@ -332,7 +401,7 @@ impl Subproblem {
         for j in 0..m {
             let g = 2.0 * r * controls[j] + e.grad_cov_tau[j];
             for c in 0..3 {
-                self.q[lay.tau(j, c)] = g[c];
+                self.qp.q[lay.tau(j, c)] = g[c];
             }
         }
         for i in 1..=m {
@@ -346,14 +415,14 @@ impl Subproblem {
             };
             for s in 0..6 {
                 let extra = if s < 2 { g2[s] } else { 0.0 };
-                self.q[lay.x(i, s)] = extra + gmu[s];
+                self.qp.q[lay.x(i, s)] = extra + gmu[s];
             }
         }
         for kk in 0..lay.n_slack() {
-            self.q[9 * m + kk] = rho;
+            self.qp.q[9 * m + kk] = rho;
         }
         // b.
-        for v in self.b.iter_mut().take(6 * m) {
+        for v in self.qp.b.iter_mut().take(6 * m) {
             *v = 0.0;
         }
         for j in 0..m {
@@ -361,91 +430,56 @@ impl Subproblem {
                 let t = controls[j][c];
                 let ub = (tau_max[c] - t).min(trust * tau_max[c]).max(0.0);
                 let lb = (-tau_max[c] - t).max(-trust * tau_max[c]).min(0.0);
-                self.b[lay.row_ub(j, c)] = ub;
-                self.b[lay.row_lb(j, c)] = -lb;
+                self.qp.b[lay.row_ub(j, c)] = ub;
+                self.qp.b[lay.row_lb(j, c)] = -lb;
             }
         }
         for i in 1..=m {
             for l in 0..lay.l {
-                self.b[lay.row_lin(i, l)] = e.lin_margin[(i - 1) * lay.l + l];
+                self.qp.b[lay.row_lin(i, l)] = e.lin_margin[(i - 1) * lay.l + l];
             }
             for d in 0..lay.d {
-                self.b[lay.row_col(i, d)] = e.col_margin[(i - 1) * lay.d + d];
+                self.qp.b[lay.row_col(i, d)] = e.col_margin[(i - 1) * lay.d + d];
             }
         }
         for kk in 0..lay.n_slack() {
-            self.b[lay.row_slack(kk)] = 0.0;
+            self.qp.b[lay.row_slack(kk)] = 0.0;
         }
         // The yaw enters the dynamics through the rotation J(ψ), the model's strongest
         // nonlinearity: its deviation gets a trust region of its own.
         for i in 1..=m {
-            self.b[lay.row_psi(i, 0)] = trust * YAW_TRUST;
-            self.b[lay.row_psi(i, 1)] = trust * YAW_TRUST;
+            self.qp.b[lay.row_psi(i, 0)] = trust * YAW_TRUST;
+            self.qp.b[lay.row_psi(i, 1)] = trust * YAW_TRUST;
         }
-        let updated = self
-            .solver
-            .update_A(&self.a.nzval)
-            .and_then(|_| self.solver.update_q(&self.q))
-            .and_then(|_| self.solver.update_b(&self.b));
-        if updated.is_err() {
-            return QpResult {
-                solved: false,
-                objective: f64::NAN,
-                max_chance_dual: 0.0,
-                max_slack: 0.0,
-                kkt_residual: f64::INFINITY,
-                iterations: 0,
-            };
-        }
-        let t0 = std::time::Instant::now();
-        self.solver.solve();
-        self.last_solve_us = t0.elapsed().as_secs_f64() * 1e6;
-        let (solved, objective, max_chance_dual, max_slack, iterations) = {
-            let sol = &self.solver.solution;
-            let solved = matches!(
-                sol.status,
-                SolverStatus::Solved | SolverStatus::AlmostSolved
-            );
-            for j in 0..m {
-                for c in 0..3 {
-                    self.step[j][c] = if solved { sol.x[lay.tau(j, c)] } else { 0.0 };
-                }
+        let Some(iterations) = self.qp.solve(false) else {
+            return QpResult::failed();
+        };
+        let x = self.qp.x();
+        for j in 0..m {
+            for c in 0..3 {
+                self.step[j][c] = x[lay.tau(j, c)];
             }
-            let objective = if solved {
-                self.objective(&sol.x)
-            } else {
-                f64::NAN
-            };
-            let (start, count) = lay.chance_rows();
-            let max_chance_dual = sol.z[start..start + count]
-                .iter()
-                .fold(0.0f64, |a, z| a.max(z.abs()));
-            let max_slack = sol.x[9 * m..].iter().fold(0.0f64, |a, v| a.max(*v));
-            (
-                solved,
-                objective,
-                max_chance_dual,
-                max_slack,
-                sol.iterations,
-            )
-        };
-        let kkt_residual = if solved {
-            self.kkt_residual()
-        } else {
-            f64::INFINITY
-        };
+        }
+        let max_slack = x[9 * m..].iter().fold(0.0f64, |a, v| a.max(*v));
+        let (start, count) = lay.chance_rows();
+        let max_chance_dual = self.qp.z()[start..start + count]
+            .iter()
+            .fold(0.0f64, |a, z| a.max(z.abs()));
         QpResult {
-            solved,
-            objective,
+            solved: true,
+            objective: self.qp.objective(),
             max_chance_dual,
             max_slack,
-            kkt_residual,
+            kkt_residual: self.qp.kkt_residual(),
             iterations,
         }
     }
+}
 
+impl ClarabelQp {
     /// ½xᵀPx + qᵀx (P stored as its upper triangle).
-    fn objective(&self, x: &[f64]) -> f64 {
+    pub fn objective(&self) -> f64 {
+        let x = &self.solver.solution.x;
         let mut quad = 0.0;
         for col in 0..self.p.n {
             for idx in self.p.colptr[col]..self.p.colptr[col + 1] {
@@ -458,7 +492,7 @@ impl Subproblem {
     }
 
     /// max(‖Ax + s − b‖∞, ‖Px + q + Aᵀz‖∞, |sᵀz|) at Clarabel's solution.
-    fn kkt_residual(&mut self) -> f64 {
+    pub fn kkt_residual(&mut self) -> f64 {
         let sol = &self.solver.solution;
         let (x, z, s) = (&sol.x, &sol.z, &sol.s);
         // Primal: Ax + s − b.
@@ -492,5 +526,57 @@ impl Subproblem {
         let rd = self.resid_n.iter().fold(0.0f64, |a, v| a.max(v.abs()));
         let gap = s.iter().zip(z).map(|(a, b)| a * b).sum::<f64>().abs();
         rp.max(rd).max(gap)
+    }
+}
+
+/// The subproblem in either formulation.
+pub(crate) enum Qp {
+    /// States kept as variables (`Subproblem`).
+    Banded(Subproblem),
+    /// States eliminated (`crate::condensed::Condensed`).
+    Condensed(crate::condensed::Condensed),
+}
+
+impl Qp {
+    /// Lays out the subproblem of `problem` in `formulation`.
+    pub fn new(problem: &Problem, formulation: crate::Formulation) -> Result<Self, RhcError> {
+        Ok(match formulation {
+            crate::Formulation::Banded => Self::Banded(Subproblem::new(problem)?),
+            crate::Formulation::Condensed => {
+                Self::Condensed(crate::condensed::Condensed::new(problem)?)
+            }
+        })
+    }
+
+    /// Writes and solves the subproblem at the plan (see [`Subproblem::solve`]).
+    pub fn solve(
+        &mut self,
+        problem: &Problem,
+        goals: &[nalgebra::Vector2<f64>],
+        controls: &[Vector3<f64>],
+        e: &Evaluation,
+        trust: f64,
+        rho: f64,
+    ) -> QpResult {
+        match self {
+            Self::Banded(q) => q.solve(problem, goals, controls, e, trust, rho),
+            Self::Condensed(q) => q.solve(problem, goals, controls, e, trust, rho),
+        }
+    }
+
+    /// The control step of the last solve.
+    pub fn step(&self) -> &[Vector3<f64>] {
+        match self {
+            Self::Banded(q) => &q.step,
+            Self::Condensed(q) => &q.step,
+        }
+    }
+
+    /// Wall time of the last Clarabel solve (µs).
+    pub fn last_solve_us(&self) -> f64 {
+        match self {
+            Self::Banded(q) => q.qp.last_solve_us,
+            Self::Condensed(q) => q.qp.last_solve_us,
+        }
     }
 }

@@ -7,7 +7,7 @@ use thaus_core::{InputError, validate};
 
 use crate::RhcError;
 use crate::eval::{Evaluation, Evaluator};
-use crate::qp::Subproblem;
+use crate::qp::Qp;
 
 /// Settings of the SCP solver.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -36,6 +36,19 @@ pub struct ScpSettings {
     pub accept_ratio: f64,
     /// Include the gradient of tr(QΣ) with respect to the plan (the adjoint pass).
     pub covariance_gradient: bool,
+    /// How the convex subproblem is laid out for Clarabel.
+    pub formulation: Formulation,
+}
+
+/// The layout of the convex subproblem (both solve the same QP).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Formulation {
+    /// States kept as variables with the dynamics as equality constraints: a banded KKT
+    /// matrix, O(m) per factorisation.
+    Banded,
+    /// States eliminated through the sensitivities: 3m control variables, a dense
+    /// Hessian and dense constraint rows, O(m³) per factorisation.
+    Condensed,
 }
 
 impl Default for ScpSettings {
@@ -52,6 +65,7 @@ impl Default for ScpSettings {
             reduction_tolerance: 1e-3,
             accept_ratio: 0.1,
             covariance_gradient: true,
+            formulation: Formulation::Banded,
         }
     }
 }
@@ -108,7 +122,7 @@ pub(crate) struct ScpStats {
 
 /// Workspace of the SCP loop: built once per planner.
 pub(crate) struct Scp {
-    pub qp: Subproblem,
+    pub qp: Qp,
     pub current: Evaluation,
     pub trial: Evaluation,
     pub best: Evaluation,
@@ -199,7 +213,7 @@ impl Scp {
             let predicted = merit - (self.current.cost + res.objective);
             let step_max = self
                 .qp
-                .step
+                .step()
                 .iter()
                 .zip(std::iter::repeat(problem.model.tau_max()))
                 .map(|(s, t)| s.component_div(&t).amax())
@@ -219,7 +233,7 @@ impl Scp {
                 .trial_controls
                 .iter_mut()
                 .zip(controls.iter())
-                .zip(&self.qp.step)
+                .zip(self.qp.step())
             {
                 let v = c + s;
                 *t = Vector3::new(
@@ -237,7 +251,7 @@ impl Scp {
             if std::env::var_os("THAUS_SCP_TRACE").is_some() {
                 eprintln!(
                     "qp {:.0}us it {} trust {trust:.2e} rho {rho:.1} merit {merit:.6} pred {predicted:.3e} trial {trial_merit:.6} ratio {ratio:.3} step {step_max:.2e} viol {:.2e} qpit {}",
-                    self.qp.last_solve_us,
+                    self.qp.last_solve_us(),
                     stats.iterations,
                     self.current.max_violation,
                     res.iterations

@@ -1,0 +1,348 @@
+//! The condensed formulation of the SCP subproblem: the state deviations are eliminated,
+//! δx_i = Σ_{j<i} Φ_{i,j} δτ_j with Φ_{i,i−1} = B_{i−1} and Φ_{i,j} = A_{i−1}Φ_{i−1,j}, so
+//! the QP has only the control steps and the elastic slacks as variables. Its Hessian
+//! 2R + Σ_i G_iᵀ(2Q_i)G_i (G_i the position rows of Φ_{i,·}) is dense, and so are the
+//! constraint rows of late stages: fewer variables than the banded form, but a dense
+//! KKT block whose factorisation grows as O(m³). Same constraints, same slacks, same
+//! trust regions as `qp.rs`, so the two formulations solve the same QP.
+
+#![allow(clippy::needless_range_loop)]
+
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{NonnegativeConeT, SupportedConeT};
+use nalgebra::{Matrix2x3, Matrix6x3, Vector2, Vector3, Vector6};
+
+use crate::RhcError;
+use crate::eval::{Evaluation, stage_q};
+use crate::problem::Problem;
+use crate::qp::{ClarabelQp, QpResult, YAW_TRUST};
+
+/// Index arithmetic of the condensed layout.
+#[derive(Debug, Clone, Copy)]
+struct Layout {
+    m: usize,
+    l: usize,
+    d: usize,
+    ls: usize,
+}
+
+/// The condensed QP and its persistent solver.
+pub(crate) struct Condensed {
+    lay: Layout,
+    pub qp: ClarabelQp,
+    /// ∂J/∂δx_i through the states (scratch).
+    gx: Vec<Vector6<f64>>,
+    /// Φ_{i,j} for 1 ≤ i ≤ m, 0 ≤ j < i, at `phi_index(i, j)`.
+    phi: Vec<Matrix6x3<f64>>,
+    /// 2Q_iΦ_{i,j} restricted to the position rows (scratch for the Hessian).
+    wphi: Vec<Matrix2x3<f64>>,
+    /// Dense Hessian of the controls, row-major 3m × 3m (scratch).
+    h: Vec<f64>,
+    /// The control step δτ of the last solve.
+    pub step: Vec<Vector3<f64>>,
+}
+
+fn phi_index(i: usize, j: usize) -> usize {
+    (i - 1) * i / 2 + j
+}
+
+impl Layout {
+    fn ns(&self) -> usize {
+        self.m * (self.ls + self.d)
+    }
+    fn row_ub(&self, j: usize, c: usize) -> usize {
+        3 * j + c
+    }
+    fn row_lb(&self, j: usize, c: usize) -> usize {
+        3 * self.m + 3 * j + c
+    }
+    fn row_lin(&self, i: usize, l: usize) -> usize {
+        6 * self.m + (i - 1) * self.l + l
+    }
+    fn row_col(&self, i: usize, d: usize) -> usize {
+        6 * self.m + self.m * self.l + (i - 1) * self.d + d
+    }
+    fn row_slack(&self, k: usize) -> usize {
+        6 * self.m + self.m * (self.l + self.d) + k
+    }
+    fn row_psi(&self, i: usize, s: usize) -> usize {
+        6 * self.m + self.m * (self.l + self.d) + self.ns() + 2 * (i - 1) + s
+    }
+    fn rows(&self) -> usize {
+        6 * self.m + self.m * (self.l + self.d) + self.ns() + 2 * self.m
+    }
+}
+
+/// Emits A column by column, rows increasing; `None` closes a column. With `e` = None
+/// the values are placeholders of the right pattern.
+fn a_entries(
+    lay: &Layout,
+    phi: &[Matrix6x3<f64>],
+    problem: &Problem,
+    e: Option<&Evaluation>,
+    mut emit: impl FnMut(Option<(usize, f64)>),
+) {
+    {
+        let m = lay.m;
+        let me = lay;
+        for j in 0..m {
+            for c in 0..3 {
+                emit(Some((me.row_ub(j, c), 1.0)));
+                emit(Some((me.row_lb(j, c), -1.0)));
+                for i in j + 1..=m {
+                    let col = phi[phi_index(i, j)].column(c).into_owned();
+                    for (l, h) in problem.linear.iter().enumerate() {
+                        emit(Some((
+                            me.row_lin(i, l),
+                            e.map_or(1.0, |_| h.alpha.dot(&col)),
+                        )));
+                    }
+                }
+                for i in j + 1..=m {
+                    let col = phi[phi_index(i, j)].column(c).into_owned();
+                    for d in 0..me.d {
+                        let v = e.map_or(1.0, |e| {
+                            let g = e.col_grad[(i - 1) * me.d + d];
+                            -(g[0] * col[0] + g[1] * col[1])
+                        });
+                        emit(Some((me.row_col(i, d), v)));
+                    }
+                }
+                for i in j + 1..=m {
+                    let v = phi[phi_index(i, j)][(2, c)];
+                    emit(Some((me.row_psi(i, 0), e.map_or(1.0, |_| v))));
+                    emit(Some((me.row_psi(i, 1), e.map_or(-1.0, |_| -v))));
+                }
+                emit(None);
+            }
+        }
+        for k in 0..me.ns() {
+            if k < m * me.ls {
+                for l in 0..me.l {
+                    emit(Some((me.row_lin(k + 1, l), -1.0)));
+                }
+            } else {
+                let kc = k - m * me.ls;
+                emit(Some((me.row_col(kc / me.d + 1, kc % me.d), -1.0)));
+            }
+            emit(Some((me.row_slack(k), -1.0)));
+            emit(None);
+        }
+    }
+}
+
+impl Condensed {
+    /// Lays out the condensed QP for `problem` and builds its solver once.
+    pub fn new(problem: &Problem) -> Result<Self, RhcError> {
+        let m = problem.horizon;
+        let l = problem.linear.len();
+        let d = problem.divers.len();
+        let me = Layout {
+            m,
+            l,
+            d,
+            ls: usize::from(l > 0),
+        };
+        let phi = vec![Matrix6x3::zeros(); m * (m + 1) / 2];
+        let n = 3 * m + me.ns();
+        let rows = me.rows();
+        let mut colptr = vec![0usize];
+        let mut rowval = Vec::new();
+        let mut nzval = Vec::new();
+        a_entries(&me, &phi, problem, None, |entry| match entry {
+            Some((r, v)) => {
+                rowval.push(r);
+                nzval.push(v);
+            }
+            None => colptr.push(rowval.len()),
+        });
+        let a = CscMatrix::new(rows, n, colptr, rowval, nzval);
+        // P: the dense upper triangle over the controls; a positive diagonal placeholder
+        // keeps the set-up problem convex.
+        let mut colptr = vec![0usize];
+        let mut rowval = Vec::new();
+        let mut nzval = Vec::new();
+        for col in 0..3 * m {
+            for row in 0..=col {
+                rowval.push(row);
+                nzval.push(if row == col { 1.0 } else { 0.0 });
+            }
+            colptr.push(rowval.len());
+        }
+        for _ in 0..me.ns() {
+            colptr.push(rowval.len());
+        }
+        let p = CscMatrix::new(n, n, colptr, rowval, nzval);
+        let mut b = vec![0.0; rows];
+        for j in 0..m {
+            for c in 0..3 {
+                b[me.row_ub(j, c)] = 1.0;
+                b[me.row_lb(j, c)] = 1.0;
+            }
+        }
+        let cones: Vec<SupportedConeT<f64>> = vec![NonnegativeConeT(rows)];
+        Ok(Self {
+            lay: me,
+            qp: ClarabelQp::new(p, a, vec![0.0; n], b, &cones)?,
+            gx: vec![Vector6::zeros(); m + 1],
+            phi,
+            wphi: vec![Matrix2x3::zeros(); m * (m + 1) / 2],
+            h: vec![0.0; 9 * m * m],
+            step: vec![Vector3::zeros(); m],
+        })
+    }
+
+    /// Writes the condensed QP at the plan and solves it (the same data as the banded
+    /// form, see `qp.rs`).
+    pub fn solve(
+        &mut self,
+        problem: &Problem,
+        goals: &[Vector2<f64>],
+        controls: &[Vector3<f64>],
+        e: &Evaluation,
+        trust: f64,
+        rho: f64,
+    ) -> QpResult {
+        let m = self.lay.m;
+        let lay = self.lay;
+        let a_mats = e.prop.state_jacobians();
+        let b_mats = e.prop.input_jacobians();
+        // Sensitivities Φ.
+        for i in 1..=m {
+            self.phi[phi_index(i, i - 1)] = b_mats[i - 1];
+            for j in 0..i - 1 {
+                self.phi[phi_index(i, j)] = a_mats[i - 1] * self.phi[phi_index(i - 1, j)];
+            }
+        }
+        // A values, in pattern order.
+        let mut nz = std::mem::take(&mut self.qp.a.nzval);
+        let mut k = 0;
+        a_entries(&lay, &self.phi, problem, Some(e), |entry| {
+            if let Some((_, v)) = entry {
+                nz[k] = v;
+                k += 1;
+            }
+        });
+        self.qp.a.nzval = nz;
+        // Hessian H = 2R ⊕ … + Σ_i G_iᵀ(2Q_i)G_i, dense, then into P's upper triangle.
+        let n3 = 3 * m;
+        self.h.iter_mut().for_each(|v| *v = 0.0);
+        let r2 = problem.cost.r * 2.0;
+        for j in 0..m {
+            for c in 0..3 {
+                for c2 in 0..3 {
+                    self.h[(3 * j + c) * n3 + 3 * j + c2] = r2[(c, c2)];
+                }
+            }
+        }
+        for i in 1..=m {
+            let q2 = stage_q(problem, i) * 2.0;
+            for j in 0..i {
+                let pos = self.phi[phi_index(i, j)].fixed_rows::<2>(0).into_owned();
+                self.wphi[phi_index(i, j)] = q2 * pos;
+            }
+            for j in 0..i {
+                let pj = self.phi[phi_index(i, j)].fixed_rows::<2>(0).into_owned();
+                for j2 in j..i {
+                    let blk = pj.transpose() * self.wphi[phi_index(i, j2)];
+                    for c in 0..3 {
+                        for c2 in 0..3 {
+                            self.h[(3 * j + c) * n3 + 3 * j2 + c2] += blk[(c, c2)];
+                        }
+                    }
+                }
+            }
+        }
+        let mut idx = 0;
+        for col in 0..n3 {
+            for row in 0..=col {
+                // Upper triangle: row ≤ col; blocks were accumulated for j ≤ j2.
+                let v = if row / 3 == col / 3 {
+                    0.5 * (self.h[row * n3 + col] + self.h[col * n3 + row])
+                } else {
+                    self.h[row * n3 + col]
+                };
+                self.qp.p.nzval[idx] = v;
+                idx += 1;
+            }
+        }
+        // q: ∂J/∂τ through the states, plus 2Rτ and the covariance gradient.
+        let gx = &mut self.gx;
+        for i in 1..=m {
+            let err = e.prop.means()[i].fixed_rows::<2>(0) - goals[i];
+            let g2 = stage_q(problem, i) * err * 2.0;
+            let mut g = if i < m {
+                e.grad_cov_mu[i]
+            } else {
+                Vector6::zeros()
+            };
+            g[0] += g2[0];
+            g[1] += g2[1];
+            gx[i] = g;
+        }
+        for j in 0..m {
+            let mut g = 2.0 * problem.cost.r * controls[j] + e.grad_cov_tau[j];
+            for i in j + 1..=m {
+                g += self.phi[phi_index(i, j)].transpose() * gx[i];
+            }
+            for c in 0..3 {
+                self.qp.q[3 * j + c] = g[c];
+            }
+        }
+        for kk in 0..lay.ns() {
+            self.qp.q[3 * m + kk] = rho;
+        }
+        // b.
+        let tau_max = problem.model.tau_max();
+        for j in 0..m {
+            for c in 0..3 {
+                let t = controls[j][c];
+                let ub = (tau_max[c] - t).min(trust * tau_max[c]).max(0.0);
+                let lb = (-tau_max[c] - t).max(-trust * tau_max[c]).min(0.0);
+                let (ru, rl) = (lay.row_ub(j, c), lay.row_lb(j, c));
+                self.qp.b[ru] = ub;
+                self.qp.b[rl] = -lb;
+            }
+        }
+        for i in 1..=m {
+            for l in 0..lay.l {
+                let r = lay.row_lin(i, l);
+                self.qp.b[r] = e.lin_margin[(i - 1) * lay.l + l];
+            }
+            for d in 0..lay.d {
+                let r = lay.row_col(i, d);
+                self.qp.b[r] = e.col_margin[(i - 1) * lay.d + d];
+            }
+            let (r0, r1) = (lay.row_psi(i, 0), lay.row_psi(i, 1));
+            self.qp.b[r0] = trust * YAW_TRUST;
+            self.qp.b[r1] = trust * YAW_TRUST;
+        }
+        for kk in 0..lay.ns() {
+            let r = lay.row_slack(kk);
+            self.qp.b[r] = 0.0;
+        }
+        let Some(iterations) = self.qp.solve(true) else {
+            return QpResult::failed();
+        };
+        let x = self.qp.x();
+        for j in 0..m {
+            for c in 0..3 {
+                self.step[j][c] = x[3 * j + c];
+            }
+        }
+        let max_slack = x[3 * m..].iter().fold(0.0f64, |a, v| a.max(*v));
+        let start = 6 * m;
+        let count = m * (lay.l + lay.d);
+        let max_chance_dual = self.qp.z()[start..start + count]
+            .iter()
+            .fold(0.0f64, |a, z| a.max(z.abs()));
+        QpResult {
+            solved: true,
+            objective: self.qp.objective(),
+            max_chance_dual,
+            max_slack,
+            kkt_residual: self.qp.kkt_residual(),
+            iterations,
+        }
+    }
+}
