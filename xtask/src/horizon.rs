@@ -10,8 +10,7 @@ use std::time::Instant;
 
 use anyhow::{Context, Result};
 use serde_json::{Value, json};
-use thaus::core::Gaussian;
-use thaus::rhc::{DiverBelief, Mode, Planner};
+use thaus::rhc::{Mode, Planner};
 
 /// Solves per case.
 const REPS: usize = 25;
@@ -78,24 +77,7 @@ pub fn run_cases(progress: &dyn Fn(&str)) -> Result<Vec<Case>> {
         let zeros = vec![nalgebra::Vector3::zeros(); m];
         // The first receding-horizon step, cold; its plan gives the warm case.
         let first = planner.solve_from(&robot0, &divers0, &zeros)?.clone();
-        let robot1 = Gaussian {
-            mean: first.means[1],
-            cov: first.covariances[1],
-        };
-        let divers1: Vec<DiverBelief> = divers0
-            .iter()
-            .enumerate()
-            .map(|(d, b)| DiverBelief {
-                belief: Gaussian {
-                    mean: first.diver_means[d][1],
-                    cov: first.diver_covariances[d][1],
-                },
-                heading: b.heading,
-            })
-            .collect();
-        let mut shifted = first.controls.clone();
-        shifted.rotate_left(1);
-        shifted[m - 1] = shifted[m - 2];
+        let (robot1, divers1, shifted) = first.predicted_start(&divers0);
         for (start, robot, divers, initial) in [
             ("cold", &robot0, &divers0, &zeros),
             ("warm", &robot1, &divers1, &shifted),

@@ -15,7 +15,7 @@ use nalgebra::{Matrix2x3, Matrix6x3, Vector2, Vector3, Vector6};
 use crate::RhcError;
 use crate::eval::{Evaluation, stage_q};
 use crate::problem::Problem;
-use crate::qp::{ClarabelQp, QpResult, YAW_TRUST};
+use crate::qp::{ClarabelQp, QpResult, YAW_TRUST, control_box};
 
 /// Index arithmetic of the condensed layout.
 #[derive(Debug, Clone, Copy)]
@@ -296,12 +296,9 @@ impl Condensed {
         let tau_max = problem.model.tau_max();
         for j in 0..m {
             for c in 0..3 {
-                let t = controls[j][c];
-                let ub = (tau_max[c] - t).min(trust * tau_max[c]).max(0.0);
-                let lb = (-tau_max[c] - t).max(-trust * tau_max[c]).min(0.0);
-                let (ru, rl) = (lay.row_ub(j, c), lay.row_lb(j, c));
-                self.qp.b[ru] = ub;
-                self.qp.b[rl] = -lb;
+                let (ub, neg_lb) = control_box(tau_max[c], controls[j][c], trust);
+                self.qp.b[lay.row_ub(j, c)] = ub;
+                self.qp.b[lay.row_lb(j, c)] = neg_lb;
             }
         }
         for i in 1..=m {
@@ -321,28 +318,12 @@ impl Condensed {
             let r = lay.row_slack(kk);
             self.qp.b[r] = 0.0;
         }
-        let Some(iterations) = self.qp.solve(true) else {
-            return QpResult::failed();
-        };
-        let x = self.qp.x();
-        for j in 0..m {
-            for c in 0..3 {
-                self.step[j][c] = x[3 * j + c];
+        match self.qp.solve(true) {
+            Some(it) => {
+                let chance = (6 * m, m * (lay.l + lay.d));
+                self.qp.finish(it, &mut self.step, 3 * m, chance)
             }
-        }
-        let max_slack = x[3 * m..].iter().fold(0.0f64, |a, v| a.max(*v));
-        let start = 6 * m;
-        let count = m * (lay.l + lay.d);
-        let max_chance_dual = self.qp.z()[start..start + count]
-            .iter()
-            .fold(0.0f64, |a, z| a.max(z.abs()));
-        QpResult {
-            solved: true,
-            objective: self.qp.objective(),
-            max_chance_dual,
-            max_slack,
-            kkt_residual: self.qp.kkt_residual(),
-            iterations,
+            None => QpResult::failed(),
         }
     }
 }

@@ -44,6 +44,36 @@
 //! the trial plan, which the merit test judges. The diver's beliefs do not depend on the
 //! plan at all.
 //!
+//! ## The subproblem's layout, measured
+//!
+//! Two layouts solve the same QP (a test checks they give the same plans):
+//! [`Formulation::Banded`] keeps the state deviations as variables with the linearised
+//! dynamics as equality constraints, so the KKT matrix is banded and its factorisation
+//! grows linearly with m; [`Formulation::Condensed`] eliminates the states through the
+//! sensitivities Φ_{i,j}, leaving 3m control variables but a dense Hessian and dense
+//! constraint rows. Measured with `examples/profile_step.rs` (30 warm receding-horizon
+//! steps of S5 after a cold one, release build, both layouts in the same run on this
+//! 2-core machine under load), the mean step was 1.16 vs 1.52 ms at m = 10, 3.5 vs
+//! 6.5 ms at m = 20, 5.4 vs 46 ms at m = 40 and 37 vs 864 ms at m = 80 (banded vs
+//! condensed). The banded layout is faster at every horizon and is the default.
+//! Clarabel is built once per planner and each SCP iteration only overwrites the values
+//! of A, q and b (and P for the condensed layout) through its `update_*` functions;
+//! iterative refinement is off (it doubled the solve time and the KKT residual of
+//! converged subproblems stays below 1e-9 without it). A profile of a warm step
+//! (callgrind) puts 87 % of the instructions in Clarabel, most of them in QDLDL's
+//! factorisation and solves; see `docs/performance.md`.
+//!
+//! ## Open loop on S5 is infeasible
+//!
+//! With the spec's noise (W puts 0.2 m of position noise on every 0.25 s step), the
+//! open-loop covariances at the end of the 5 s horizon reach σ ≈ 1.1 m in x and 1.4 m in
+//! y for the robot and about 1.3 m for the diver. The y-walls tightened by Φ⁻¹(0.99)·σ
+//! then leave |y| ≤ 0.65 m, and no x between the tightened x-walls keeps the Mahalanobis
+//! distance to the diver above √κ: no plan satisfies every chance constraint, whatever
+//! the κ source. The planner says so ([`PlanStatus::Infeasible`]) and returns its least
+//! violating plan, which stays away from the goal — the paper's "OL is conservative",
+//! here in its extreme form. PCL converges to a plan that ends within 0.1 m of the goal.
+//!
 //! # Receding horizon
 //!
 //! [`Planner::step`] solves from the current beliefs, warm-started from the previous plan

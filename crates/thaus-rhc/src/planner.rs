@@ -116,6 +116,42 @@ impl Plan {
         }
     }
 
+    /// The start of the next receding-horizon step if everything goes as planned: the
+    /// robot and diver beliefs predicted for stage 1 (each diver's heading updated from
+    /// its predicted velocity, as the goal is) and the controls shifted by one stage, the
+    /// last repeated — the warm start [`Planner::step`] uses. For simulations and
+    /// benchmarks; it allocates.
+    pub fn predicted_start(
+        &self,
+        divers: &[DiverBelief],
+    ) -> (Gaussian<6>, Vec<DiverBelief>, Vec<Input>) {
+        let robot = Gaussian {
+            mean: self.means[1],
+            cov: self.covariances[1],
+        };
+        let divers = divers
+            .iter()
+            .enumerate()
+            .map(|(d, b)| {
+                let mean = self.diver_means[d][1];
+                DiverBelief {
+                    belief: Gaussian {
+                        mean,
+                        cov: self.diver_covariances[d][1],
+                    },
+                    heading: thaus_diver::heading(&Vector2::new(mean[2], mean[3]), b.heading),
+                }
+            })
+            .collect();
+        let mut controls = self.controls.clone();
+        controls.rotate_left(1);
+        let m = controls.len();
+        if m > 1 {
+            controls[m - 1] = controls[m - 2];
+        }
+        (robot, divers, controls)
+    }
+
     /// Whether the plan satisfies every constraint (Converged or BudgetExceeded).
     pub fn is_feasible(&self) -> bool {
         self.status != PlanStatus::Infeasible
@@ -142,16 +178,43 @@ impl Plan {
     }
 }
 
+/// What a planner fixes at construction: the problem and what is derived from it.
+struct Fixed {
+    problem: Problem,
+    robot_model: RobotModel,
+    settings: ScpSettings,
+    kappa: KappaEval,
+    /// Φ⁻¹(β).
+    z_beta: f64,
+    /// V⁻¹.
+    v_inv: nalgebra::Matrix3<f64>,
+}
+
+impl Fixed {
+    fn evaluator<'a>(
+        &'a self,
+        prediction: &'a Prediction,
+        robot: &'a Gaussian<6>,
+        with_cov_gradient: bool,
+    ) -> Evaluator<'a> {
+        Evaluator {
+            problem: &self.problem,
+            robot_model: &self.robot_model,
+            kappa: &self.kappa,
+            prediction,
+            robot,
+            z_beta: self.z_beta,
+            v_inv: self.v_inv,
+            with_cov_gradient,
+        }
+    }
+}
+
 /// The receding-horizon planner. All storage is allocated in [`Planner::new`]; a step
 /// allocates nothing of its own (Clarabel's interior-point solve may allocate inside).
 pub struct Planner {
-    problem: Problem,
-    robot_model: RobotModel,
+    fixed: Fixed,
     diver_prop: BeliefPropagator<4, 0>,
-    settings: ScpSettings,
-    kappa: KappaEval,
-    z_beta: f64,
-    v_inv: nalgebra::Matrix3<f64>,
     scp: Scp,
     prediction: Prediction,
     controls: Vec<Input>,
@@ -201,36 +264,38 @@ impl Planner {
             best_controls: vec![Input::zeros(); m],
         };
         Ok(Self {
-            robot_model,
             diver_prop,
             prediction: Prediction::new(&problem),
             plan: Plan::new(&problem),
             controls: vec![Input::zeros(); m],
             candidate: vec![Input::zeros(); m],
             has_previous: false,
-            kappa,
-            z_beta,
-            v_inv,
             scp,
-            settings,
-            problem,
+            fixed: Fixed {
+                problem,
+                robot_model,
+                settings,
+                kappa,
+                z_beta,
+                v_inv,
+            },
         })
     }
 
     /// The problem being solved.
     pub fn problem(&self) -> &Problem {
-        &self.problem
+        &self.fixed.problem
     }
 
     /// The SCP settings.
     pub fn settings(&self) -> &ScpSettings {
-        &self.settings
+        &self.fixed.settings
     }
 
     /// Replaces the SCP settings (for instance the iteration budget).
     pub fn set_settings(&mut self, settings: ScpSettings) -> Result<(), RhcError> {
         settings.validate()?;
-        self.settings = settings;
+        self.fixed.settings = settings;
         Ok(())
     }
 
@@ -248,7 +313,7 @@ impl Planner {
     /// previous plan shifted by one stage (or from zero controls on the first step).
     pub fn step(&mut self, robot: &Gaussian<6>, divers: &[DiverBelief]) -> Result<&Plan, RhcError> {
         if self.has_previous {
-            let m = self.problem.horizon;
+            let m = self.fixed.problem.horizon;
             self.controls.copy_within(1..m, 0);
             self.controls[m - 1] = self.controls[m - 2.min(m - 1)];
         } else {
@@ -265,10 +330,10 @@ impl Planner {
         divers: &[DiverBelief],
         initial: &[Input],
     ) -> Result<&Plan, RhcError> {
-        if initial.len() != self.problem.horizon {
+        if initial.len() != self.fixed.problem.horizon {
             return Err(RhcError::Mismatch {
                 what: "initial controls",
-                expected: self.problem.horizon,
+                expected: self.fixed.problem.horizon,
                 got: initial.len(),
             });
         }
@@ -292,14 +357,14 @@ impl Planner {
         controls: &[Input],
     ) -> Result<(f64, f64), RhcError> {
         self.check_beliefs(robot, divers)?;
-        if controls.len() != self.problem.horizon {
+        if controls.len() != self.fixed.problem.horizon {
             return Err(RhcError::Mismatch {
                 what: "controls",
-                expected: self.problem.horizon,
+                expected: self.fixed.problem.horizon,
                 got: controls.len(),
             });
         }
-        let tau_max = self.problem.model.tau_max();
+        let tau_max = self.fixed.problem.model.tau_max();
         for (dst, c) in self.candidate.iter_mut().zip(controls) {
             for k in 0..3 {
                 validate::finite("controls", c[k])?;
@@ -307,31 +372,22 @@ impl Planner {
             }
         }
         predict_divers(
-            &self.problem,
+            &self.fixed.problem,
             divers,
             &mut self.diver_prop,
             &mut self.prediction,
         )?;
-        let ev = Evaluator {
-            problem: &self.problem,
-            robot_model: &self.robot_model,
-            kappa: &self.kappa,
-            prediction: &self.prediction,
-            robot,
-            z_beta: self.z_beta,
-            v_inv: self.v_inv,
-            with_cov_gradient: false,
-        };
+        let ev = self.fixed.evaluator(&self.prediction, robot, false);
         ev.evaluate(&self.candidate, &mut self.scp.trial)
             .map_err(|e| RhcError::Propagation(e.to_string()))?;
         Ok((self.scp.trial.cost, self.scp.trial.max_violation))
     }
 
     fn check_beliefs(&self, robot: &Gaussian<6>, divers: &[DiverBelief]) -> Result<(), RhcError> {
-        if divers.len() != self.problem.divers.len() {
+        if divers.len() != self.fixed.problem.divers.len() {
             return Err(RhcError::Mismatch {
                 what: "diver beliefs",
-                expected: self.problem.divers.len(),
+                expected: self.fixed.problem.divers.len(),
                 got: divers.len(),
             });
         }
@@ -350,32 +406,24 @@ impl Planner {
     fn run(&mut self, robot: &Gaussian<6>, divers: &[DiverBelief]) -> Result<&Plan, RhcError> {
         let start = Instant::now();
         self.check_beliefs(robot, divers)?;
-        let tau_max = self.problem.model.tau_max();
+        let tau_max = self.fixed.problem.model.tau_max();
         for c in self.controls.iter_mut() {
             for k in 0..3 {
                 c[k] = c[k].clamp(-tau_max[k], tau_max[k]);
             }
         }
         predict_divers(
-            &self.problem,
+            &self.fixed.problem,
             divers,
             &mut self.diver_prop,
             &mut self.prediction,
         )?;
-        let ev = Evaluator {
-            problem: &self.problem,
-            robot_model: &self.robot_model,
-            kappa: &self.kappa,
-            prediction: &self.prediction,
-            robot,
-            z_beta: self.z_beta,
-            v_inv: self.v_inv,
-            with_cov_gradient: self.settings.covariance_gradient,
-        };
-        let (stats, best_found) = self
-            .scp
-            .solve(&ev, &self.settings, &mut self.controls, start)?;
-        let tol = self.settings.violation_tolerance;
+        let grad = self.fixed.settings.covariance_gradient;
+        let ev = self.fixed.evaluator(&self.prediction, robot, grad);
+        let (stats, best_found) =
+            self.scp
+                .solve(&ev, &self.fixed.settings, &mut self.controls, start)?;
+        let tol = self.fixed.settings.violation_tolerance;
         let plan = &mut self.plan;
         plan.iterations = stats.iterations;
         plan.qp_iterations = stats.qp_iterations;
@@ -395,7 +443,7 @@ impl Planner {
             let mut choice = (Fallback::LastIterate, self.scp.current.max_violation);
             self.scp.best_controls.copy_from_slice(&self.controls);
             if self.has_previous {
-                let m = self.problem.horizon;
+                let m = self.fixed.problem.horizon;
                 self.candidate.copy_from_slice(&self.plan.controls);
                 self.candidate.copy_within(1..m, 0);
                 self.candidate[m - 1] = self.candidate[m - 2.min(m - 1)];
@@ -406,7 +454,12 @@ impl Planner {
                     self.scp.best_controls.copy_from_slice(&self.candidate);
                 }
             }
-            stop_and_keep_clear(&self.problem, robot, &self.prediction, &mut self.candidate);
+            stop_and_keep_clear(
+                &self.fixed.problem,
+                robot,
+                &self.prediction,
+                &mut self.candidate,
+            );
             if ev.evaluate(&self.candidate, &mut self.scp.trial).is_ok()
                 && self.scp.trial.max_violation < choice.1
             {

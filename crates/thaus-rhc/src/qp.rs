@@ -153,7 +153,44 @@ pub(crate) struct ClarabelQp {
     pub last_solve_us: f64,
 }
 
+/// The box on one control step: the input limit and the trust region together, as
+/// (upper bound, −lower bound), both ≥ 0 while the plan is within the limits.
+pub(crate) fn control_box(tau_max: f64, t: f64, trust: f64) -> (f64, f64) {
+    let ub = (tau_max - t).min(trust * tau_max).max(0.0);
+    let lb = (-tau_max - t).max(-trust * tau_max).min(0.0);
+    (ub, -lb)
+}
+
 impl ClarabelQp {
+    /// After a successful [`solve`](Self::solve): copies the control step (the first
+    /// 3m variables in both layouts) into `step` and summarises the solution; the
+    /// slacks start at variable `slack_start`, the chance-constraint rows are
+    /// `chance.0 .. chance.0 + chance.1`.
+    pub fn finish(
+        &mut self,
+        iterations: u32,
+        step: &mut [Vector3<f64>],
+        slack_start: usize,
+        chance: (usize, usize),
+    ) -> QpResult {
+        let x = self.x();
+        for (j, s) in step.iter_mut().enumerate() {
+            *s = Vector3::new(x[3 * j], x[3 * j + 1], x[3 * j + 2]);
+        }
+        let max_slack = x[slack_start..].iter().fold(0.0f64, |a, v| a.max(*v));
+        let max_chance_dual = self.z()[chance.0..chance.0 + chance.1]
+            .iter()
+            .fold(0.0f64, |a, z| a.max(z.abs()));
+        QpResult {
+            solved: true,
+            objective: self.objective(),
+            max_chance_dual,
+            max_slack,
+            kkt_residual: self.kkt_residual(),
+            iterations,
+        }
+    }
+
     pub fn new(
         p: CscMatrix<f64>,
         a: CscMatrix<f64>,
@@ -427,11 +464,9 @@ impl Subproblem {
         }
         for j in 0..m {
             for c in 0..3 {
-                let t = controls[j][c];
-                let ub = (tau_max[c] - t).min(trust * tau_max[c]).max(0.0);
-                let lb = (-tau_max[c] - t).max(-trust * tau_max[c]).min(0.0);
+                let (ub, neg_lb) = control_box(tau_max[c], controls[j][c], trust);
                 self.qp.b[lay.row_ub(j, c)] = ub;
-                self.qp.b[lay.row_lb(j, c)] = -lb;
+                self.qp.b[lay.row_lb(j, c)] = neg_lb;
             }
         }
         for i in 1..=m {
@@ -451,27 +486,9 @@ impl Subproblem {
             self.qp.b[lay.row_psi(i, 0)] = trust * YAW_TRUST;
             self.qp.b[lay.row_psi(i, 1)] = trust * YAW_TRUST;
         }
-        let Some(iterations) = self.qp.solve(false) else {
-            return QpResult::failed();
-        };
-        let x = self.qp.x();
-        for j in 0..m {
-            for c in 0..3 {
-                self.step[j][c] = x[lay.tau(j, c)];
-            }
-        }
-        let max_slack = x[9 * m..].iter().fold(0.0f64, |a, v| a.max(*v));
-        let (start, count) = lay.chance_rows();
-        let max_chance_dual = self.qp.z()[start..start + count]
-            .iter()
-            .fold(0.0f64, |a, z| a.max(z.abs()));
-        QpResult {
-            solved: true,
-            objective: self.qp.objective(),
-            max_chance_dual,
-            max_slack,
-            kkt_residual: self.qp.kkt_residual(),
-            iterations,
+        match self.qp.solve(false) {
+            Some(it) => self.qp.finish(it, &mut self.step, 9 * m, lay.chance_rows()),
+            None => QpResult::failed(),
         }
     }
 }

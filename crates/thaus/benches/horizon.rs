@@ -8,8 +8,7 @@ use std::time::Duration;
 
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use nalgebra::Vector3;
-use thaus::core::Gaussian;
-use thaus::rhc::{DiverBelief, Mode, Planner};
+use thaus::rhc::{Mode, Planner};
 
 fn b1(c: &mut Criterion) {
     let path = concat!(
@@ -43,24 +42,7 @@ fn b1(c: &mut Criterion) {
             .solve_from(&robot0, &divers0, &zeros)
             .expect("cold solve")
             .clone();
-        let robot1 = Gaussian {
-            mean: first.means[1],
-            cov: first.covariances[1],
-        };
-        let divers1: Vec<DiverBelief> = divers0
-            .iter()
-            .enumerate()
-            .map(|(d, b)| DiverBelief {
-                belief: Gaussian {
-                    mean: first.diver_means[d][1],
-                    cov: first.diver_covariances[d][1],
-                },
-                heading: b.heading,
-            })
-            .collect();
-        let mut shifted = first.controls.clone();
-        shifted.rotate_left(1);
-        shifted[m - 1] = shifted[m - 2];
+        let (robot1, divers1, shifted) = first.predicted_start(&divers0);
         group.bench_function(BenchmarkId::new(format!("{name}_cold"), m), |b| {
             b.iter(|| {
                 black_box(
