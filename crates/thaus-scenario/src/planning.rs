@@ -376,6 +376,24 @@ impl PlanningSpec {
                 chi: h.chi,
             });
         }
+        // The file's keys, checked here so that messages name them (the problem's own
+        // validation below names its struct fields).
+        validate::open_interval(&p("beta"), self.beta, 0.5, 1.0)?;
+        validate::open_interval(&p("delta"), self.delta, 0.0, 0.5)?;
+        validate::positive(&p("robot_radius"), self.robot_radius)?;
+        validate::positive(&p("diver_radius"), self.diver_radius)?;
+        validate::finite(&p("goal.right"), self.goal.right)?;
+        validate::finite(&p("goal.ahead"), self.goal.ahead)?;
+        if self.goal.diver >= self.divers.len() {
+            return Err(validate::out_of_range(
+                &p("goal.diver"),
+                self.goal.diver as f64,
+                &format!(
+                    "an index below the number of [[planning.divers]] ({})",
+                    self.divers.len()
+                ),
+            ));
+        }
         let problem = Problem {
             model,
             v: diag(&r.measurement_std),

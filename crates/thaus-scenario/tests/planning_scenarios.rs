@@ -1,0 +1,130 @@
+//! The `[planning]` section: the shipped S5 file is the spec's problem, and every bad
+//! value is reported with its key.
+
+use std::path::Path;
+
+use thaus_core::params;
+use thaus_rhc::{KappaSource, Mode};
+use thaus_scenario::{ScenarioError, load, parse};
+
+fn s5_text() -> String {
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../data/scenarios/s5_rendezvous.toml"
+    );
+    std::fs::read_to_string(path).unwrap()
+}
+
+#[test]
+fn s5_file_holds_the_spec_problem() {
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../data/scenarios/s5_rendezvous.toml"
+    );
+    let s = load(path).unwrap();
+    let spec = s.planning.as_ref().unwrap();
+    let p = spec.problem("planning").unwrap();
+    assert_eq!(p.horizon, 20);
+    assert_eq!(p.mode, Mode::PartiallyClosedLoop);
+    assert_eq!(p.collision.kappa, KappaSource::Table);
+    assert_eq!(p.model.dt(), params::DT_REF);
+    assert_eq!(p.beta, params::BETA);
+    assert_eq!(p.collision.delta, params::DELTA);
+    assert_eq!(
+        p.combined_radius(),
+        params::ROBOT_RADIUS + params::DIVER_RADIUS
+    );
+    for k in 0..3 {
+        assert_eq!(p.model.tau_max()[k], params::TAU_MAX[k]);
+        assert_eq!(p.v[(k, k)], params::ROBOT_V_STD[k].powi(2));
+    }
+    for k in 0..6 {
+        assert_eq!(
+            p.model.process_noise()[(k, k)],
+            params::ROBOT_W_STD[k].powi(2)
+        );
+    }
+    assert_eq!(p.linear.len(), 4);
+    let (robot, divers) = spec.beliefs("planning").unwrap();
+    assert_eq!(robot.cov[(0, 0)], 0.1f64.powi(2));
+    assert_eq!(divers.len(), 1);
+    assert_eq!(divers[0].belief.mean[0], 2.0);
+    assert_eq!(divers[0].belief.mean[1], -1.5);
+    assert_eq!(divers[0].belief.mean[2], 0.25);
+}
+
+/// Replaces the first line starting with `key =` by `key = value`.
+fn with(text: &str, key: &str, value: &str) -> String {
+    let mut done = false;
+    text.lines()
+        .map(|l| {
+            if !done && l.trim_start().starts_with(&format!("{key} =")) {
+                done = true;
+                format!("{key} = {value}")
+            } else {
+                l.to_owned()
+            }
+        })
+        .collect::<Vec<_>>()
+        .join("\n")
+}
+
+fn error(text: &str) -> String {
+    let e = parse(Path::new("s5.toml"), text).unwrap_err();
+    let msg = e.to_string();
+    assert!(!msg.contains('\n'), "{msg}");
+    assert!(msg.starts_with("s5.toml: "), "{msg}");
+    msg
+}
+
+#[test]
+fn bad_values_name_their_key_and_value() {
+    let t = s5_text();
+    let cases = [
+        ("dt", "0.0", "planning.dt = 0"),
+        ("dt", "nan", "planning.dt = NaN"),
+        ("horizon", "0", "planning.horizon = 0"),
+        ("horizon", "1000000", "planning.horizon = 1000000"),
+        ("delta", "0.5", "planning.delta = 0.5"),
+        ("beta", "0.4", "planning.beta = 0.4"),
+        ("robot_radius", "-1.0", "planning.robot_radius = -1"),
+        ("diver", "3", "planning.goal.diver = 3"),
+        (
+            "std",
+            "[0.1, 0.1, -0.05, 0.05, 0.05, 0.01]",
+            "planning.robot.std[2] = -0.05",
+        ),
+    ];
+    for (key, value, expected) in cases {
+        let msg = error(&with(&t, key, value));
+        assert!(msg.contains(expected), "{key} = {value}: {msg}");
+    }
+}
+
+#[test]
+fn a_covariance_that_is_not_positive_semi_definite_is_refused() {
+    let t = s5_text().replace(
+        "std = [0.1, 0.1, 0.05, 0.05, 0.05, 0.01]",
+        "cov = [1, 2, 0, 0, 0, 0,  2, 1, 0, 0, 0, 0,  0, 0, 1, 0, 0, 0,  0, 0, 0, 1, 0, 0,  0, 0, 0, 0, 1, 0,  0, 0, 0, 0, 0, 1]",
+    );
+    let msg = error(&t);
+    assert!(
+        msg.contains("planning.robot.cov") && msg.contains("semi-definite"),
+        "{msg}"
+    );
+}
+
+#[test]
+fn unknown_keys_and_wrong_types_are_errors() {
+    let t = s5_text();
+    let msg = error(&t.replace("[planning.goal]", "[planning.goal]\nbogus = 1"));
+    assert!(msg.contains("bogus"), "{msg}");
+    let msg = error(&with(&t, "horizon", "\"twenty\""));
+    assert!(msg.contains("horizon"), "{msg}");
+    let msg = error(&with(&t, "mode", "\"closed\""));
+    assert!(msg.contains("mode") || msg.contains("closed"), "{msg}");
+    assert!(matches!(
+        parse(Path::new("s5.toml"), &with(&t, "horizon", "0")),
+        Err(ScenarioError::Invalid { .. })
+    ));
+}
