@@ -1,8 +1,9 @@
 //! Benchmark B1 (spec §5): receding-horizon solve times for S5 across horizons.
 //!
 //! PCL for m ∈ {10, 20, 40, 80, 160} and OL for m ∈ {10, 20}, each cold (zero initial
-//! plan, from the S5 beliefs) and warm (from the previous receding-horizon step's plan
-//! shifted by one stage, at the beliefs that step predicted for stage 1). The diver keeps
+//! plan, from the S5 beliefs) and warm (a receding-horizon `step` right after the cold
+//! solve, at the beliefs the cold plan predicted for stage 1: the planner starts from
+//! that plan shifted by one stage). The diver keeps
 //! swimming and the walls are S5's. Every case is solved `REPS` times in this process;
 //! the wall time of each solve gives the median and the 90th percentile.
 
@@ -77,20 +78,29 @@ pub fn run_cases(progress: &dyn Fn(&str)) -> Result<Vec<Case>> {
         let zeros = vec![nalgebra::Vector3::zeros(); m];
         // The first receding-horizon step, cold; its plan gives the warm case.
         let first = planner.solve_from(&robot0, &divers0, &zeros)?.clone();
-        let (robot1, divers1, shifted) = first.predicted_start(&divers0);
-        for (start, robot, divers, initial) in [
-            ("cold", &robot0, &divers0, &zeros),
-            ("warm", &robot1, &divers1, &shifted),
-        ] {
+        let (robot1, divers1, _) = first.predicted_start(&divers0);
+        for start in ["cold", "warm"] {
             let mut times = Vec::with_capacity(REPS);
             let mut iterations = 0;
             let mut status = String::new();
             for _ in 0..REPS {
+                // Cold: from zero controls at the S5 beliefs. Warm: a receding-horizon
+                // step from the beliefs the cold plan predicted for stage 1, which the
+                // planner starts from the cold plan shifted (and its trust radius).
                 let t = Instant::now();
-                let plan = planner.solve_from(robot, divers, initial)?;
-                times.push(t.elapsed().as_secs_f64() * 1e6);
-                iterations = plan.iterations;
-                status = format!("{:?}", plan.status);
+                let plan = planner.solve_from(&robot0, &divers0, &zeros)?;
+                let mut elapsed = t.elapsed();
+                if start == "warm" {
+                    let t = Instant::now();
+                    let plan = planner.step(&robot1, &divers1)?;
+                    elapsed = t.elapsed();
+                    iterations = plan.iterations;
+                    status = format!("{:?}", plan.status);
+                } else {
+                    iterations = plan.iterations;
+                    status = format!("{:?}", plan.status);
+                }
+                times.push(elapsed.as_secs_f64() * 1e6);
             }
             times.sort_by(f64::total_cmp);
             out.push(Case {

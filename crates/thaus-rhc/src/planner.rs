@@ -262,6 +262,7 @@ impl Planner {
             best: Evaluation::new(&problem),
             trial_controls: vec![Input::zeros(); m],
             best_controls: vec![Input::zeros(); m],
+            last_trust: settings.trust_initial,
         };
         Ok(Self {
             diver_prop,
@@ -319,11 +320,21 @@ impl Planner {
         } else {
             self.controls.iter_mut().for_each(|c| *c = Input::zeros());
         }
-        self.run(robot, divers)
+        let s = &self.fixed.settings;
+        // Warm: resume the trust radius of the last solve, within [10⁻², 1]× the
+        // initial one (a collapsed radius would stall the next solve).
+        let trust = if self.has_previous {
+            self.scp
+                .last_trust
+                .clamp(1e-2 * s.trust_initial, s.trust_initial)
+        } else {
+            s.trust_initial
+        };
+        self.run(robot, divers, trust)
     }
 
     /// Solves once from the given initial controls (a cold start when they are zero),
-    /// ignoring and then replacing the warm start.
+    /// with the initial trust radius, ignoring and then replacing the warm start.
     pub fn solve_from(
         &mut self,
         robot: &Gaussian<6>,
@@ -343,7 +354,7 @@ impl Planner {
             }
         }
         self.controls.copy_from_slice(initial);
-        self.run(robot, divers)
+        self.run(robot, divers, self.fixed.settings.trust_initial)
     }
 
     /// Evaluates an arbitrary control sequence exactly from the given beliefs, without
@@ -403,7 +414,12 @@ impl Planner {
         Ok(())
     }
 
-    fn run(&mut self, robot: &Gaussian<6>, divers: &[DiverBelief]) -> Result<&Plan, RhcError> {
+    fn run(
+        &mut self,
+        robot: &Gaussian<6>,
+        divers: &[DiverBelief],
+        trust: f64,
+    ) -> Result<&Plan, RhcError> {
         let start = Instant::now();
         self.check_beliefs(robot, divers)?;
         let tau_max = self.fixed.problem.model.tau_max();
@@ -422,7 +438,7 @@ impl Planner {
         let ev = self.fixed.evaluator(&self.prediction, robot, grad);
         let (stats, best_found) =
             self.scp
-                .solve(&ev, &self.fixed.settings, &mut self.controls, start)?;
+                .solve(&ev, &self.fixed.settings, &mut self.controls, start, trust)?;
         let tol = self.fixed.settings.violation_tolerance;
         let plan = &mut self.plan;
         plan.iterations = stats.iterations;

@@ -332,6 +332,8 @@ fn a_entries(
 fn settings(max_iter: u32) -> DefaultSettings<f64> {
     // Iterative refinement off: measured on S5 it halves the solve time (the KKT solves
     // dominate) while the KKT residual of converged subproblems stays below 1e-9.
+    // Clarabel's default tolerances (1e-8): measured on S5, 1e-7 and 1e-6 save no
+    // interior-point iterations worth having.
     DefaultSettingsBuilder::default()
         .iterative_refinement_enable(false)
         .verbose(false)

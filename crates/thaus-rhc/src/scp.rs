@@ -128,6 +128,10 @@ pub(crate) struct Scp {
     pub best: Evaluation,
     pub trial_controls: Vec<Vector3<f64>>,
     pub best_controls: Vec<Vector3<f64>>,
+    /// The trust radius the last solve ended with: a warm start begins there, since the
+    /// shifted plan is close to the optimum and the first full-size step would mostly be
+    /// rejected.
+    pub last_trust: f64,
 }
 
 impl Scp {
@@ -140,6 +144,7 @@ impl Scp {
         settings: &ScpSettings,
         controls: &mut [Vector3<f64>],
         start: Instant,
+        initial_trust: f64,
     ) -> Result<(ScpStats, bool), RhcError> {
         let problem = ev.problem;
         let tol = settings.violation_tolerance;
@@ -162,7 +167,7 @@ impl Scp {
         };
         record_best(self, controls, true);
         let mut rho = settings.penalty_initial;
-        let mut trust = settings.trust_initial;
+        let mut trust = initial_trust;
         let mut stats = ScpStats {
             end: ScpEnd::Budget,
             iterations: 0,
@@ -261,6 +266,17 @@ impl Scp {
                 controls.copy_from_slice(&self.trial_controls);
                 std::mem::swap(&mut self.current, &mut self.trial);
                 record_best(self, controls, true);
+                // A step the model predicted well (ratio near 1) that gained less than
+                // the tolerance: the next subproblem would predict less still, so stop
+                // here rather than solve it only to confirm.
+                let gained = merit - trial_merit;
+                if (0.5..=1.5).contains(&ratio)
+                    && gained <= settings.reduction_tolerance * (1.0 + merit.abs())
+                    && self.current.max_violation <= tol
+                {
+                    stats.end = ScpEnd::Converged;
+                    break;
+                }
                 if ratio > 0.75 && step_max >= 0.99 * trust {
                     trust = (2.0 * trust).min(settings.trust_max);
                 }
@@ -277,6 +293,7 @@ impl Scp {
             }
         }
         stats.rho = rho;
+        self.last_trust = trust;
         Ok((stats, best_found))
     }
 }

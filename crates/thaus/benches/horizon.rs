@@ -1,6 +1,6 @@
 //! Benchmark B1 (spec §5) in criterion: S5 receding-horizon solves across horizons, cold
-//! (zero initial plan) and warm (the previous step's plan shifted, at the beliefs it
-//! predicted for stage 1). Inputs come from `data/scenarios/s5_rendezvous.toml`, the file
+//! (zero initial plan) and warm (a receding-horizon step right after a cold solve, at
+//! the beliefs it predicted for stage 1, so the planner starts from its plan shifted). Inputs come from `data/scenarios/s5_rendezvous.toml`, the file
 //! the tests and `cargo xtask bench` read.
 
 use std::hint::black_box;
@@ -42,7 +42,7 @@ fn b1(c: &mut Criterion) {
             .solve_from(&robot0, &divers0, &zeros)
             .expect("cold solve")
             .clone();
-        let (robot1, divers1, shifted) = first.predicted_start(&divers0);
+        let (robot1, divers1, _) = first.predicted_start(&divers0);
         group.bench_function(BenchmarkId::new(format!("{name}_cold"), m), |b| {
             b.iter(|| {
                 black_box(
@@ -52,13 +52,18 @@ fn b1(c: &mut Criterion) {
                 )
             })
         });
+        // Warm: each timed receding-horizon step follows an untimed cold solve, so it
+        // starts from that plan shifted, as in a closed loop.
         group.bench_function(BenchmarkId::new(format!("{name}_warm"), m), |b| {
-            b.iter(|| {
-                black_box(
-                    planner
-                        .solve_from(&robot1, &divers1, &shifted)
-                        .map(|p| p.cost),
-                )
+            b.iter_custom(|iters| {
+                let mut total = Duration::ZERO;
+                for _ in 0..iters {
+                    let _ = planner.solve_from(&robot0, &divers0, &zeros);
+                    let t = std::time::Instant::now();
+                    black_box(planner.step(&robot1, &divers1).map(|p| p.cost)).ok();
+                    total += t.elapsed();
+                }
+                total
             })
         });
     }
