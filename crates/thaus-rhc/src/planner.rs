@@ -350,7 +350,9 @@ impl Planner {
         }
         for (j, c) in initial.iter().enumerate() {
             for k in 0..3 {
-                validate::finite(&format!("initial[{j}][{k}]"), c[k])?;
+                if !c[k].is_finite() {
+                    validate::finite(&format!("initial[{j}][{k}]"), c[k])?;
+                }
             }
         }
         self.controls.copy_from_slice(initial);
@@ -402,14 +404,23 @@ impl Planner {
                 got: divers.len(),
             });
         }
-        for v in robot.mean.iter().chain(robot.cov.iter()) {
+        // The names are formatted only on failure: this runs every step.
+        if let Some(v) = robot
+            .mean
+            .iter()
+            .chain(robot.cov.iter())
+            .find(|v| !v.is_finite())
+        {
             validate::finite("robot belief", *v)?;
         }
         for (k, d) in divers.iter().enumerate() {
-            for v in d.belief.mean.iter().chain(d.belief.cov.iter()) {
+            let values = d.belief.mean.iter().chain(d.belief.cov.iter());
+            if let Some(v) = values
+                .chain(std::iter::once(&d.heading))
+                .find(|v| !v.is_finite())
+            {
                 validate::finite(&format!("diver[{k}] belief"), *v)?;
             }
-            validate::finite(&format!("diver[{k}].heading"), d.heading)?;
         }
         Ok(())
     }
