@@ -5,6 +5,7 @@
 //! line `error: …` to standard error and exits with status 2; nothing is written to an
 //! output directory on error.
 
+mod campaign;
 mod chance;
 mod plan;
 mod run;
@@ -36,6 +37,9 @@ enum Command {
     Run(run::RunArgs),
     /// One receding-horizon solve of a scenario's planning problem, as JSON.
     Plan(plan::PlanArgs),
+    /// Run N closed-loop episodes per controller in parallel; write episodes.csv,
+    /// timing.csv, summary.json.
+    Campaign(campaign::CampaignArgs),
 }
 
 #[derive(Debug, Subcommand)]
@@ -58,6 +62,7 @@ fn run(cli: Cli) -> Result<()> {
         Command::CollisionProbability(args) => chance::collision_probability(&args),
         Command::Run(args) => run::run(&args),
         Command::Plan(args) => plan::plan(&args),
+        Command::Campaign(args) => campaign::campaign(&args),
     }
 }
 

@@ -1,11 +1,22 @@
-//! `thaus run SCENARIO.toml --out DIR`: one closed-loop run of a scenario (S3, S4).
+//! `thaus run SCENARIO.toml --out DIR`: one closed-loop run of a scenario (S3, S4, S5-CL).
 //!
 //! Writes `DIR/truth.csv` (`t,x,y,psi,u,v,r,X,Y,N`: true robot state and the applied,
 //! saturated command), `DIR/divers.csv` (`t,diver,x,y,vx,vy`: true diver states),
 //! `DIR/summary.json` (`min_separation`, `final_goal_error`, `final_heading_error`,
-//! `steps`, the settling time, and for a swimming reference diver the three measures of
-//! Fig. 13) and `DIR/paths.svg` (the robot's and the divers' paths, the 0.5 m circle
-//! around each diver's start and the final goal).
+//! `steps`, the settling time, `collision_radius`, `collision_steps` and the tracking
+//! error's `tracking_median`/`tracking_p95` over rows 1.., for a swimming reference diver
+//! the three measures of Fig. 13, and for a planning controller `planner`: its outcome
+//! counts and solve-time median/p99/max) and `DIR/paths.svg` (the robot's and the
+//! divers' paths, the 0.5 m circle around each diver's start and the final goal).
+//!
+//! A controller that keeps beliefs adds `DIR/beliefs.csv`:
+//! `t,x,y,psi,std_x,std_y` (the robot belief's mean and position standard deviations)
+//! then, per diver i, `d{i}_x,d{i}_y,d{i}_vx,d{i}_vy,d{i}_std_x,d{i}_std_y` (empty before
+//! the first measurement). A planning controller (`kind = "rhc"`) adds
+//! `DIR/planner.csv`: `t,status,fallback,iterations,solve_time_us,cost,max_violation`
+//! per row, `status` one of `converged`, `budget`, `infeasible`, `failed` (or `none` for a
+//! row without a plan) and `fallback` empty or `previous_tail`, `stop_and_keep_clear`,
+//! `last_iterate`, `brake`.
 //!
 //! The scenario is validated and the run simulated in memory before anything is
 //! written; each file is written to a temporary name and renamed, so a failure leaves no
@@ -19,8 +30,10 @@ use clap::{Args, ValueEnum};
 use plotters::prelude::*;
 use serde_json::json;
 use thaus::scenario::world::{ClosedLoop, VehicleKind};
+use thaus::sim::campaign::{OutcomeCounts, episode_metrics, percentile};
 use thaus::sim::{
-    Summary, TrackingMetrics, Trajectory, run as simulate, summarize, tracking_metrics,
+    EpisodeMetrics, Summary, TrackingMetrics, Trajectory, run as simulate, summarize,
+    tracking_metrics,
 };
 
 /// Arguments of `thaus run`.
@@ -76,7 +89,8 @@ pub fn run(args: &RunArgs) -> Result<()> {
         )?),
         None => None,
     };
-    let files = [
+    let episode = episode_metrics(&traj, &cl.goal, cl.collision_radius())?;
+    let mut files = vec![
         ("truth.csv", truth_csv(&traj)),
         ("divers.csv", divers_csv(&traj)),
         (
@@ -88,10 +102,17 @@ pub fn run(args: &RunArgs) -> Result<()> {
                 &cl,
                 &summary,
                 tracking.as_ref(),
+                &episode,
             ),
         ),
         ("paths.svg", paths_svg(&scenario.name, &traj, &cl)?),
     ];
+    if traj.robot_beliefs.iter().any(Option::is_some) {
+        files.push(("beliefs.csv", beliefs_csv(&traj)));
+    }
+    if traj.planner.iter().any(Option::is_some) {
+        files.push(("planner.csv", planner_csv(&traj)));
+    }
     write_all(&args.out, &files)?;
     println!(
         "{}",
@@ -146,6 +167,93 @@ fn divers_csv(t: &Trajectory) -> String {
     s
 }
 
+fn beliefs_csv(t: &Trajectory) -> String {
+    let mut s = String::from("t,x,y,psi,std_x,std_y");
+    for i in 0..t.diver_beliefs.len() {
+        let _ = write!(s, ",d{i}_x,d{i}_y,d{i}_vx,d{i}_vy,d{i}_std_x,d{i}_std_y");
+    }
+    s.push('\n');
+    for k in 0..t.times.len() {
+        let _ = write!(s, "{}", t.times[k]);
+        match t.robot_beliefs.get(k).copied().flatten() {
+            Some(b) => {
+                let m = b.mean;
+                let _ = write!(
+                    s,
+                    ",{},{},{},{},{}",
+                    m[0],
+                    m[1],
+                    m[2],
+                    b.cov[(0, 0)].sqrt(),
+                    b.cov[(1, 1)].sqrt()
+                );
+            }
+            None => s.push_str(",,,,,"),
+        }
+        for d in &t.diver_beliefs {
+            match d.get(k).copied().flatten() {
+                Some(b) => {
+                    let m = b.mean;
+                    let _ = write!(
+                        s,
+                        ",{},{},{},{},{},{}",
+                        m[0],
+                        m[1],
+                        m[2],
+                        m[3],
+                        b.cov[(0, 0)].sqrt(),
+                        b.cov[(1, 1)].sqrt()
+                    );
+                }
+                None => s.push_str(",,,,,,"),
+            }
+        }
+        s.push('\n');
+    }
+    s
+}
+
+fn planner_csv(t: &Trajectory) -> String {
+    let mut s = String::from("t,status,fallback,iterations,solve_time_us,cost,max_violation\n");
+    for k in 0..t.times.len() {
+        match t.planner.get(k).copied().flatten() {
+            Some(p) => {
+                let _ = writeln!(
+                    s,
+                    "{},{},{},{},{:.1},{},{}",
+                    t.times[k],
+                    p.outcome.name(),
+                    p.fallback.map_or("", |f| f.name()),
+                    p.iterations,
+                    p.solve_time.as_secs_f64() * 1e6,
+                    p.cost,
+                    p.max_violation
+                );
+            }
+            None => {
+                let _ = writeln!(s, "{},none,,,,,", t.times[k]);
+            }
+        }
+    }
+    s
+}
+
+/// The planner block of `summary.json`: outcome counts and solve-time statistics.
+pub fn planner_json(o: &OutcomeCounts, solve_time_us: Option<[f64; 3]>) -> serde_json::Value {
+    json!({
+        "converged": o.converged,
+        "budget": o.budget,
+        "infeasible": o.infeasible,
+        "failed": o.failed,
+        "fallback_steps": o.fallback,
+        "no_estimate_steps": o.no_estimate,
+        "solve_time_us": solve_time_us.map(|[median, p99, max]| json!({
+            "median": median, "p99": p99, "max": max,
+        })),
+    })
+}
+
+#[allow(clippy::too_many_arguments)]
 fn summary_json(
     scenario: &str,
     controller: &str,
@@ -153,6 +261,7 @@ fn summary_json(
     cl: &ClosedLoop,
     s: &Summary,
     tracking: Option<&TrackingMetrics>,
+    episode: &EpisodeMetrics,
 ) -> String {
     let mut v = json!({
         "scenario": scenario,
@@ -169,7 +278,17 @@ fn summary_json(
         "last_goal_error": s.last_goal_error,
         "last_heading_error": s.last_heading_error,
         "settling_time": s.settling_time,
+        "collision_radius": cl.collision_radius(),
+        "collision_steps": episode.collision_steps,
+        "tracking_median": episode.tracking_median,
+        "tracking_p95": episode.tracking_p95,
     });
+    if !episode.solve_times_us.is_empty() {
+        let mut t = episode.solve_times_us.clone();
+        t.sort_by(f64::total_cmp);
+        let stats = [percentile(&t, 50.0), percentile(&t, 99.0), t[t.len() - 1]];
+        v["planner"] = planner_json(&episode.outcomes, Some(stats));
+    }
     if let Some(m) = tracking {
         v["peak_error"] = json!(m.peak_error);
         v["peak_time"] = json!(m.peak_time);

@@ -65,7 +65,14 @@ fn good_run_writes_files_with_the_right_headers() {
         .unwrap()
         .map(|e| e.unwrap().file_name())
         .collect();
-    assert_eq!(names.len(), 4, "{names:?}");
+    // truth, divers, summary, paths, and the potential field's beliefs.
+    assert_eq!(names.len(), 5, "{names:?}");
+    let beliefs = std::fs::read_to_string(out.join("beliefs.csv")).unwrap();
+    assert_eq!(
+        beliefs.lines().next(),
+        Some("t,x,y,psi,std_x,std_y,d0_x,d0_y,d0_vx,d0_vy,d0_std_x,d0_std_y")
+    );
+    assert_eq!(beliefs.lines().count(), 1 + 361);
     let _ = std::fs::remove_dir_all(&out);
 }
 

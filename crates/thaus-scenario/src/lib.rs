@@ -92,10 +92,11 @@ impl Scenario {
         if let Some(s) = &self.station_keeping {
             s.validate("station_keeping")?;
         }
-        world::validate_sections(self)?;
+        // [planning] first: the closed loop's planning controllers are built from it.
         if let Some(s) = &self.planning {
             s.validate("planning")?;
         }
+        world::validate_sections(self)?;
         Ok(())
     }
 }

@@ -18,14 +18,17 @@
 //!   (stationary), `goal`, `nominal_speed`, `relax_time`, `arrival_radius` (goal),
 //!   `segments` (scripted: `{ start, end, velocity = [vx, vy] }`, zero velocity outside).
 //!   A key that does not belong to the kind is an error.
-//! * `[[controllers]]`: `name`, `kind` (`potential_field` or `pid`), `[controllers.estimator]`
+//! * `[[controllers]]`: `name`, `kind` (`potential_field`, `pid` or `rhc`), `[controllers.estimator]`
 //!   (the controller's own filters: `robot_process_std`, `diver_process_std`,
 //!   `robot_velocity_std`, `diver_velocity_std`, `heading_speed_threshold`,
 //!   `gate_probability`; the measurement covariances are the sensors'), and the section
 //!   of its kind: `[controllers.potential_field]` (every field of
-//!   `thaus_reactive::ReactiveSettings` plus `reference_diver`) or `[controllers.pid]`
+//!   `thaus_reactive::ReactiveSettings` plus `reference_diver`), `[controllers.pid]`
 //!   (`setpoint`, and `x`, `y`, `yaw` each with `kp`, `ki`, `kd`, `u_max`,
-//!   `derivative_filter`).
+//!   `derivative_filter`) or `[controllers.rhc]` (`kind = "rhc"`: `mode` = `"ol"` or
+//!   `"pcl"`, optional `max_iterations`; the problem is the file's `[planning]`
+//!   section, whose `dt` and number of divers must match `[world]` and `[[divers]]`;
+//!   S5-CL).
 //! * `[metrics]`: the goal geometry the run is judged against (`reference_diver`,
 //!   `goal_port_offset`, `goal_lookahead`), `final_window` (s), `position_tolerance` (m),
 //!   `heading_tolerance_deg`, `settle_by` (s), and for a swimming reference diver
@@ -167,6 +170,20 @@ pub enum ControllerKind {
     PotentialField,
     /// PID station keeping.
     Pid,
+    /// Receding-horizon planning, OLRHC or PCLRHC, on the `[planning]` problem.
+    Rhc,
+}
+
+/// `[controllers.rhc]`: the receding-horizon controller. Its problem (model, horizon,
+/// cost, goal, chance constraints, solver) is the file's `[planning]` section, with
+/// the mode and optionally the iteration budget replaced by these keys.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RhcSpec {
+    /// `"ol"` (OLRHC) or `"pcl"` (PCLRHC).
+    pub mode: crate::planning::ModeSpec,
+    /// SCP iteration budget per step, replacing `planning.solver.max_iterations`.
+    pub max_iterations: Option<usize>,
 }
 
 /// `[controllers.estimator]`: the controller's filters.
@@ -276,6 +293,8 @@ pub struct ControllerSpec {
     pub potential_field: Option<PotentialFieldSpec>,
     /// For `kind = "pid"`.
     pub pid: Option<PidSpec>,
+    /// For `kind = "rhc"`.
+    pub rhc: Option<RhcSpec>,
 }
 
 /// `[metrics]`.
@@ -320,6 +339,7 @@ pub struct ClosedLoop {
     /// Window at the end of the swim (s).
     pub swim_window: f64,
     controllers: Vec<ControllerSpec>,
+    planning: Option<crate::PlanningSpec>,
 }
 
 impl ClosedLoop {
@@ -345,7 +365,16 @@ impl ClosedLoop {
                 self.controller_names()
             ),
         })?;
-        build_controller(spec, &self.world)
+        build_controller(spec, &self.world, self.planning.as_ref())
+    }
+
+    /// The combined collision radius R (m): the `[planning]` section's robot and diver
+    /// radii if the file has one, else spec §3's 0.5 m + 0.5 m.
+    pub fn collision_radius(&self) -> f64 {
+        self.planning.as_ref().map_or(
+            thaus_core::params::ROBOT_RADIUS + thaus_core::params::DIVER_RADIUS,
+            |p| p.robot_radius + p.diver_radius,
+        )
     }
 
     /// The same scenario on another plant (the decoupled run of S3).
@@ -422,6 +451,7 @@ fn prefixed(path: &str, e: SimError) -> InputError {
         SimError::Diver(thaus_diver::DiverError::Input(e)) => e,
         SimError::Estimation(thaus_sim::estimation::EstimationError::Input(e)) => e,
         SimError::Reactive(thaus_sim::reactive::ReactiveError::Input(e)) => e,
+        SimError::Rhc(thaus_rhc::RhcError::Input(e)) => e,
         other => {
             return InputError::Invalid {
                 field: path.to_owned(),
@@ -472,6 +502,26 @@ fn prefixed(path: &str, e: SimError) -> InputError {
             reason,
         } => InputError::Invalid {
             field: full(field),
+            value,
+            reason,
+        },
+        other => other,
+    }
+}
+
+/// `e` with its field renamed to `field` (for an error of a lower crate about a value
+/// this file gave under another key).
+fn rename(field: &str, e: InputError) -> InputError {
+    match e {
+        InputError::OutOfRange {
+            value, expected, ..
+        } => InputError::OutOfRange {
+            field: field.to_owned(),
+            value,
+            expected,
+        },
+        InputError::Invalid { value, reason, .. } => InputError::Invalid {
+            field: field.to_owned(),
             value,
             reason,
         },
@@ -683,6 +733,7 @@ fn build_world(w: &WorldSpec, divers: &[DiverSpec]) -> Result<WorldConfig, Input
 fn build_controller(
     c: &ControllerSpec,
     world: &WorldConfig,
+    planning: Option<&crate::PlanningSpec>,
 ) -> Result<Box<dyn Controller>, SimError> {
     let e = &c.estimator;
     let model = coupled_of(world)?;
@@ -762,7 +813,76 @@ fn build_controller(
                     .map_err(|e| SimError::Input(prefixed("pid", e)))?,
             )
         }
+        ControllerKind::Rhc => {
+            let r = c.rhc.as_ref().ok_or_else(|| InputError::Invalid {
+                field: "rhc".into(),
+                value: "missing".into(),
+                reason: "required for kind = \"rhc\"".into(),
+            })?;
+            let p = planning.ok_or_else(|| InputError::Invalid {
+                field: "planning".into(),
+                value: "missing".into(),
+                reason: "a controller of kind = \"rhc\" plans the file's [planning] problem".into(),
+            })?;
+            let mut problem = p.problem("planning")?;
+            problem.mode = r.mode.into();
+            let mut settings = p.settings("planning")?;
+            if let Some(n) = r.max_iterations {
+                settings.max_iterations = n;
+                settings
+                    .validate()
+                    .map_err(|e| rename("rhc.max_iterations", e))?;
+            }
+            if (problem.model.dt() - world.dt).abs() > 1e-12 * world.dt {
+                return Err(out_of_range(
+                    "planning.dt",
+                    problem.model.dt(),
+                    &format!("= world.dt = {}", world.dt),
+                )
+                .into());
+            }
+            if problem.divers.len() != world.divers.len() {
+                return Err(out_of_range(
+                    "planning.divers",
+                    problem.divers.len() as f64,
+                    &format!("= the number of [[divers]], {}", world.divers.len()),
+                )
+                .into());
+            }
+            Box::new(thaus_sim::RhcController::new(
+                &c.name, problem, settings, tracker,
+            )?)
+        }
     })
+}
+
+/// The `[planning]` section an `rhc` controller (`field`) plans: present, at the
+/// world's dt, with the world's number of divers.
+fn check_planning(
+    field: &str,
+    planning: Option<&crate::PlanningSpec>,
+    world: &WorldConfig,
+) -> Result<(), InputError> {
+    let p = planning.ok_or_else(|| InputError::Invalid {
+        field: "planning".into(),
+        value: "missing".into(),
+        reason: format!("{field} (kind = \"rhc\") plans the file's [planning] problem"),
+    })?;
+    if (p.dt - world.dt).abs() > 1e-12 * world.dt {
+        return Err(out_of_range(
+            "planning.dt",
+            p.dt,
+            &format!("= world.dt = {}", world.dt),
+        ));
+    }
+    if p.divers.len() != world.divers.len() {
+        return Err(out_of_range(
+            "planning.divers",
+            p.divers.len() as f64,
+            &format!("= the number of [[divers]], {}", world.divers.len()),
+        ));
+    }
+    Ok(())
 }
 
 /// Validates the closed-loop sections of `s` (all four or none), naming the full key.
@@ -840,10 +960,18 @@ fn build(s: &Scenario) -> Result<ClosedLoop, InputError> {
                     &c.potential_field,
                 )?;
                 must_not(&format!("{f}.pid"), "potential_field", &c.pid)?;
+                must_not(&format!("{f}.rhc"), "potential_field", &c.rhc)?;
             }
             ControllerKind::Pid => {
                 must(&format!("{f}.pid"), "pid", &c.pid)?;
                 must_not(&format!("{f}.potential_field"), "pid", &c.potential_field)?;
+                must_not(&format!("{f}.rhc"), "pid", &c.rhc)?;
+            }
+            ControllerKind::Rhc => {
+                must(&format!("{f}.rhc"), "rhc", &c.rhc)?;
+                must_not(&format!("{f}.potential_field"), "rhc", &c.potential_field)?;
+                must_not(&format!("{f}.pid"), "rhc", &c.pid)?;
+                check_planning(&f, s.planning.as_ref(), &world)?;
             }
         }
         if let Some(p) = &c.potential_field
@@ -855,7 +983,7 @@ fn build(s: &Scenario) -> Result<ClosedLoop, InputError> {
                 &format!("< the number of divers, {}", divers.len()),
             ));
         }
-        build_controller(c, &world).map_err(|e| prefixed(&f, e))?;
+        build_controller(c, &world, s.planning.as_ref()).map_err(|e| prefixed(&f, e))?;
     }
     if m.reference_diver >= divers.len() {
         return Err(out_of_range(
@@ -893,6 +1021,7 @@ fn build(s: &Scenario) -> Result<ClosedLoop, InputError> {
         return_band: m.return_band,
         swim_window: m.swim_window,
         controllers: controllers.clone(),
+        planning: s.planning.clone(),
     })
 }
 

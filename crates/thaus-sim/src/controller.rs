@@ -94,6 +94,12 @@ pub trait Controller {
     fn diver_beliefs(&self) -> &[Option<Gaussian<4>>] {
         &[]
     }
+
+    /// The planner's record of the last step (outcome, fallback, solve time), for a
+    /// controller that plans; `None` otherwise or when it did not plan this step.
+    fn planner_record(&self) -> Option<crate::PlannerRecord> {
+        None
+    }
 }
 
 /// Settings of the [`BeliefTracker`]: the filter models and priors.

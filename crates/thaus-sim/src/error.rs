@@ -21,6 +21,9 @@ pub enum SimError {
     /// The potential-field planner refused its settings or inputs.
     #[error(transparent)]
     Reactive(#[from] thaus_reactive::ReactiveError),
+    /// The receding-horizon planner refused its problem or settings.
+    #[error(transparent)]
+    Rhc(#[from] thaus_rhc::RhcError),
     /// The controller returned a command with a NaN or infinite entry.
     #[error("controller `{controller}` returned a non-finite command {value} at step {step}")]
     NonFiniteCommand {

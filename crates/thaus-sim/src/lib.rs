@@ -47,6 +47,23 @@
 //!   code path serves both cases.
 //! * [`PidStationKeeping`] — PID station keeping (Sec. III-B) in the world frame,
 //!   rotated into the body frame.
+//! * [`RhcController`] — OLRHC or PCLRHC (Sec. V-C–E, eq. 27, `thaus-rhc`) re-planned
+//!   every step from the tracker's beliefs, warm-started, first control applied; its
+//!   per-step [`PlannerRecord`] (outcome, fallback, iterations, solve time) is logged in
+//!   [`Trajectory::planner`]. Infeasible steps apply the planner's flagged fallback, a
+//!   planner error a flagged brake command ([`PlanOutcome::Failed`]).
+//!
+//! Every run also logs the controller's beliefs ([`Trajectory::robot_beliefs`],
+//! [`Trajectory::diver_beliefs`]).
+//!
+//! # Campaigns
+//!
+//! [`run_campaign`] runs N seeded episodes of a world per controller in parallel (rayon):
+//! episode k's seed is [`episode_seed`]`(S, k)` (SplitMix64), results are identical for
+//! any thread count, and shards `k ≡ I (mod K)` partition the campaign.
+//! [`summarize_campaign`] gives the collision step rate with Wilson, episode-level and
+//! Clopper–Pearson intervals, minimum-separation percentiles, tracking errors, planner
+//! outcomes and solve times (see [`campaign`]).
 //!
 //! # Metrics
 //!
@@ -111,12 +128,18 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
+pub mod campaign;
 mod controller;
 mod error;
 mod metrics;
+mod rhc;
 mod sim;
 mod world;
 
+pub use campaign::{
+    Campaign, CampaignSettings, ControllerSummary, EpisodeMetrics, EpisodeResult, Shard,
+    episode_seed, run_campaign, summarize_campaign,
+};
 pub use controller::{
     BeliefTracker, ControlOutput, ControlStatus, Controller, EstimatorConfig, Observation,
     PidStationKeeping, PotentialFieldController,
@@ -125,6 +148,7 @@ pub use error::SimError;
 pub use metrics::{
     GoalGeometry, Summary, SummarySettings, TrackingMetrics, summarize, tracking_metrics,
 };
+pub use rhc::{FallbackKind, PlanOutcome, PlannerRecord, RhcController};
 pub use sim::{DiverSample, Trajectory, run};
 /// The estimation crate the controllers use, for callers that build their settings.
 pub use thaus_estimation as estimation;

@@ -5,11 +5,13 @@ use sha2::{Digest, Sha256};
 use thaus_diver::DiverState;
 use thaus_dynamics::coupled::{Input, State};
 
-use crate::SimError;
+use thaus_core::Gaussian;
+
 use crate::controller::{ControlStatus, Controller, Observation};
 use crate::world::{
     DiverTruth, STREAM_ROBOT_SENSOR, STREAM_VEHICLE, WorldConfig, measure_pose, noise_stream,
 };
+use crate::{PlannerRecord, SimError};
 
 /// A true diver state with its heading.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -38,6 +40,13 @@ pub struct Trajectory {
     pub status: Vec<ControlStatus>,
     /// The controller's robot-belief mean per row, if it keeps one.
     pub robot_estimates: Vec<Option<State>>,
+    /// The controller's robot belief (mean and covariance) per row, if it keeps one.
+    pub robot_beliefs: Vec<Option<Gaussian<6>>>,
+    /// The controller's diver beliefs, `diver_beliefs[i][k]` (empty if it keeps none).
+    pub diver_beliefs: Vec<Vec<Option<Gaussian<4>>>>,
+    /// The planner's record per row, for a controller that plans
+    /// ([`Controller::planner_record`]).
+    pub planner: Vec<Option<PlannerRecord>>,
 }
 
 impl Trajectory {
@@ -114,6 +123,9 @@ pub fn run(world: &WorldConfig, controller: &mut dyn Controller) -> Result<Traje
         divers: vec![Vec::with_capacity(n); world.divers.len()],
         status: Vec::with_capacity(n),
         robot_estimates: Vec::with_capacity(n),
+        robot_beliefs: Vec::with_capacity(n),
+        diver_beliefs: Vec::new(),
+        planner: Vec::with_capacity(n),
     };
     let mut measurements: Vec<Option<Vector2<f64>>> = vec![None; world.divers.len()];
     let mut x = world.initial_robot;
@@ -148,8 +160,17 @@ pub fn run(world: &WorldConfig, controller: &mut dyn Controller) -> Result<Traje
         log.robot.push(x);
         log.commands.push(tau);
         log.status.push(out.status);
-        log.robot_estimates
-            .push(controller.robot_belief().map(|b| b.mean));
+        let robot_belief = controller.robot_belief().copied();
+        log.robot_estimates.push(robot_belief.map(|b| b.mean));
+        log.robot_beliefs.push(robot_belief);
+        let beliefs = controller.diver_beliefs();
+        if log.diver_beliefs.len() < beliefs.len() {
+            log.diver_beliefs.resize(beliefs.len(), vec![None; k]);
+        }
+        for (i, l) in log.diver_beliefs.iter_mut().enumerate() {
+            l.push(beliefs.get(i).copied().flatten());
+        }
+        log.planner.push(controller.planner_record());
         for (l, d) in log.divers.iter_mut().zip(&divers) {
             l.push(DiverSample {
                 state: d.state,

@@ -6,6 +6,7 @@
 //! [`Repro::section`]. `REPORT.md` is written last, so a failed run leaves the previous
 //! report untouched rather than half written.
 
+mod campaign;
 mod chance;
 mod channels;
 mod planning;
@@ -62,6 +63,7 @@ const SECTIONS: &[Section] = &[
     ("chance constraints", chance::run),
     ("reactive", reactive::run),
     ("receding horizon", planning::run),
+    ("closed-loop campaign", campaign::run),
 ];
 
 pub fn run(_args: &[String]) -> Result<()> {
