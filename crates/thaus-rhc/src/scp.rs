@@ -125,7 +125,6 @@ pub(crate) struct Scp {
     pub qp: Qp,
     pub current: Evaluation,
     pub trial: Evaluation,
-    pub best: Evaluation,
     pub trial_controls: Vec<Vector3<f64>>,
     pub best_controls: Vec<Vector3<f64>>,
     /// The trust radius the last solve ended with: a warm start begins there, since the
@@ -136,8 +135,7 @@ pub(crate) struct Scp {
 
 impl Scp {
     /// Improves `controls` in place; on return `controls` and `self.current` hold the
-    /// final iterate, and `self.best`/`best_controls` the best feasible one if any
-    /// (`best_found`).
+    /// final iterate, and `best_controls` the best feasible one if any (`best_found`).
     pub fn solve(
         &mut self,
         ev: &Evaluator<'_>,
@@ -152,20 +150,16 @@ impl Scp {
             .map_err(|e| RhcError::Propagation(e.to_string()))?;
         let mut best_found = false;
         let mut best_cost = f64::INFINITY;
-        let mut record_best = |scp: &mut Self, c: &[Vector3<f64>], e_is_current: bool| {
-            let e = if e_is_current {
-                &scp.current
-            } else {
-                &scp.trial
-            };
-            if e.max_violation <= tol && e.cost < best_cost {
-                best_cost = e.cost;
-                scp.best.clone_from(e);
+        // Only the controls of the best feasible iterate are kept (copying a whole
+        // evaluation would allocate); the planner re-evaluates them if it returns them.
+        let mut record_best = |scp: &mut Self, c: &[Vector3<f64>]| {
+            if scp.current.max_violation <= tol && scp.current.cost < best_cost {
+                best_cost = scp.current.cost;
                 scp.best_controls.copy_from_slice(c);
                 best_found = true;
             }
         };
-        record_best(self, controls, true);
+        record_best(self, controls);
         let mut rho = settings.penalty_initial;
         let mut trust = initial_trust;
         let mut stats = ScpStats {
@@ -265,7 +259,7 @@ impl Scp {
             if ratio >= settings.accept_ratio {
                 controls.copy_from_slice(&self.trial_controls);
                 std::mem::swap(&mut self.current, &mut self.trial);
-                record_best(self, controls, true);
+                record_best(self, controls);
                 // A step the model predicted well (ratio near 1) that gained less than
                 // the tolerance: the next subproblem would predict less still, so stop
                 // here rather than solve it only to confirm.
