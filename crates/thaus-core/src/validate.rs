@@ -60,6 +60,34 @@ pub enum InputError {
     },
 }
 
+impl InputError {
+    /// The field this error names.
+    pub fn field(&self) -> &str {
+        match self {
+            Self::NotFinite { field, .. }
+            | Self::OutOfRange { field, .. }
+            | Self::NotSymmetric { field, .. }
+            | Self::NotPositive { field, .. }
+            | Self::Invalid { field, .. } => field,
+        }
+    }
+
+    /// The same error naming the field `f(field)` instead: for a loader that validates
+    /// through a lower crate, whose messages name its own struct field, and reports the
+    /// key of the file.
+    pub fn map_field(mut self, f: impl FnOnce(&str) -> String) -> Self {
+        let renamed = f(self.field());
+        match &mut self {
+            Self::NotFinite { field, .. }
+            | Self::OutOfRange { field, .. }
+            | Self::NotSymmetric { field, .. }
+            | Self::NotPositive { field, .. }
+            | Self::Invalid { field, .. } => *field = renamed,
+        }
+        self
+    }
+}
+
 /// `value` if it is finite.
 pub fn finite(field: &str, value: f64) -> Result<f64, InputError> {
     if value.is_finite() {
@@ -185,6 +213,19 @@ mod tests {
         assert!(e.to_string().contains("dt = NaN"));
         assert!(open_interval("delta", 0.5, 0.0, 0.5).is_err());
         assert!(open_interval("delta", 0.01, 0.0, 0.5).is_ok());
+    }
+
+    #[test]
+    fn map_field_renames_every_variant() {
+        let e = positive("mass", -1.0)
+            .unwrap_err()
+            .map_field(|f| format!("robot.{f}"));
+        assert_eq!(e.field(), "robot.mass");
+        assert_eq!(e.to_string(), "robot.mass = -1: must be > 0");
+        let e = psd("w", &Matrix2::new(1.0, 2.0, 2.0, 1.0))
+            .unwrap_err()
+            .map_field(|_| "x".into());
+        assert_eq!(e.field(), "x");
     }
 
     #[test]

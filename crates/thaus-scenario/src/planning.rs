@@ -515,60 +515,10 @@ impl PlanningSpec {
 
 /// `scp.x` → `x`, for messages under `planning.solver`.
 fn rename_scp(e: InputError) -> InputError {
-    map_field(e, |f| f.strip_prefix("scp.").unwrap_or(f).to_owned())
+    e.map_field(|f| f.strip_prefix("scp.").unwrap_or(f).to_owned())
 }
 
 /// Prefixes the field of an error with the section path.
 fn prefix(path: &str, e: InputError) -> InputError {
-    map_field(e, |f| format!("{path}.{f}"))
-}
-
-fn map_field(e: InputError, f: impl Fn(&str) -> String) -> InputError {
-    match e {
-        InputError::NotFinite { field, value } => InputError::NotFinite {
-            field: f(&field),
-            value,
-        },
-        InputError::OutOfRange {
-            field,
-            value,
-            expected,
-        } => InputError::OutOfRange {
-            field: f(&field),
-            value,
-            expected,
-        },
-        InputError::NotSymmetric {
-            field,
-            row,
-            col,
-            a,
-            b,
-        } => InputError::NotSymmetric {
-            field: f(&field),
-            row,
-            col,
-            a,
-            b,
-        },
-        InputError::NotPositive {
-            field,
-            kind,
-            min_eigenvalue,
-        } => InputError::NotPositive {
-            field: f(&field),
-            kind,
-            min_eigenvalue,
-        },
-        InputError::Invalid {
-            field,
-            value,
-            reason,
-        } => InputError::Invalid {
-            field: f(&field),
-            value,
-            reason,
-        },
-        other => other,
-    }
+    e.map_field(|f| format!("{path}.{f}"))
 }

@@ -460,73 +460,13 @@ fn prefixed(path: &str, e: SimError) -> InputError {
             };
         }
     };
-    match e {
-        InputError::NotFinite { field, value } => InputError::NotFinite {
-            field: full(field),
-            value,
-        },
-        InputError::OutOfRange {
-            field,
-            value,
-            expected,
-        } => InputError::OutOfRange {
-            field: full(field),
-            value,
-            expected,
-        },
-        InputError::NotSymmetric {
-            field,
-            row,
-            col,
-            a,
-            b,
-        } => InputError::NotSymmetric {
-            field: full(field),
-            row,
-            col,
-            a,
-            b,
-        },
-        InputError::NotPositive {
-            field,
-            kind,
-            min_eigenvalue,
-        } => InputError::NotPositive {
-            field: full(field),
-            kind,
-            min_eigenvalue,
-        },
-        InputError::Invalid {
-            field,
-            value,
-            reason,
-        } => InputError::Invalid {
-            field: full(field),
-            value,
-            reason,
-        },
-        other => other,
-    }
+    e.map_field(|f| full(f.to_owned()))
 }
 
 /// `e` with its field renamed to `field` (for an error of a lower crate about a value
 /// this file gave under another key).
 fn rename(field: &str, e: InputError) -> InputError {
-    match e {
-        InputError::OutOfRange {
-            value, expected, ..
-        } => InputError::OutOfRange {
-            field: field.to_owned(),
-            value,
-            expected,
-        },
-        InputError::Invalid { value, reason, .. } => InputError::Invalid {
-            field: field.to_owned(),
-            value,
-            reason,
-        },
-        other => other,
-    }
+    e.map_field(|_| field.to_owned())
 }
 
 fn diag2(std: [f64; 2]) -> nalgebra::Matrix2<f64> {
