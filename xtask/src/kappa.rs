@@ -29,11 +29,13 @@ pub fn run(args: &[String]) -> Result<()> {
     eprintln!("kappa-table: {} nodes on {threads} threads", grid.nodes());
     // A live counter on a terminal; in a log (CI), one line per tenth of the work.
     let live = std::io::IsTerminal::is_terminal(&std::io::stderr());
+    let printed = std::sync::atomic::AtomicUsize::new(0);
     let table = KappaTable::generate(grid, threads, &|done, total| {
         let secs = start.elapsed().as_secs_f64();
+        let decile = (done * 10).checked_div(total).unwrap_or(10);
         if live {
             eprint!("\r  {done}/{total} exact solves ({secs:.0} s)");
-        } else if total > 0 && done * 10 / total != done.saturating_sub(1) * 10 / total {
+        } else if printed.fetch_max(decile, std::sync::atomic::Ordering::Relaxed) < decile {
             eprintln!("  {done}/{total} exact solves ({secs:.0} s)");
         }
     });
