@@ -20,7 +20,7 @@
 
 use std::path::PathBuf;
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Result, bail};
 use clap::{Args, ValueEnum};
 use serde_json::{Value, json};
 use thaus::rhc::{Fallback, KappaSource, Mode, Plan, PlanStatus, Planner};
@@ -82,7 +82,7 @@ pub fn plan(args: &PlanArgs) -> Result<()> {
     }
     let (robot, divers) = spec.beliefs("planning")?;
     let settings = spec.settings("planning")?;
-    let mut planner = Planner::new(problem, settings).context("--horizon")?;
+    let mut planner = Planner::new(problem, settings)?;
     planner.step(&robot, &divers)?;
     let out = plan_json(&planner, planner.plan());
     println!("{}", serde_json::to_string_pretty(&out)?);

@@ -15,7 +15,7 @@ use nalgebra::{Matrix2x3, Matrix6x3, Vector2, Vector3, Vector6};
 use crate::RhcError;
 use crate::eval::{Evaluation, stage_q};
 use crate::problem::Problem;
-use crate::qp::{ClarabelQp, QpResult, YAW_TRUST, control_box};
+use crate::qp::{ClarabelQp, QpResult, YAW_TRUST, control_box, qp_margin};
 
 /// Index arithmetic of the condensed layout.
 #[derive(Debug, Clone, Copy)]
@@ -304,11 +304,11 @@ impl Condensed {
         for i in 1..=m {
             for l in 0..lay.l {
                 let r = lay.row_lin(i, l);
-                self.qp.b[r] = e.lin_margin[(i - 1) * lay.l + l];
+                self.qp.b[r] = qp_margin(e.lin_margin[(i - 1) * lay.l + l]);
             }
             for d in 0..lay.d {
                 let r = lay.row_col(i, d);
-                self.qp.b[r] = e.col_margin[(i - 1) * lay.d + d];
+                self.qp.b[r] = qp_margin(e.col_margin[(i - 1) * lay.d + d]);
             }
             let (r0, r1) = (lay.row_psi(i, 0), lay.row_psi(i, 1));
             self.qp.b[r0] = trust * YAW_TRUST;

@@ -11,6 +11,24 @@ use thaus_estimation::{BeliefPropagator, Model, Propagation, RobotModel};
 use crate::kappa::KappaEval;
 use crate::problem::{Mode, Problem};
 
+/// The violation charged for a margin that is not a number: far beyond any tolerance,
+/// but finite so that the merit arithmetic stays meaningful.
+pub(crate) const UNUSABLE: f64 = 1e6;
+
+/// How much a constraint with this margin (feasible when ≥ 0) is violated. A NaN margin
+/// — a degenerate covariance, a diverged rollout — counts as [`UNUSABLE`], never as
+/// satisfied (`f64::max` would silently drop it).
+#[inline]
+pub(crate) fn violation(margin: f64) -> f64 {
+    if margin >= 0.0 {
+        0.0
+    } else if margin.is_nan() {
+        UNUSABLE
+    } else {
+        (-margin).min(UNUSABLE)
+    }
+}
+
 /// The 2×2 position block of a covariance.
 #[inline]
 pub(crate) fn pos_block6(s: &Matrix6<f64>) -> Matrix2<f64> {
@@ -181,7 +199,7 @@ impl Evaluator<'_> {
                 let var = (h.alpha.transpose() * s * h.alpha)[0].max(0.0);
                 let margin = h.chi - self.z_beta * var.sqrt() - h.alpha.dot(&means[i]);
                 e.lin_margin[(i - 1) * nl + l] = margin;
-                stage_lin = stage_lin.max(-margin);
+                stage_lin = stage_lin.max(violation(margin));
             }
             vsum += stage_lin;
             vmax = vmax.max(stage_lin);
@@ -197,10 +215,15 @@ impl Evaluator<'_> {
                 let (g, grad) = mahalanobis_margin(&sc, &r, kappa, dm);
                 e.col_margin[k] = g;
                 e.col_grad[k] = grad;
-                let viol = (-g).max(0.0);
+                let viol = violation(g);
                 vsum += viol;
                 vmax = vmax.max(viol);
             }
+        }
+        // A cost that is not finite (a diverged rollout) makes the plan unusable.
+        if !e.cost.is_finite() {
+            vsum += UNUSABLE;
+            vmax = UNUSABLE;
         }
         e.violation_sum = vsum;
         e.max_violation = vmax;
@@ -293,7 +316,10 @@ pub(crate) fn mahalanobis_margin(
     diver: &DiverState,
 ) -> (f64, Vector2<f64>) {
     let r = *r;
-    let inv = sc.try_inverse().unwrap_or_else(Matrix2::identity);
+    let Some(inv) = sc.try_inverse() else {
+        // No metric to measure the separation in: not a constraint that holds.
+        return (f64::NAN, Vector2::zeros());
+    };
     let q = (r.transpose() * inv * r)[0].max(0.0);
     let d = q.sqrt();
     if d > 1e-9 {

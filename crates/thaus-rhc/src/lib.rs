@@ -74,6 +74,10 @@
 //! violating plan, which stays away from the goal — the paper's "OL is conservative",
 //! here in its extreme form. PCL converges to a plan that ends within 0.1 m of the goal.
 //!
+//! For tuning, `THAUS_SCP_TRACE=1` in the environment prints one line per SCP iteration
+//! on standard error (trust radius, penalty, merit, predicted and actual reduction,
+//! Clarabel's iteration count and wall time). It changes no result.
+//!
 //! # Receding horizon
 //!
 //! [`Planner::step`] solves from the current beliefs, warm-started from the previous plan

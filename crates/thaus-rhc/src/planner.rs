@@ -211,8 +211,9 @@ impl Fixed {
 }
 
 /// The receding-horizon planner. All storage is allocated in [`Planner::new`]; a step
-/// allocates nothing of its own. Measured with valgrind's dhat over ten extra steps, the
-/// only allocations are Clarabel's timer map inside its solve (about 1.4 per step).
+/// allocates nothing of its own. Measured (valgrind's dhat, and a counting allocator),
+/// the only allocation left is one per SCP iteration inside Clarabel's solve (its timer
+/// map).
 pub struct Planner {
     fixed: Fixed,
     diver_prop: BeliefPropagator<4, 0>,
@@ -313,10 +314,12 @@ impl Planner {
     /// One receding-horizon step: plans from the current beliefs, warm-started from the
     /// previous plan shifted by one stage (or from zero controls on the first step).
     pub fn step(&mut self, robot: &Gaussian<6>, divers: &[DiverBelief]) -> Result<&Plan, RhcError> {
+        // Checked before the warm start is shifted, so a refused step changes nothing.
+        self.check_beliefs(robot, divers)?;
         if self.has_previous {
             let m = self.fixed.problem.horizon;
             self.controls.copy_within(1..m, 0);
-            self.controls[m - 1] = self.controls[m - 2.min(m - 1)];
+            self.controls[m - 1] = self.controls[m.saturating_sub(2)];
         } else {
             self.controls.iter_mut().for_each(|c| *c = Input::zeros());
         }
@@ -413,7 +416,11 @@ impl Planner {
         {
             validate::finite("robot belief", *v)?;
         }
+        validate::psd("robot belief covariance", &robot.cov)?;
         for (k, d) in divers.iter().enumerate() {
+            if validate::psd("diver belief covariance", &d.belief.cov).is_err() {
+                validate::psd(&format!("diver[{k}] belief covariance"), &d.belief.cov)?;
+            }
             let values = d.belief.mean.iter().chain(d.belief.cov.iter());
             if let Some(v) = values
                 .chain(std::iter::once(&d.heading))
@@ -425,12 +432,26 @@ impl Planner {
         Ok(())
     }
 
+    /// Plans; after a failure the warm start is forgotten (the next step starts cold).
     fn run(
         &mut self,
         robot: &Gaussian<6>,
         divers: &[DiverBelief],
         trust: f64,
     ) -> Result<&Plan, RhcError> {
+        if let Err(e) = self.run_inner(robot, divers, trust) {
+            self.has_previous = false;
+            return Err(e);
+        }
+        Ok(&self.plan)
+    }
+
+    fn run_inner(
+        &mut self,
+        robot: &Gaussian<6>,
+        divers: &[DiverBelief],
+        trust: f64,
+    ) -> Result<(), RhcError> {
         let start = Instant::now();
         self.check_beliefs(robot, divers)?;
         let tau_max = self.fixed.problem.model.tau_max();
@@ -476,7 +497,7 @@ impl Planner {
                 let m = self.fixed.problem.horizon;
                 self.candidate.copy_from_slice(&self.plan.controls);
                 self.candidate.copy_within(1..m, 0);
-                self.candidate[m - 1] = self.candidate[m - 2.min(m - 1)];
+                self.candidate[m - 1] = self.candidate[m.saturating_sub(2)];
                 if ev.evaluate(&self.candidate, &mut self.scp.trial).is_ok()
                     && self.scp.trial.max_violation < choice.1
                 {
@@ -505,7 +526,7 @@ impl Planner {
         }
         self.has_previous = true;
         self.plan.solve_time = start.elapsed();
-        Ok(&self.plan)
+        Ok(())
     }
 }
 

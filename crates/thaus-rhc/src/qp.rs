@@ -153,6 +153,17 @@ pub(crate) struct ClarabelQp {
     pub last_solve_us: f64,
 }
 
+/// A margin as the subproblem's right-hand side: a NaN margin (see
+/// [`crate::eval::violation`]) becomes a large violation, so that Clarabel sees finite data
+/// and the elastic slack absorbs it.
+pub(crate) fn qp_margin(margin: f64) -> f64 {
+    if margin.is_nan() {
+        -crate::eval::UNUSABLE
+    } else {
+        margin.max(-crate::eval::UNUSABLE)
+    }
+}
+
 /// The box on one control step: the input limit and the trust region together, as
 /// (upper bound, −lower bound), both ≥ 0 while the plan is within the limits.
 pub(crate) fn control_box(tau_max: f64, t: f64, trust: f64) -> (f64, f64) {
@@ -473,10 +484,10 @@ impl Subproblem {
         }
         for i in 1..=m {
             for l in 0..lay.l {
-                self.qp.b[lay.row_lin(i, l)] = e.lin_margin[(i - 1) * lay.l + l];
+                self.qp.b[lay.row_lin(i, l)] = qp_margin(e.lin_margin[(i - 1) * lay.l + l]);
             }
             for d in 0..lay.d {
-                self.qp.b[lay.row_col(i, d)] = e.col_margin[(i - 1) * lay.d + d];
+                self.qp.b[lay.row_col(i, d)] = qp_margin(e.col_margin[(i - 1) * lay.d + d]);
             }
         }
         for kk in 0..lay.n_slack() {

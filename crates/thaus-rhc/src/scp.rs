@@ -146,6 +146,7 @@ impl Scp {
     ) -> Result<(ScpStats, bool), RhcError> {
         let problem = ev.problem;
         let tol = settings.violation_tolerance;
+        let trace = std::env::var_os("THAUS_SCP_TRACE").is_some();
         ev.evaluate(controls, &mut self.current)
             .map_err(|e| RhcError::Propagation(e.to_string()))?;
         let mut best_found = false;
@@ -247,7 +248,7 @@ impl Scp {
                 Err(_) => f64::INFINITY,
             };
             let ratio = (merit - trial_merit) / predicted;
-            if std::env::var_os("THAUS_SCP_TRACE").is_some() {
+            if trace {
                 eprintln!(
                     "qp {:.0}us it {} trust {trust:.2e} rho {rho:.1} merit {merit:.6} pred {predicted:.3e} trial {trial_merit:.6} ratio {ratio:.3} step {step_max:.2e} viol {:.2e} qpit {}",
                     self.qp.last_solve_us(),

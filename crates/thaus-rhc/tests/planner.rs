@@ -181,6 +181,7 @@ fn ol_s5_is_flagged_infeasible_with_a_fallback() {
 #[test]
 fn a_plan_reported_feasible_is_safe_whatever_the_budget() {
     let mut rng = ChaCha8Rng::seed_from_u64(5);
+    let mut feasible = 0;
     for budget in [1usize, 2, 3, 30] {
         for _ in 0..3 {
             let settings = ScpSettings {
@@ -201,6 +202,7 @@ fn a_plan_reported_feasible_is_safe_whatever_the_budget() {
                 continue;
             }
             assert!(plan.max_violation <= tol);
+            feasible += 1;
             for i in 1..plan.means.len() {
                 let pr = plan.covariances[i].fixed_view::<2, 2>(0, 0).into_owned();
                 let sc = pr + plan.diver_covariances[0][i].fixed_view::<2, 2>(0, 0);
@@ -310,4 +312,62 @@ fn bad_settings_and_beliefs_are_typed_errors() {
     robot = s5_robot();
     robot.cov = Matrix6::from_element(f64::INFINITY);
     assert!(planner.step(&robot, &[s5_diver()]).is_err());
+}
+
+/// Regression: a horizon of 1 (and 2) survives many receding-horizon steps, including the
+/// shift of the warm start and the previous-tail fallback.
+#[test]
+fn short_horizons_step_repeatedly() {
+    for m in [1usize, 2] {
+        let mut problem = Problem::s5(Mode::PartiallyClosedLoop);
+        problem.horizon = m;
+        let mut planner = Planner::new(problem, ScpSettings::default()).unwrap();
+        let mut robot = s5_robot();
+        let mut diver = s5_diver();
+        for _ in 0..6 {
+            let plan = planner.step(&robot, &[diver]).unwrap().clone();
+            assert_eq!(plan.controls.len(), m);
+            let (r, d, _) = plan.predicted_start(&[diver]);
+            robot = r;
+            diver = d[0];
+        }
+        // A diver on top of the robot forces the fallback path too.
+        diver.belief.mean[0] = robot.mean[0];
+        diver.belief.mean[1] = robot.mean[1];
+        let plan = planner.step(&robot, &[diver]).unwrap();
+        assert_eq!(plan.status, PlanStatus::Infeasible);
+    }
+}
+
+/// Regression: a covariance that is not positive semi-definite is refused (it once made
+/// every κ NaN, and NaN margins were counted as satisfied).
+#[test]
+fn beliefs_with_indefinite_covariances_are_refused() {
+    let mut planner = Planner::new(Problem::s5(Mode::OpenLoop), ScpSettings::default()).unwrap();
+    let mut robot = s5_robot();
+    robot.cov[(0, 0)] = -6.0;
+    robot.cov[(1, 1)] = -6.0;
+    let e = planner.step(&robot, &[s5_diver()]).err().unwrap();
+    assert!(e.to_string().contains("robot belief covariance"), "{e}");
+    let mut diver = s5_diver();
+    diver.belief.cov[(0, 0)] = -1.0;
+    let e = planner.step(&s5_robot(), &[diver]).err().unwrap();
+    assert!(e.to_string().contains("diver[0] belief covariance"), "{e}");
+}
+
+/// Regression: a plan whose rollout diverges is never reported as satisfying the
+/// constraints (NaN margins used to count as zero violation).
+#[test]
+fn a_diverging_rollout_counts_as_violated() {
+    let mut planner = Planner::new(Problem::s5(Mode::OpenLoop), ScpSettings::default()).unwrap();
+    let mut robot = s5_robot();
+    robot.mean[3] = 1e150;
+    let controls = vec![nalgebra::Vector3::zeros(); 20];
+    if let Ok((_, violation)) = planner.evaluate(&robot, &[s5_diver()], &controls) {
+        assert!(violation > 1.0, "violation {violation}");
+    }
+    if let Ok(plan) = planner.step(&robot, &[s5_diver()]) {
+        assert_eq!(plan.status, PlanStatus::Infeasible);
+        assert!(plan.max_violation > 1.0);
+    }
 }

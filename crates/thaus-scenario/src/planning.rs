@@ -371,6 +371,13 @@ impl PlanningSpec {
         for (k, h) in self.linear.iter().enumerate() {
             finite_all(&p(&format!("linear[{k}].alpha")), &h.alpha)?;
             validate::finite(&p(&format!("linear[{k}].chi")), h.chi)?;
+            if h.alpha.iter().all(|a| *a == 0.0) {
+                return Err(InputError::Invalid {
+                    field: p(&format!("linear[{k}].alpha")),
+                    value: "[0, 0, 0, 0, 0, 0]".into(),
+                    reason: "a half-plane needs a non-zero normal".into(),
+                });
+            }
             linear.push(HalfPlane {
                 alpha: Vector6::from(h.alpha),
                 chi: h.chi,
@@ -384,6 +391,14 @@ impl PlanningSpec {
         validate::positive(&p("diver_radius"), self.diver_radius)?;
         validate::finite(&p("goal.right"), self.goal.right)?;
         validate::finite(&p("goal.ahead"), self.goal.ahead)?;
+        if self.divers.is_empty() {
+            return Err(InputError::Invalid {
+                field: p("divers"),
+                value: "[]".into(),
+                reason: "the goal is relative to a diver: give at least one [[planning.divers]]"
+                    .into(),
+            });
+        }
         if self.goal.diver >= self.divers.len() {
             return Err(validate::out_of_range(
                 &p("goal.diver"),
@@ -495,7 +510,13 @@ impl PlanningSpec {
             max_iterations: s.max_iterations.unwrap_or(d.max_iterations),
             time_budget: match s.time_budget_ms {
                 Some(ms) => {
-                    validate::positive(&format!("{path}.solver.time_budget_ms"), ms)?;
+                    let key = format!("{path}.solver.time_budget_ms");
+                    validate::positive(&key, ms)?;
+                    // At most a day: anything longer is a typo, and Duration overflows
+                    // somewhere above 1e19 s.
+                    if ms > 8.64e7 {
+                        return Err(validate::out_of_range(&key, ms, "<= 86400000 (one day)"));
+                    }
                     Some(std::time::Duration::from_secs_f64(ms / 1e3))
                 }
                 None => None,
