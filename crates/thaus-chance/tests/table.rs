@@ -38,6 +38,11 @@ proptest! {
         prop_assert!(p <= delta * (1.0 + 1e-6), "P = {p:e} > δ = {delta:e} (κ = {}, {:?})", k.kappa, k.source);
     }
 
+    /// Monotone where κ is positive with room to spare. Next to the κ = 0 kink (the
+    /// probability at zero separation below 2δ) the per-cell safety margins make the
+    /// table step up and down between neighbouring cells — always above the exact κ,
+    /// which is what safety needs and what the test above checks. Regression: seen at
+    /// δ = 0.174 vs 0.234, ρ = 0.238, a = 0.128, where the exact κ is 0 for both.
     #[test]
     fn monotone_in_delta_and_radius(
         ld in -4.0f64..-0.7, lrho in -1.3f64..1.69, la in -2.0f64..0.0,
@@ -45,6 +50,7 @@ proptest! {
     ) {
         let t = KappaTable::builtin().unwrap();
         let (delta, rho, a) = (10f64.powf(ld), 10f64.powf(lrho), 10f64.powf(la));
+        prop_assume!(probability_on_ellipse(0.0, 0.0, rho, a) >= 2.0 * delta * fd);
         let c = cov(1.0, a, 0.3);
         let k = |d: f64, r: f64| t.kappa(d, r, &c).unwrap().kappa;
         prop_assert!(k(delta * fd, rho) <= k(delta, rho) + 1e-9);

@@ -218,6 +218,10 @@ fn a_plan_reported_feasible_is_safe_whatever_the_budget() {
             }
         }
     }
+    assert!(
+        feasible >= 6,
+        "only {feasible} of 12 plans feasible: the check checked little"
+    );
 }
 
 /// Starting inside the 1 m combined disc, no plan can satisfy the collision constraint
