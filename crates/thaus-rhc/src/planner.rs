@@ -30,7 +30,8 @@ pub struct DiverBelief {
 pub enum PlanStatus {
     /// The SCP converged to a plan that satisfies every constraint within tolerance.
     Converged,
-    /// The budget ran out; the plan is the best feasible one found.
+    /// The SCP did not converge — the budget ran out, or the trust region collapsed
+    /// first — but a feasible iterate was found: the plan is the best feasible one.
     BudgetExceeded,
     /// No feasible plan was found; the plan is a fallback (see [`Plan::fallback`]) and
     /// must not be taken as safe.
