@@ -82,8 +82,8 @@ pub(crate) struct Evaluation {
     pub kappa: Vec<f64>,
     /// Whether each κ came from outside the table's grid (a conservative bound).
     pub kappa_outside_grid: Vec<bool>,
-    /// The ℓ₁ violation of the merit: Σ over stages of the largest linear violation,
-    /// plus Σ max(0, −margin) over the collision constraints.
+    /// The ℓ₁ violation of the merit: Σ over stages of the stage's largest violation
+    /// (its constraints share one elastic slack).
     pub violation_sum: f64,
     /// max(0, −margin) over every constraint.
     pub max_violation: f64,
@@ -91,6 +91,9 @@ pub(crate) struct Evaluation {
     pub grad_cov_mu: Vec<Vector6<f64>>,
     /// ∂(cost_cov)/∂τ_i (partial, through A_i).
     pub grad_cov_tau: Vec<Vector3<f64>>,
+    /// Whether the two gradients belong to the current contents (see
+    /// [`Evaluator::ensure_gradient`]).
+    pub gradient_valid: bool,
 }
 
 impl Evaluation {
@@ -116,6 +119,7 @@ impl Evaluation {
             max_violation: 0.0,
             grad_cov_mu: vec![Vector6::zeros(); m],
             grad_cov_tau: vec![Vector3::zeros(); m],
+            gradient_valid: false,
         }
     }
 }
@@ -192,8 +196,8 @@ impl Evaluator<'_> {
         let mut vmax: f64 = 0.0;
         for i in 1..=m {
             let s = &covs[i];
-            // The linear constraints of a stage share one slack in the subproblem, so
-            // the merit charges the stage's largest linear violation.
+            // The chance constraints of a stage share one slack in the subproblem, so
+            // the merit charges the stage's largest violation.
             let mut stage_lin: f64 = 0.0;
             for (l, h) in p.linear.iter().enumerate() {
                 let var = (h.alpha.transpose() * s * h.alpha)[0].max(0.0);
@@ -201,8 +205,7 @@ impl Evaluator<'_> {
                 e.lin_margin[(i - 1) * nl + l] = margin;
                 stage_lin = stage_lin.max(violation(margin));
             }
-            vsum += stage_lin;
-            vmax = vmax.max(stage_lin);
+            let mut stage_max = stage_lin;
             let pp = pos_block6(s);
             for d in 0..nd {
                 let k = (i - 1) * nd + d;
@@ -215,10 +218,10 @@ impl Evaluator<'_> {
                 let (g, grad) = mahalanobis_margin(&sc, &r, kappa, dm);
                 e.col_margin[k] = g;
                 e.col_grad[k] = grad;
-                let viol = violation(g);
-                vsum += viol;
-                vmax = vmax.max(viol);
+                stage_max = stage_max.max(violation(g));
             }
+            vsum += stage_max;
+            vmax = vmax.max(stage_max);
         }
         // A cost that is not finite (a diverged rollout) makes the plan unusable.
         if !e.cost.is_finite() {
@@ -228,17 +231,25 @@ impl Evaluator<'_> {
         e.violation_sum = vsum;
         e.max_violation = vmax;
 
+        e.gradient_valid = false;
+        Ok(())
+    }
+
+    /// Fills `e.grad_cov_*` for the plan `controls` that `e` evaluates, once: only the
+    /// plan a subproblem is built at needs them (a rejected trial never does).
+    pub fn ensure_gradient(&self, controls: &[Input], e: &mut Evaluation) {
+        if e.gradient_valid {
+            return;
+        }
         if self.with_cov_gradient {
             self.covariance_cost_gradient(controls, e);
         } else {
-            for g in e.grad_cov_mu.iter_mut() {
-                *g = Vector6::zeros();
-            }
-            for g in e.grad_cov_tau.iter_mut() {
-                *g = Vector3::zeros();
-            }
+            e.grad_cov_mu.iter_mut().for_each(|g| *g = Vector6::zeros());
+            e.grad_cov_tau
+                .iter_mut()
+                .for_each(|g| *g = Vector3::zeros());
         }
-        Ok(())
+        e.gradient_valid = true;
     }
 
     /// The adjoint pass for J_Σ = Σ_i tr(Q̃_iΣ_i), with Q̃_i the position weight in 6×6.

@@ -179,6 +179,7 @@ impl Scp {
                 break;
             }
             stats.iterations += 1;
+            ev.ensure_gradient(controls, &mut self.current);
             let res = self.qp.solve(
                 problem,
                 &ev.prediction.goals,
