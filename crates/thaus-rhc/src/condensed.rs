@@ -48,7 +48,7 @@ fn phi_index(i: usize, j: usize) -> usize {
 
 impl Layout {
     fn ns(&self) -> usize {
-        self.m * self.ls
+        self.m * (self.ls + self.d)
     }
     fn row_ub(&self, j: usize, c: usize) -> usize {
         3 * j + c
@@ -117,11 +117,13 @@ fn a_entries(
             }
         }
         for k in 0..me.ns() {
-            for l in 0..me.l {
-                emit(Some((me.row_lin(k + 1, l), -1.0)));
-            }
-            for d in 0..me.d {
-                emit(Some((me.row_col(k + 1, d), -1.0)));
+            if k < m * me.ls {
+                for l in 0..me.l {
+                    emit(Some((me.row_lin(k + 1, l), -1.0)));
+                }
+            } else {
+                let kc = k - m * me.ls;
+                emit(Some((me.row_col(kc / me.d + 1, kc % me.d), -1.0)));
             }
             emit(Some((me.row_slack(k), -1.0)));
             emit(None);
@@ -139,7 +141,7 @@ impl Condensed {
             m,
             l,
             d,
-            ls: usize::from(l + d > 0),
+            ls: usize::from(l > 0),
         };
         let phi = vec![Matrix6x3::zeros(); m * (m + 1) / 2];
         let n = 3 * m + me.ns();

@@ -82,8 +82,8 @@ pub(crate) struct Evaluation {
     pub kappa: Vec<f64>,
     /// Whether each κ came from outside the table's grid (a conservative bound).
     pub kappa_outside_grid: Vec<bool>,
-    /// The ℓ₁ violation of the merit: Σ over stages of the stage's largest violation
-    /// (its constraints share one elastic slack).
+    /// The ℓ₁ violation of the merit: Σ over stages of the largest linear violation,
+    /// plus Σ max(0, −margin) over the collision constraints.
     pub violation_sum: f64,
     /// max(0, −margin) over every constraint.
     pub max_violation: f64,
@@ -196,8 +196,8 @@ impl Evaluator<'_> {
         let mut vmax: f64 = 0.0;
         for i in 1..=m {
             let s = &covs[i];
-            // The chance constraints of a stage share one slack in the subproblem, so
-            // the merit charges the stage's largest violation.
+            // The linear constraints of a stage share one slack in the subproblem, so
+            // the merit charges the stage's largest linear violation.
             let mut stage_lin: f64 = 0.0;
             for (l, h) in p.linear.iter().enumerate() {
                 let var = (h.alpha.transpose() * s * h.alpha)[0].max(0.0);
@@ -205,7 +205,8 @@ impl Evaluator<'_> {
                 e.lin_margin[(i - 1) * nl + l] = margin;
                 stage_lin = stage_lin.max(violation(margin));
             }
-            let mut stage_max = stage_lin;
+            vsum += stage_lin;
+            vmax = vmax.max(stage_lin);
             let pp = pos_block6(s);
             for d in 0..nd {
                 let k = (i - 1) * nd + d;
@@ -218,10 +219,14 @@ impl Evaluator<'_> {
                 let (g, grad) = mahalanobis_margin(&sc, &r, kappa, dm);
                 e.col_margin[k] = g;
                 e.col_grad[k] = grad;
-                stage_max = stage_max.max(violation(g));
+                // Each collision constraint keeps its own slack: a wall violation at
+                // the same stage must not make a collision violation free (measured:
+                // one shared slack per stage raised the S5-CL collision steps, PCL 136 →
+                // 147 and OL 5 → 16 of 6000, seed 2025).
+                let viol = violation(g);
+                vsum += viol;
+                vmax = vmax.max(viol);
             }
-            vsum += stage_max;
-            vmax = vmax.max(stage_max);
         }
         // A cost that is not finite (a diverged rollout) makes the plan unusable.
         if !e.cost.is_finite() {

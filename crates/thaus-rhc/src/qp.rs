@@ -1,18 +1,17 @@
 //! The convex subproblem of one SCP iteration, as a sparse QP on Clarabel.
 //!
-//! Variables z = [δτ_0..δτ_{m−1} (3 each), δx_1..δx_m (6 each), s_1..s_m]: deviations of
-//! the controls and the states from the current plan, and one elastic slack per stage
-//! shared by that stage's chance constraints. The states are kept as variables (the banded, "sparse"
+//! Variables z = [δτ_0..δτ_{m−1} (3 each), δx_1..δx_m (6 each), s_lin (L·m), s_col (D·m)]:
+//! deviations of the controls and the states from the current plan, and elastic slacks
+//! of the chance constraints. The states are kept as variables (the banded, "sparse"
 //! formulation) rather than eliminated (the condensed one): the KKT matrix is then banded,
 //! its LDLᵀ factorisation costs O(m), and the solve time grows linearly with the horizon.
 //!
-//! minimise ½ zᵀPz + qᵀz  subject to  Az + s = b, s ∈ {0}^{6m} × ℝ₊^{9m + m(L+D)}:
+//! minimise ½ zᵀPz + qᵀz  subject to  Az + s = b, s ∈ {0}^{6m} × ℝ₊^{6m + 2m(L+D)}:
 //! * dynamics (zero cone): δx_i − A_{i−1}δx_{i−1} − B_{i−1}δτ_{i−1} = 0;
 //! * controls (box): lb ≤ δτ ≤ ub, the input limits and the trust region together;
 //! * linear chance constraints: αᵀδx_i − s ≤ h_i (h the exact margin at the plan);
 //! * collision: −∇gᵀδp_i − s ≤ g_i, the half-plane tangent to the κ-ellipse;
-//! * slacks: s ≥ 0, priced at ρ in q (an exact ℓ₁ penalty: the subproblem is always feasible);
-//! * yaw trust region: |δψ_i| ≤ trust·YAW_TRUST.
+//! * slacks: s ≥ 0, priced at ρ in q (an exact ℓ₁ penalty: the subproblem is always feasible).
 //!
 //! The sparsity pattern depends only on (m, L, D) and the constant normals α, so the
 //! Clarabel solver is built once and each iteration only overwrites values through
@@ -34,7 +33,9 @@ use crate::RhcError;
 use crate::eval::{Evaluation, stage_q};
 use crate::problem::Problem;
 
-/// Index arithmetic of the layout.
+/// Index arithmetic of the layout. The linear constraints of one stage share one
+/// slack (their ℓ₁ penalty is on the stage's largest violation); each collision
+/// constraint has its own.
 #[derive(Debug, Clone, Copy)]
 struct Layout {
     m: usize,
@@ -42,10 +43,7 @@ struct Layout {
     l: usize,
     /// Divers.
     d: usize,
-    /// Elastic slacks per stage: 1 if there is any chance constraint. All the chance
-    /// constraints of a stage share it, so the ℓ₁ penalty is on each stage's largest
-    /// violation (measured: one shared slack instead of one per constraint family
-    /// shortens the KKT system and the warm step).
+    /// Linear-constraint slacks per stage (1 if there are linear constraints).
     ls: usize,
 }
 
@@ -55,7 +53,7 @@ impl Layout {
             m,
             l,
             d,
-            ls: usize::from(l + d > 0),
+            ls: usize::from(l > 0),
         }
     }
     fn tau(&self, j: usize, c: usize) -> usize {
@@ -69,7 +67,7 @@ impl Layout {
         9 * self.m + self.n_slack()
     }
     fn n_slack(&self) -> usize {
-        self.m * self.ls
+        self.m * (self.ls + self.d)
     }
     fn row_dyn(&self, i: usize, s: usize) -> usize {
         6 * (i - 1) + s
@@ -329,11 +327,13 @@ fn a_entries(
     }
     // Slack columns.
     for k in 0..lay.n_slack() {
-        for l in 0..lay.l {
-            emit(Some((lay.row_lin(k + 1, l), -1.0)));
-        }
-        for d in 0..lay.d {
-            emit(Some((lay.row_col(k + 1, d), -1.0)));
+        if k < m * lay.ls {
+            for l in 0..lay.l {
+                emit(Some((lay.row_lin(k + 1, l), -1.0)));
+            }
+        } else {
+            let kc = k - m * lay.ls;
+            emit(Some((lay.row_col(kc / lay.d + 1, kc % lay.d), -1.0)));
         }
         emit(Some((lay.row_slack(k), -1.0)));
         emit(None);
