@@ -1,10 +1,10 @@
 //! The constant-velocity diver of paper eqs. 24–25.
 
-use nalgebra::{Matrix2, Matrix2x4, Matrix4, Matrix4x2, Vector2};
+use nalgebra::{Matrix2, Matrix2x4, Matrix4, Vector2};
 use rand::Rng;
 use thaus_core::validate;
 
-use crate::noise::{DiverNoise, check_dt, psd_sqrt, standard_normal};
+use crate::noise::{DiverNoise, NoiseFactors, check_dt};
 use crate::{DiverError, DiverModel, DiverState, c_d, f_d};
 
 /// The constant-velocity diver (paper eqs. 24–25):
@@ -15,10 +15,7 @@ pub struct ConstantVelocity {
     dt: f64,
     a: Matrix4<f64>,
     w_d: Matrix2<f64>,
-    v_d: Matrix2<f64>,
-    q: Matrix4<f64>,
-    q_sqrt: Matrix4x2<f64>,
-    v_sqrt: Matrix2<f64>,
+    noise: NoiseFactors,
 }
 
 impl ConstantVelocity {
@@ -54,10 +51,7 @@ impl ConstantVelocity {
             dt,
             a: a_d(dt),
             w_d,
-            v_d,
-            q: f * w_d * f.transpose(),
-            q_sqrt: f * psd_sqrt(&w_d),
-            v_sqrt: psd_sqrt(&v_d),
+            noise: NoiseFactors::new(f, &w_d, v_d),
         })
     }
 
@@ -95,7 +89,7 @@ impl DiverModel for ConstantVelocity {
     }
 
     fn process_cov(&self) -> Matrix4<f64> {
-        self.q
+        self.noise.q
     }
 
     fn measurement_matrix(&self) -> Matrix2x4<f64> {
@@ -103,17 +97,17 @@ impl DiverModel for ConstantVelocity {
     }
 
     fn measurement_cov(&self) -> Matrix2<f64> {
-        self.v_d
+        self.noise.v_d
     }
 
     #[inline]
     fn sample_step<R: Rng + ?Sized>(&self, x: &DiverState, rng: &mut R) -> DiverState {
-        self.step(x) + self.q_sqrt * standard_normal::<2, R>(rng)
+        self.step(x) + self.noise.sample_process(rng)
     }
 
     #[inline]
     fn sample_measurement<R: Rng + ?Sized>(&self, x: &DiverState, rng: &mut R) -> Vector2<f64> {
-        c_d() * x + self.v_sqrt * standard_normal::<2, R>(rng)
+        self.noise.sample_measurement(x, rng)
     }
 }
 

@@ -1,10 +1,10 @@
 //! The goal-directed diver: the paper's planned extension of Sec. V-B.
 
-use nalgebra::{Matrix2, Matrix2x4, Matrix4, Matrix4x2, Vector2};
+use nalgebra::{Matrix2, Matrix2x4, Matrix4, Vector2};
 use rand::Rng;
 use thaus_core::validate;
 
-use crate::noise::{DiverNoise, check_dt, psd_sqrt, standard_normal};
+use crate::noise::{DiverNoise, NoiseFactors, check_dt};
 use crate::{DiverError, DiverModel, DiverState, c_d, f_d};
 
 /// Default nominal swimming speed v_nom (m/s): the speed of the moving diver of S4.
@@ -74,10 +74,7 @@ pub struct GoalDirected {
     alpha: f64,
     /// T(1 − α), the distance factor of the velocity error over one step.
     lag: f64,
-    v_d: Matrix2<f64>,
-    q: Matrix4<f64>,
-    q_sqrt: Matrix4x2<f64>,
-    v_sqrt: Matrix2<f64>,
+    noise: NoiseFactors,
 }
 
 impl GoalDirected {
@@ -97,10 +94,7 @@ impl GoalDirected {
             params: *params,
             alpha: 1.0 - one_minus_alpha,
             lag: t * one_minus_alpha,
-            v_d: noise.v_d,
-            q: f * w_d * f.transpose(),
-            q_sqrt: f * psd_sqrt(&w_d),
-            v_sqrt: psd_sqrt(&noise.v_d),
+            noise: NoiseFactors::new(f, &w_d, noise.v_d),
         })
     }
 
@@ -191,7 +185,7 @@ impl DiverModel for GoalDirected {
     }
 
     fn process_cov(&self) -> Matrix4<f64> {
-        self.q
+        self.noise.q
     }
 
     fn measurement_matrix(&self) -> Matrix2x4<f64> {
@@ -199,17 +193,17 @@ impl DiverModel for GoalDirected {
     }
 
     fn measurement_cov(&self) -> Matrix2<f64> {
-        self.v_d
+        self.noise.v_d
     }
 
     #[inline]
     fn sample_step<R: Rng + ?Sized>(&self, x: &DiverState, rng: &mut R) -> DiverState {
-        self.step(x) + self.q_sqrt * standard_normal::<2, R>(rng)
+        self.step(x) + self.noise.sample_process(rng)
     }
 
     #[inline]
     fn sample_measurement<R: Rng + ?Sized>(&self, x: &DiverState, rng: &mut R) -> Vector2<f64> {
-        c_d() * x + self.v_sqrt * standard_normal::<2, R>(rng)
+        self.noise.sample_measurement(x, rng)
     }
 }
 

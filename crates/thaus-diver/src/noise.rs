@@ -1,7 +1,7 @@
 //! Noise covariances of the diver models, their scaling with dt, and the square-root
 //! factors that let sampling run without allocation.
 
-use nalgebra::{Matrix2, Matrix4, SVector, Vector2};
+use nalgebra::{Matrix2, Matrix4, Matrix4x2, SVector, Vector2};
 use rand::Rng;
 use rand_distr::{Distribution, StandardNormal};
 use thaus_core::{Gaussian, params, validate};
@@ -49,6 +49,42 @@ impl DiverNoise {
 }
 
 /// diag(σ₁², σ₂²) from standard deviations.
+/// The noise of one diver model in the form its trait methods use: the state process
+/// covariance Q = E S Eᵀ of a 2-D noise S entering through E (4×2), its factor E·√S for
+/// sampling, and V_D with its factor. Built once in each model's constructor, so that
+/// sampling allocates nothing; shared by the three models.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct NoiseFactors {
+    pub q: Matrix4<f64>,
+    pub q_sqrt: Matrix4x2<f64>,
+    pub v_d: Matrix2<f64>,
+    pub v_sqrt: Matrix2<f64>,
+}
+
+impl NoiseFactors {
+    /// Noise `s` entering the state through `embed`, measurement noise `v_d`.
+    pub fn new(embed: Matrix4x2<f64>, s: &Matrix2<f64>, v_d: Matrix2<f64>) -> Self {
+        Self {
+            q: embed * s * embed.transpose(),
+            q_sqrt: embed * psd_sqrt(s),
+            v_d,
+            v_sqrt: psd_sqrt(&v_d),
+        }
+    }
+
+    /// One draw of the process noise.
+    #[inline]
+    pub fn sample_process<R: Rng + ?Sized>(&self, rng: &mut R) -> DiverState {
+        self.q_sqrt * standard_normal::<2, R>(rng)
+    }
+
+    /// A position measurement of the true state `x`.
+    #[inline]
+    pub fn sample_measurement<R: Rng + ?Sized>(&self, x: &DiverState, rng: &mut R) -> Vector2<f64> {
+        crate::c_d() * x + self.v_sqrt * standard_normal::<2, R>(rng)
+    }
+}
+
 pub(crate) fn diag_from_std(std: [f64; 2]) -> Matrix2<f64> {
     Matrix2::from_diagonal(&Vector2::new(std[0] * std[0], std[1] * std[1]))
 }

@@ -4,7 +4,7 @@ use nalgebra::{Matrix2, Matrix2x4, Matrix4, Matrix4x2, Vector2};
 use rand::Rng;
 use thaus_core::{params, validate};
 
-use crate::noise::{DiverNoise, check_dt, psd_sqrt, standard_normal};
+use crate::noise::{DiverNoise, NoiseFactors, check_dt};
 use crate::{DiverError, DiverModel, DiverState, c_d};
 
 /// The default position jitter of a working diver per step at the reference step 0.25 s:
@@ -25,10 +25,7 @@ pub fn default_position_jitter() -> Matrix2<f64> {
 pub struct Stationary {
     dt: f64,
     jitter: Matrix2<f64>,
-    v_d: Matrix2<f64>,
-    q: Matrix4<f64>,
-    q_sqrt: Matrix4x2<f64>,
-    v_sqrt: Matrix2<f64>,
+    noise: NoiseFactors,
 }
 
 impl Stationary {
@@ -47,10 +44,7 @@ impl Stationary {
         Ok(Self {
             dt,
             jitter,
-            v_d,
-            q: g * jitter * g.transpose(),
-            q_sqrt: g * psd_sqrt(&jitter),
-            v_sqrt: psd_sqrt(&v_d),
+            noise: NoiseFactors::new(g, &jitter, v_d),
         })
     }
 
@@ -85,7 +79,7 @@ impl DiverModel for Stationary {
     }
 
     fn process_cov(&self) -> Matrix4<f64> {
-        self.q
+        self.noise.q
     }
 
     fn measurement_matrix(&self) -> Matrix2x4<f64> {
@@ -93,17 +87,17 @@ impl DiverModel for Stationary {
     }
 
     fn measurement_cov(&self) -> Matrix2<f64> {
-        self.v_d
+        self.noise.v_d
     }
 
     #[inline]
     fn sample_step<R: Rng + ?Sized>(&self, x: &DiverState, rng: &mut R) -> DiverState {
-        self.step(x) + self.q_sqrt * standard_normal::<2, R>(rng)
+        self.step(x) + self.noise.sample_process(rng)
     }
 
     #[inline]
     fn sample_measurement<R: Rng + ?Sized>(&self, x: &DiverState, rng: &mut R) -> Vector2<f64> {
-        c_d() * x + self.v_sqrt * standard_normal::<2, R>(rng)
+        self.noise.sample_measurement(x, rng)
     }
 }
 
