@@ -95,30 +95,36 @@ pub fn erfc(x: f64) -> f64 {
         let q = 1.0 + s * (QA1 + s * (QA2 + s * (QA3 + s * (QA4 + s * (QA5 + s * QA6)))));
         1.0 - ERX - p / q
     } else if ax < 28.0 {
-        let s = 1.0 / (ax * ax);
-        let (r, big_s) = if ax < 1.0 / 0.35 {
-            (
-                RA0 + s
-                    * (RA1 + s * (RA2 + s * (RA3 + s * (RA4 + s * (RA5 + s * (RA6 + s * RA7)))))),
-                1.0 + s
-                    * (SA1
-                        + s * (SA2
-                            + s * (SA3 + s * (SA4 + s * (SA5 + s * (SA6 + s * (SA7 + s * SA8))))))),
-            )
-        } else {
-            (
-                RB0 + s * (RB1 + s * (RB2 + s * (RB3 + s * (RB4 + s * (RB5 + s * RB6))))),
-                1.0 + s
-                    * (SB1 + s * (SB2 + s * (SB3 + s * (SB4 + s * (SB5 + s * (SB6 + s * SB7)))))),
-            )
-        };
-        (-ax * ax - 0.5625 + r / big_s).exp() / ax
+        let (f, e) = erfc_tail(ax);
+        f * e.exp()
     } else if ax.is_nan() {
         return x;
     } else {
         0.0
     };
     if x < 0.0 { 2.0 - tail } else { tail }
+}
+
+/// erfc(x) = f·e^e for 1.25 ≤ x < 28, returned as (f, e) = (1/x, −x² − 0.5625 + R/S), so
+/// that a caller multiplying by another exponential needs one `exp` for both.
+#[inline]
+pub fn erfc_tail(x: f64) -> (f64, f64) {
+    let s = 1.0 / (x * x);
+    let (r, big_s) = if x < 1.0 / 0.35 {
+        (
+            RA0 + s * (RA1 + s * (RA2 + s * (RA3 + s * (RA4 + s * (RA5 + s * (RA6 + s * RA7)))))),
+            1.0 + s
+                * (SA1
+                    + s * (SA2
+                        + s * (SA3 + s * (SA4 + s * (SA5 + s * (SA6 + s * (SA7 + s * SA8))))))),
+        )
+    } else {
+        (
+            RB0 + s * (RB1 + s * (RB2 + s * (RB3 + s * (RB4 + s * (RB5 + s * RB6))))),
+            1.0 + s * (SB1 + s * (SB2 + s * (SB3 + s * (SB4 + s * (SB5 + s * (SB6 + s * SB7)))))),
+        )
+    };
+    (1.0 / x, -x * x - 0.5625 + r / big_s)
 }
 
 #[cfg(test)]

@@ -267,11 +267,19 @@ fn ray_root(h: &dyn Fn(f64) -> f64, mut lo: f64, mut hi: f64) -> f64 {
         return lo;
     }
     let mut hhi = h(hi);
-    while hhi > 0.0 {
-        // Only rounding can put the half-plane radius inside the root; step out.
+    // Only rounding can put the half-plane radius inside the root; step out, by 1 % and
+    // then doubling, so that the loop ends (at the latest where hi overflows and P = 0).
+    for i in 0..2200 {
+        if hhi <= 0.0 || hi.is_nan() {
+            break;
+        }
         lo = hi;
         hlo = hhi;
-        hi = hi * 1.01 + 0.01;
+        hi = if i < 10 {
+            hi * 1.01 + 0.01
+        } else {
+            hi * 2.0 + 1.0
+        };
         hhi = h(hi);
     }
     let mut side = 0i8;

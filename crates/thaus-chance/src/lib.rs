@@ -20,27 +20,71 @@
 //!
 //! the outer variable along the *minor* axis so that the inner, closed-form factor G is the
 //! smoother one. Evaluation ([`disc::probability_eigenframe`]):
+//! * Certain cases (rigorous, any magnitudes): P = 0 when ‖d‖ − R ≥ 38σ_max (the disc
+//!   lies in the half-plane ûᵀy ≤ R, û = d/‖d‖, so P ≤ Φ(−38) ≤ ½e^{−722} < 1e-313);
+//!   P = 1 when R − ‖d‖ ≥ 38σ_max (the disc contains the disc of radius R − ‖d‖ about d,
+//!   and ‖e‖² ≤ σ_max²χ²₂, so 1 − P ≤ e^{−722}; σ_min would not do, a thin Gaussian with
+//!   σ_max ≫ R leaves every disc along its major axis); P = 0 when
+//!   R²/(2σ_maxσ_min) < 1e-300 (the density is ≤ 1/(2πσ_maxσ_min)). The returned value is
+//!   within 1e-300 of the exact one.
 //! * Isotropic (s₁ − s₂ ≤ 1e-13·s₁): the closed form P = P(χ′²₂(‖d‖²/σ²) ≤ R²/σ²)
 //!   = 1 − Q₁(‖d‖/σ, R/σ), summed as Σⱼ Pois(j; u)·P(Pois(v) ≥ j + 1), u = ‖d‖²/2σ²,
-//!   v = R²/2σ², from the mode outward until the weights drop below 1e-20
-//!   ([`disc::probability_isotropic`]).
-//! * General: the window |x₂ − m₂| ≤ 7s₂ and the window where G ≥ Φ(−7) (chord √(R² − x₂²) ≥ m₁ − 7s₁)
-//!   are kept; what is dropped is bounded by 3Φ(−7) < 4e-12 (G ≤ 1 and the Gaussian
-//!   factor integrates to ≤ 1). On |x₂| ≤ 0.9R the integrand is analytic in x₂; otherwise
-//!   x₂ = R·t(3 − t²)/2 removes the √ endpoint singularity without trigonometry (chord
-//!   R(1 − t²)√(4 − t²)/2, Jacobian 3R(1 − t²)/2: the integrand is analytic in t).
-//!   Break points at m₂ ± 2s₂ and m₂ ± 4.5s₂ localise the Gaussian factor, then adaptive
-//!   Gauss–Kronrod G10/K21 bisects the panel with the largest |K21 − G10| until the sum of
-//!   those estimates is ≤ 1e-10 (at most 128 panels, stack arrays: no allocation).
-//!   |K21 − G10| estimates the error of the 10-point Gauss rule; the returned 21-point
-//!   Kronrod value is, for analytic integrands, far more accurate (measured: the first
-//!   pass is already exact to rounding where the estimate is 1e-9). G uses the crate's
-//!   own erfc (fdlibm's rational approximations, absolute error < 1e-15, module `erf`),
-//!   and terms of G below erfc(6)/2 = 1.1e-17 are skipped (≤ 2.2e-17 on P). Documented
-//!   error bound: truncation ≤ 4e-12 plus the quadrature estimate ≤ 1e-10 plus < 1e-15 of
-//!   erfc; verified against 500 independent reference values (`data/chance/reference.csv`,
-//!   polar trapezoidal rule with statrs' erfc, `cargo xtask chance-reference`): largest
-//!   error 1.5e-11, and against Monte Carlo.
+//!   v = R²/2σ², from the mode outward until the weights drop below 1e-20, for
+//!   u, v ≤ 800 (‖d‖/σ, R/σ ≤ 40: at most a few hundred terms; beyond, the series needs
+//!   O(√u) terms and its log-weights lose ~1e-16·u ln u to cancellation). Otherwise the
+//!   quadrature below with s₁ = s₂ ([`disc::probability_isotropic`]).
+//! * General: fixed Gauss–Legendre panels, no adaptivity (about 30 integrand
+//!   evaluations on average, 54–92 in the planner's benchmark cases).
+//!   - *Truncation* (rigorous): only |x₂ − m₂| ≤ 7s₂ and the chords √(R² − x₂²) ≥ m₁ − 7s₁
+//!     are kept. G ≤ 1 and the Gaussian factor integrates to ≤ 1, so the dropped mass is
+//!     ≤ 2Φ(−7) + Φ(−7) < 4e-12.
+//!   - *Panels*: break points every 3s₂ around m₂ (the Gaussian factor) and where the chord
+//!     is m₁ + 3k·s₁, k = −2…2 (G's rise), so that no panel spans more than three
+//!     standard deviations of either factor. A panel further than three of its
+//!     half-widths from the disc's edge is integrated in x₂ with the 10-point rule: the
+//!     chord's branch points ±R then lie outside the Bernstein ellipse ρ = 3 + √8 ≈ 5.8 of
+//!     the panel. A panel nearer the edge is integrated in t, x₂ = R·t(3 − t²)/2, which
+//!     removes the square-root singularity (chord R(1 − t²)√(4 − t²)/2, Jacobian
+//!     3R(1 − t²)/2, branch points at t = ±2), with the 16-point rule on pieces of at most
+//!     unit length in t (the Gaussian factor's exponent turns quartic next to the edge).
+//!   - *Error bound* (argued a priori, verified): by the Bernstein-ellipse theorem
+//!     (Trefethen, SIAM Rev. 50, 2008, Thm 4.5) the n-point rule's error on a panel is
+//!     ≤ 64M/(15(ϱ²−1)ϱ^{2n}) for an integrand analytic and bounded by M in the ellipse ϱ.
+//!     On a panel of three standard deviations the Gaussian factor grows by at most
+//!     e^{b²/2} on the ellipse of semi-minor axis b = 1.5(ϱ − 1/ϱ)/2, and G of a complex
+//!     chord whose imaginary part is ≤ b·s₁ is bounded by 2(1 + b e^{b²/2}/√(2π)); the
+//!     bound relative to the panel's mass is minimised near ϱ = 6 and is ~5e-13 for the
+//!     Gaussian factor alone with n = 10. Panels whose integral is bounded by 1e-9 (the
+//!     largest Gaussian density on the panel × its width × the largest G, cheap to
+//!     evaluate because G grows with the chord) take the 6-point rule, whose relative
+//!     error on such panels is < 3e-3, so < 3e-12 absolute; panels bounded by 1e-13 are
+//!     skipped (≤ 16 of them, < 1.6e-12). Terms of G below erfc(6)/2 = 1.1e-17 are not
+//!     evaluated. The documented bound is therefore truncation 4e-12 + skipped 1.6e-12 +
+//!     low-order panels 3e-12·16 + high-order panels (≤ 32 × 5e-13 of their mass, whose
+//!     sum is ≤ 1) ≈ 6e-11 < 1e-10. Measured: against the adaptive Gauss–Kronrod
+//!     quadrature at tolerance 1e-15 (kept as [`disc::quadrature_diagnostics`]) over
+//!     random cases with axis ratios to 10⁻³ and R/σ_max from 0.02 to 100 (test
+//!     `panels_match_the_adaptive_quadrature`): largest difference 4.5e-12; against the
+//!     independent reference values of `data/chance/reference.csv` (polar trapezoidal rule,
+//!     `cargo xtask chance-reference`; they carry statrs' erfc error, up to 5e-11):
+//!     largest difference 1.5e-11 (`matches_reference_values_to_1e_10`).
+//!   - *Far from the disc's scale* (R > 10⁴σ_max) the chord's rounding, ≈ 2e-16·R, would
+//!     exceed 2e-12σ_max, so m₁ − chord is formed as (m₁ − R) + x₂²/(R + chord) where
+//!     the chord is ≥ R/2, and R − (m₁ − 7s₁) as 7s₁ − (m₁ − R); square roots of products
+//!     are taken as products of square roots where the product could over- or underflow,
+//!     and the lengths are rescaled by a power of two (P is scale invariant). Measured
+//!     against the curvature expansion Φ(t) − φ(t)(E δ + t·E δ²/2), δ = x₂²/2R, for
+//!     R/σ_max from 10⁴ to 10²⁵⁰ (`far_from_the_disc_scale_matches_the_curvature_expansion`):
+//!     within 1e-10.
+//!   - *Resolution limit* (not covered by the bound): the quadrature nodes are absolute
+//!     x₂ coordinates, so where m₂/s₂ ≳ 1e5 (a mean far along the minor axis relative to
+//!     σ_min: very thin ellipses) their rounding, 1.1e-16·m₂, is no longer small in units
+//!     of s₂ (measured: σ_min/σ_max = 1e-8, m₂ = R/2 = σ_max/2: error 7e-10; 1e-12: 4e-6).
+//!     Where the window m₂ ± 7s₂ is below the resolution of m₂ altogether (or s₂ = 0),
+//!     the limit s₂ → 0, P = G(√(R² − m₂²)), is returned. Every case gives a value in
+//!     [0, 1] after a bounded number of evaluations (≤ 2000; tests
+//!     `extreme_magnitudes_*`, magnitudes 1e-300 to 1e300). G uses the crate's own erfc (fdlibm's rational
+//!     approximations, absolute error < 1e-15, module `erf`).
 //!
 //! # Small-object κ and the half-plane bound — [`small_object_kappa`], [`half_plane_kappa`]
 //! κ_small = −2 ln(δ·√det(2πΣ_C)/(πR²)) approximates the density as constant over the disc;
@@ -61,7 +105,7 @@
 //! scaling of d, R and √Σ_C together, so κ depends only on δ, ρ = R/σ_max and
 //! a = σ_min/σ_max: Σ_C = diag(1, a²), R = ρ, ellipse points d = r(cos ψ, a sin ψ), r = √κ.
 //!
-//! *Construction* (`cargo xtask kappa-table`, [`KappaTable::generate`]). Whitening
+//! *Exact κ at a point* ([`kappa::exact_radius_normalised`]). Whitening
 //! (x = Σ_C^{−½}y) turns the problem into: 𝒩(m, I) with ‖m‖ = r hitting the ellipse E(ρ, ρ/a)
 //! with semi-axes ρ and ρ/a. By Anderson's theorem (E symmetric convex, Gaussian centred)
 //! P is non-increasing along every ray, so the worst-bearing probability G(r) is
@@ -69,25 +113,52 @@
 //! half-plane radius: Illinois iterations along one bearing, then a dense bearing scan
 //! (240 uniform bearings plus bearings clustered geometrically towards both axes down to
 //! 0.2/r, the two best local maxima refined by golden section); if the scan finds P > δ
-//! the search resumes along the new worst bearing ([`kappa::exact_radius_normalised`]).
-//! The worst bearing is the minor axis almost everywhere in the range, but not by
-//! assumption. Node values are rounded up. Grid: log₁₀ δ from −4 to −0.5 (step 1/8),
-//! log₁₀ ρ from −1.375 to 1.75 (step 1/8), log₁₀ a from −2 to 0 (step 1/8): 29×26×17 nodes.
+//! the search resumes along the new worst bearing. The worst bearing is the minor axis
+//! almost everywhere in the range, but not by assumption. r* = 0 when P₀ = P(r = 0) ≤ δ.
 //!
-//! *Interpolation, and why it is conservative.* Set inclusion makes r* monotone: E(ρ, ρ/a)
-//! grows with ρ and as a shrinks, and a larger set has a larger probability for every m,
-//! so r* is non-decreasing in ρ, non-increasing in a, and non-increasing in δ. Hence the
-//! cell corner (δ_lo, ρ_hi, a_lo) is a proven upper bound, but a loose one. The table
-//! instead interpolates trilinearly, in (log δ, log ρ, log a), the quantity
-//! w = y(r*) − ρ/a with y(r) = r²/(1 + r) (smooth at the κ = 0 kink, where r* grows like a
-//! square root, and ≈ r − 1 for large r, where r* ≈ ρ/a + const), and adds a per-cell
-//! certified margin: at the centre, the 6 face centres and the 12 edge midpoints of every
-//! cell the exact r* is computed and the margin is 1.25× the largest shortfall of the
-//! interpolant there (+1e-6). For a locally quadratic function the trilinear error is
-//! −Σᵢ fᵢᵢhᵢ²tᵢ(1 − tᵢ)/2 (mixed terms are interpolated exactly), whose maximum over the
-//! cell is attained exactly at those check points; the factor 1.25 covers the higher
-//! order. Property tests then check the whole claim: random Σ_C (axis ratio to 0.01),
-//! R, δ and bearing, P on the table's ellipse ≤ δ(1 + 1e-6).
+//! *Grid.* log₁₀ δ from −4 to −0.5 (step 1/8), log₁₀ ρ from −1.375 to 1.75 (step 1/16),
+//! log₁₀ a from −2 to 0 (step 1/8): 29 × 51 × 17 nodes (`cargo xtask kappa-table`,
+//! [`KappaTable::generate`]; `--check` regenerates it in memory).
+//!
+//! *What is interpolated.* y = √(1 + κ) − 1, trilinearly, with weights linear in
+//! (log₁₀ δ, ρ, 1/a) inside each cell. For large R/σ_min, r* ≈ R/σ_min + c(δ, …) with c
+//! slowly varying, and R/σ_min = ρ·(1/a) is bilinear in (ρ, 1/a): multilinear weights
+//! reproduce it exactly, so only the slowly varying part is interpolated. Near κ = 0,
+//! κ* = max(0, f) for a smooth f (G(r) is a smooth function of κ = r² with G′ < 0), so
+//! y is analytic in κ there, and at the nodes where κ* = 0 (P₀ ≤ δ) the table stores the
+//! reflection y = −y(r*(P₀²/δ)) in log δ about the surface P₀ = δ, which continues
+//! f across the kink to first order (C¹): the interpolant does not round the kink off. The
+//! result is clamped at y = 0 (κ = 0).
+//!
+//! *Why it is conservative.* At every check point of every cell (its centre, the 6 face
+//! centres and the 12 edge midpoints, in log coordinates) the exact y is computed and the
+//! cell's margin is 1.25× the largest shortfall of the clamped interpolant there (+1e-6).
+//! For a locally quadratic function the trilinear error is −Σᵢ fᵢᵢhᵢ²tᵢ(1 − tᵢ)/2 (mixed
+//! terms are interpolated exactly), whose maximum over the cell is attained at those check
+//! points; the factor 1.25 covers the higher order. Each node carries the largest margin
+//! of the cells it is a corner of, and the margin is interpolated with y, so that inside a
+//! cell it is at least that cell's margin. Node values are rounded up. A property test
+//! checks the whole claim: random Σ_C (axis ratio to 0.01), R, δ and bearing, P on the
+//! table's ellipse ≤ δ(1 + 1e-6).
+//!
+//! *Why it is monotone.* Set inclusion makes the exact r* monotone: E(ρ, ρ/a) grows with ρ
+//! and as a shrinks, and a larger set has a larger probability for every m, so r* is
+//! non-decreasing in ρ, non-increasing in a and non-increasing in δ. The stored values
+//! v = y + margin are replaced by their monotone envelope (running maxima towards smaller
+//! δ, larger ρ and smaller a — this only raises them, and `from_text` rejects a file
+//! whose values are not monotone). Multilinear interpolation of node values monotone
+//! along each axis is monotone along each axis (in each cell it is, for fixed other
+//! coordinates, a convex combination of monotone linear pieces), and it is continuous
+//! across cells; the clamp at 0, the edge rules below and the minimum with the
+//! half-plane bound (itself monotone in the same directions) keep that. So κ from the
+//! table is non-increasing in δ, non-decreasing in R/σ_max and non-increasing in
+//! σ_min/σ_max everywhere, κ = 0 region included (test
+//! `monotone_in_delta_radius_and_axis_ratio`).
+//!
+//! *Look-up* ([`KappaLookup`], δ fixed once): ρ² = R²/λ₁ and 1/a² = λ₁²/det Σ_C, three
+//! square roots; the cells are found from the floating-point exponent and a quadratic in
+//! the mantissa (no logarithm), corrected against the stored node values; eight stored
+//! values, seven linear interpolations, and κ = y(y + 2): no division but λ₁'s.
 //!
 //! *Outside the grid* ([`KappaSource`]): δ above the grid or ρ below it return the edge
 //! value (conservative by the monotonicity above), flagged `TableEdge`; δ below 10⁻⁴,
@@ -95,9 +166,11 @@
 //! In the grid the smaller of the table value and the half-plane bound is returned (both
 //! are upper bounds). Nothing is extrapolated.
 //!
-//! *Tightness* (measured; see `cargo xtask repro`): over random points of the range with
-//! κ_exact > 0, the worst-bearing probability on the table's ellipse is ≥ 0.9δ except
-//! within a thin band next to the κ = 0 boundary (P at zero separation < 2δ).
+//! *Tightness* (measured by `cargo xtask repro`, section "Tightness of the κ table", and
+//! by the test `tight_at_the_worst_bearing`): over 2000 quasi-random points of the range
+//! with κ_exact > 0, the worst-bearing probability on the table's ellipse is between
+//! 0.9δ and δ; the loosest points are at small R/σ_max (≲ 0.2), where κ* grows like
+//! the logarithm of ρ²/a and the linear weights in ρ and 1/a are least accurate.
 //!
 //! ```
 //! use nalgebra::{Matrix2, Vector2};
@@ -169,7 +242,18 @@ pub(crate) fn check_cov(cov: &Matrix2<f64>) -> Result<(), ChanceError> {
     let finite = a.is_finite() && b.is_finite() && c.is_finite() && d.is_finite();
     let sym = (b - c).abs() <= 1e-9 * (1.0 + cov.amax());
     let sb = 0.5 * (b + c);
-    if finite && sym && a > 0.0 && d > 0.0 && a * d - sb * sb > 0.0 {
+    let ad = a * d;
+    // Where a·d over- or underflows, compare |b| with √a·√d instead (no overflow).
+    let det = ad - sb * sb;
+    let pd = if ad.is_finite() && ad >= 1e-290 {
+        det > 0.0
+    } else {
+        sb.abs() < a.sqrt() * d.sqrt()
+    };
+    // Where the determinant over- or underflows, the eigen-decomposition (scaled, with the
+    // Schur complement) decides, so that every accepted matrix has λ₂ > 0 there too.
+    let pd = pd && (det.is_finite() && det >= 1e-290 || disc::Eigen2::new(cov).l2 > 0.0);
+    if finite && sym && a > 0.0 && d > 0.0 && pd {
         return Ok(());
     }
     thaus_core::validate::pd("cov", cov)?;

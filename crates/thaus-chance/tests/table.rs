@@ -38,37 +38,34 @@ proptest! {
         prop_assert!(p <= delta * (1.0 + 1e-6), "P = {p:e} > δ = {delta:e} (κ = {}, {:?})", k.kappa, k.source);
     }
 
-    /// Monotone where κ is positive with room to spare. Next to the κ = 0 kink (the
-    /// probability at zero separation below 2δ) the per-cell safety margins make the
-    /// table step up and down between neighbouring cells — always above the exact κ,
-    /// which is what safety needs and what the test above checks. Regression: seen at
-    /// δ = 0.174 vs 0.234, ρ = 0.238, a = 0.128, where the exact κ is 0 for both.
+    /// Monotone everywhere, the κ = 0 region and the grid's edges included: κ is
+    /// non-increasing in δ, non-decreasing in R/σ_max and non-increasing in the axis ratio
+    /// (the interpolated node values are monotone and the weights are multilinear).
     #[test]
-    fn monotone_in_delta_and_radius(
-        ld in -4.0f64..-0.7, lrho in -1.3f64..1.69, la in -2.0f64..0.0,
-        fd in 1.0f64..2.0, fr in 1.0f64..1.5,
+    fn monotone_in_delta_radius_and_axis_ratio(
+        ld in -4.2f64..-0.35, lrho in -1.5f64..1.9, la in -2.1f64..0.0,
+        fd in 1.0f64..2.0, fr in 1.0f64..1.5, fa in 1.0f64..1.5,
     ) {
         let t = KappaTable::builtin().unwrap();
         let (delta, rho, a) = (10f64.powf(ld), 10f64.powf(lrho), 10f64.powf(la));
-        prop_assume!(probability_on_ellipse(0.0, 0.0, rho, a) >= 2.0 * delta * fd);
-        let c = cov(1.0, a, 0.3);
-        let k = |d: f64, r: f64| t.kappa(d, r, &c).unwrap().kappa;
-        prop_assert!(k(delta * fd, rho) <= k(delta, rho) + 1e-9);
-        prop_assert!(k(delta, rho * fr) + 1e-9 >= k(delta, rho));
+        let k = |d: f64, r: f64, a: f64| t.kappa(d, r, &cov(1.0, a.min(1.0), 0.3)).unwrap().kappa;
+        let base = k(delta, rho, a);
+        prop_assert!(k((delta * fd).min(0.49), rho, a) <= base * (1.0 + 1e-12) + 1e-12);
+        prop_assert!(k(delta, rho * fr, a) >= base * (1.0 - 1e-12) - 1e-12);
+        prop_assert!(k(delta, rho, a * fa) <= base * (1.0 + 1e-12) + 1e-12);
     }
 }
 
 proptest! {
     #![proptest_config(ProptestConfig { cases: 48, ..ProptestConfig::default() })]
 
-    /// Tight wherever a tight κ exists: when the probability at zero separation exceeds
-    /// δ at least twice (below that, κ sits on the κ = 0 kink of the table; see the docs).
+    /// Tight wherever the exact κ is positive (the probability at zero separation above δ).
     #[test]
     fn tight_at_the_worst_bearing(
         ld in -4.0f64..(0.2f64).log10(), lrho in (0.05f64).log10()..(50f64).log10(), la in -2.0f64..0.0,
     ) {
         let (delta, rho, a) = (10f64.powf(ld), 10f64.powf(lrho), 10f64.powf(la));
-        prop_assume!(probability_on_ellipse(0.0, 0.0, rho, a) >= 2.0 * delta);
+        prop_assume!(probability_on_ellipse(0.0, 0.0, rho, a) > delta);
         let k = KappaTable::builtin().unwrap().at_delta(delta).unwrap().kappa_normalised(rho, a, rho / a);
         let w = worst_bearing_normalised(k.kappa.sqrt(), rho, a, 96);
         prop_assert!(w.probability >= 0.9 * delta, "ratio {} at δ {delta}, ρ {rho}, a {a}", w.probability / delta);

@@ -41,13 +41,14 @@ use thaus::sim::{run_campaign, summarize_campaign};
 pub struct CampaignArgs {
     /// The closed-loop scenario file (e.g. data/scenarios/s5_closed_loop.toml).
     pub scenario: PathBuf,
-    /// Episodes N of the whole campaign (each run by every controller).
+    /// Episodes N of the whole campaign (each run by every controller); at most
+    /// 1,000,000 in one invocation (its shard), whose results are held in memory.
     #[arg(long)]
     pub runs: u64,
     /// The campaign seed S; episode k's world seed is derived from (S, k) alone.
     #[arg(long)]
     pub seed: u64,
-    /// Worker threads (default: one per core).
+    /// Worker threads (default: one per core; at most 1024).
     #[arg(long)]
     pub threads: Option<usize>,
     /// Run only shard I of K: the episodes k with k mod K = I.
@@ -60,6 +61,11 @@ pub struct CampaignArgs {
     #[arg(long)]
     pub out: PathBuf,
 }
+
+/// The most episodes one invocation runs: every episode's row is kept until the end.
+const MAX_EPISODES: u64 = 1_000_000;
+/// The most worker threads: each has its own stack, and far more than cores only costs.
+const MAX_THREADS: usize = 1024;
 
 fn parse_shard(s: &str) -> Result<Shard, String> {
     Shard::parse(s).map_err(|e| e.to_string())
@@ -103,7 +109,20 @@ pub fn campaign(args: &CampaignArgs) -> Result<()> {
         goal: cl.goal,
     };
     settings.validate()?;
-    let jobs = episode_count(settings.runs, settings.shard) * names.len() as u64;
+    let episodes = episode_count(settings.runs, settings.shard);
+    if episodes > MAX_EPISODES {
+        bail!(
+            "--runs {}: gives {episodes} episodes in this invocation; at most {MAX_EPISODES} \
+             (split the campaign with --shard I/K)",
+            settings.runs
+        );
+    }
+    if let Some(t) = settings.threads
+        && t > MAX_THREADS
+    {
+        bail!("--threads {t}: at most {MAX_THREADS}");
+    }
+    let jobs = episodes * names.len() as u64;
     let bar = ProgressBar::with_draw_target(Some(jobs), ProgressDrawTarget::stderr());
     bar.set_style(
         ProgressStyle::with_template(

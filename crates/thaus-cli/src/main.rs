@@ -66,6 +66,19 @@ fn run(cli: Cli) -> Result<()> {
     }
 }
 
+/// `s` on one line: line breaks become spaces, other control characters are escaped.
+fn one_line(s: &str) -> String {
+    let mut out = String::with_capacity(s.len());
+    for c in s.chars() {
+        match c {
+            '\n' | '\r' => out.push(' '),
+            c if c.is_control() => out.extend(c.escape_default()),
+            c => out.push(c),
+        }
+    }
+    out
+}
+
 fn main() -> ExitCode {
     let cli = match Cli::try_parse() {
         Ok(cli) => cli,
@@ -80,15 +93,16 @@ fn main() -> ExitCode {
                 .lines()
                 .find(|l| !l.trim().is_empty())
                 .unwrap_or("bad arguments");
-            eprintln!("{}", first.trim());
+            eprintln!("{}", one_line(first.trim()));
             return ExitCode::from(2);
         }
     };
     match run(cli) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            // `{:#}` joins the causes on one line.
-            eprintln!("error: {e:#}");
+            // `{:#}` joins the causes on one line; a file name or a value may still hold
+            // a line break or a control character.
+            eprintln!("error: {}", one_line(&format!("{e:#}")));
             ExitCode::from(2)
         }
     }

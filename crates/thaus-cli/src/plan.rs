@@ -20,7 +20,7 @@
 
 use std::path::PathBuf;
 
-use anyhow::{Result, bail};
+use anyhow::{Context, Result, bail};
 use clap::{Args, ValueEnum};
 use serde_json::{Value, json};
 use thaus::rhc::{Fallback, KappaSource, Mode, Plan, PlanStatus, Planner};
@@ -78,12 +78,19 @@ pub fn plan(args: &PlanArgs) -> Result<()> {
         };
     }
     if let Some(m) = args.horizon {
+        if m == 0 || m > thaus::rhc::MAX_HORIZON {
+            bail!(
+                "--horizon {m}: must be an integer in [1, {}]",
+                thaus::rhc::MAX_HORIZON
+            );
+        }
         problem.horizon = m;
     }
     let (robot, divers) = spec.beliefs("planning")?;
     let settings = spec.settings("planning")?;
-    let mut planner = Planner::new(problem, settings)?;
-    planner.step(&robot, &divers)?;
+    let file = || args.file.display().to_string();
+    let mut planner = Planner::new(problem, settings).with_context(file)?;
+    planner.step(&robot, &divers).with_context(file)?;
     let out = plan_json(&planner, planner.plan());
     println!("{}", serde_json::to_string_pretty(&out)?);
     Ok(())

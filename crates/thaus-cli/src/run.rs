@@ -75,8 +75,11 @@ pub fn run(args: &RunArgs) -> Result<()> {
         Some(Vehicle::Coupled) => cl.with_vehicle(VehicleKind::Coupled)?,
         Some(Vehicle::Decoupled) => cl.with_vehicle(VehicleKind::Decoupled)?,
     };
-    let mut controller = cl.controller(args.controller.as_deref())?;
-    let traj = simulate(&cl.world, controller.as_mut())?;
+    let file = || args.scenario.display().to_string();
+    let mut controller = cl
+        .controller(args.controller.as_deref())
+        .with_context(file)?;
+    let traj = simulate(&cl.world, controller.as_mut()).with_context(file)?;
     let summary = summarize(&traj, &cl.goal, &cl.summary)?;
     let tracking = match cl.swim {
         Some((a, b)) => Some(tracking_metrics(

@@ -141,14 +141,29 @@ impl IdentificationSpec {
             nonzero(&format!("{p}.position_step"), c.position_step)?;
             non_negative(&format!("{p}.velocity_noise_std"), c.velocity_noise_std)?;
             non_negative(&format!("{p}.position_noise_std"), c.position_noise_std)?;
-            // The experiments' own checks (record length, sample count) under full paths.
-            let prefix = |e: DynamicsError| prefixed(&p, e);
+            // The experiments' own checks (record length, sample count) under the file's
+            // keys: the experiments name their struct fields (`duration`, `sample_rate`,
+            // `noise_std`, `step`), which are section-wide or channel keys here.
+            let (path, p) = (path, p.as_str());
+            let key = |kind: &'static str| {
+                move |e: DynamicsError| {
+                    prefixed(p, e).map_field(|f| {
+                        let leaf = f.rsplit('.').next().unwrap_or(f);
+                        match leaf {
+                            "duration" | "sample_rate" => format!("{path}.{kind}_{leaf}"),
+                            "noise_std" => format!("{p}.{kind}_noise_std"),
+                            "step" => format!("{p}.position_step"),
+                            _ => f.to_owned(),
+                        }
+                    })
+                }
+            };
             self.velocity_experiment(ch)
                 .and_then(|e| e.validate())
-                .map_err(prefix)?;
+                .map_err(key("velocity"))?;
             self.position_experiment(ch)
                 .and_then(|e| e.validate())
-                .map_err(prefix)?;
+                .map_err(key("position"))?;
         }
         Ok(())
     }

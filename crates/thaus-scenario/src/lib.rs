@@ -8,7 +8,11 @@
 //! [`ScenarioError`] that names the file, the key and the value.
 //!
 //! Loading never panics on any input, and builds nothing half way: a scenario is either
-//! wholly valid or rejected.
+//! wholly valid or rejected. Beyond each key's own range, a few limits refuse numbers that
+//! can only be typos — [`MAX_DT`], [`MAX_SUBSTEPS`], [`MIN_STD`]/[`MAX_STD`],
+//! [`MAX_RADIUS`], [`MAX_DIVER_STEPS`], and the planner's `thaus_rhc::MAX_HORIZON` —
+//! so that no valid file overflows a variance or asks for more memory or time than a run
+//! can have (docs/fuzzing.md).
 
 use std::path::{Path, PathBuf};
 
@@ -21,6 +25,44 @@ pub mod world;
 pub use world::{ClosedLoop, ControllerSpec, DiverSpec, MetricsSpec, WorldSpec};
 pub mod planning;
 pub use planning::PlanningSpec;
+
+/// The longest step accepted for `world.dt` and `planning.dt` (s). The vehicle's time
+/// constants are 0.4–4.6 s (Tables I, II); a step of minutes is a unit slip (ms for s).
+pub const MAX_DT: f64 = 60.0;
+/// The most RK4 substeps per step (`world.substeps`, `planning.robot.substeps`).
+pub const MAX_SUBSTEPS: usize = 1000;
+/// The smallest positive standard deviation accepted (any unit); 0 stays allowed where
+/// the key allows no noise. Smaller ones square below 1e-18 and make filters singular.
+pub const MIN_STD: f64 = 1e-9;
+/// The largest standard deviation accepted (any unit): its square stays far from
+/// overflow after scaling with dt.
+pub const MAX_STD: f64 = 1e9;
+/// The largest robot or diver radius accepted (m): the bodies are a metre across; a
+/// radius of kilometres is a unit slip, and far outside κ's table.
+pub const MAX_RADIUS: f64 = 100.0;
+/// The most steps × divers of a closed-loop run (`world.duration / world.dt` times the
+/// number of `[[divers]]`, at least 1): a run keeps its whole log in memory, about
+/// 1.2 kB per step with one diver, so 10⁶ (69 h at 0.25 s) is about 1.2 GB.
+pub const MAX_DIVER_STEPS: f64 = 1e6;
+
+/// A standard deviation: finite, `>= 0` (or `> 0` unless `zero_ok`), and if non-zero
+/// between [`MIN_STD`] and [`MAX_STD`].
+pub(crate) fn std_dev(field: &str, s: f64, zero_ok: bool) -> Result<f64, InputError> {
+    if zero_ok {
+        thaus_core::validate::non_negative(field, s)?;
+    } else {
+        thaus_core::validate::positive(field, s)?;
+    }
+    if s != 0.0 && !(MIN_STD..=MAX_STD).contains(&s) {
+        let zero = if zero_ok { "0 or " } else { "" };
+        return Err(thaus_core::validate::out_of_range(
+            field,
+            s,
+            &format!("{zero}in [{MIN_STD:e}, {MAX_STD:e}] (a standard deviation)"),
+        ));
+    }
+    Ok(s)
+}
 
 /// A problem with a scenario file.
 #[derive(Debug, thiserror::Error)]
@@ -128,11 +170,23 @@ pub fn load(path: impl AsRef<Path>) -> Result<Scenario, ScenarioError> {
 }
 
 fn one_line(s: &str) -> String {
-    s.lines()
+    // A lone \r is a line break to a terminal too, and the parser quotes the file's own
+    // bytes: any other control character there is shown escaped, not sent to the terminal.
+    let joined = s
+        .split(['\n', '\r'])
         .map(str::trim)
         .filter(|l| !l.is_empty())
         .collect::<Vec<_>>()
-        .join(" ")
+        .join(" ");
+    let mut out = String::with_capacity(joined.len());
+    for c in joined.chars() {
+        if c.is_control() {
+            out.extend(c.escape_default());
+        } else {
+            out.push(c);
+        }
+    }
+    out
 }
 
 #[cfg(test)]

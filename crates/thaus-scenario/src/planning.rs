@@ -237,9 +237,10 @@ fn finite_all(path: &str, v: &[f64]) -> Result<(), InputError> {
     Ok(())
 }
 
-fn non_negative_all(path: &str, v: &[f64]) -> Result<(), InputError> {
+/// Standard deviations, each 0 (if `zero_ok`) or in [`crate::MIN_STD`, `crate::MAX_STD`].
+fn std_all(path: &str, v: &[f64], zero_ok: bool) -> Result<(), InputError> {
     for (i, x) in v.iter().enumerate() {
-        validate::non_negative(&format!("{path}[{i}]"), *x)?;
+        crate::std_dev(&format!("{path}[{i}]"), *x, zero_ok)?;
     }
     Ok(())
 }
@@ -257,7 +258,7 @@ fn covariance<const N: usize>(
 ) -> Result<SMatrix<f64, N, N>, InputError> {
     let m = match (std, cov) {
         (Some(s), None) => {
-            non_negative_all(&format!("{path}.std"), s)?;
+            std_all(&format!("{path}.std"), s, true)?;
             diag(s)
         }
         (None, Some(c)) => {
@@ -303,6 +304,13 @@ impl PlanningSpec {
     pub fn problem(&self, path: &str) -> Result<Problem, InputError> {
         let p = |k: &str| format!("{path}.{k}");
         validate::positive(&p("dt"), self.dt)?;
+        if self.dt > crate::MAX_DT {
+            return Err(validate::out_of_range(
+                &p("dt"),
+                self.dt,
+                &format!("<= {} s", crate::MAX_DT),
+            ));
+        }
         if self.horizon == 0 || self.horizon > MAX_HORIZON {
             return Err(validate::out_of_range(
                 &p("horizon"),
@@ -312,24 +320,29 @@ impl PlanningSpec {
         }
         let r = &self.robot;
         finite_all(&p("robot.mean"), &r.mean)?;
-        non_negative_all(&p("robot.process_std"), &r.process_std)?;
-        for (i, s) in r.measurement_std.iter().enumerate() {
-            validate::positive(&format!("{}[{i}]", p("robot.measurement_std")), *s)?;
-        }
+        std_all(&p("robot.process_std"), &r.process_std, true)?;
+        std_all(&p("robot.measurement_std"), &r.measurement_std, false)?;
         for (i, s) in r.tau_max.iter().enumerate() {
             validate::positive(&format!("{}[{i}]", p("robot.tau_max")), *s)?;
         }
-        if r.substeps == 0 {
-            return Err(validate::out_of_range(&p("robot.substeps"), 0.0, ">= 1"));
+        if r.substeps == 0 || r.substeps > crate::MAX_SUBSTEPS {
+            return Err(validate::out_of_range(
+                &p("robot.substeps"),
+                r.substeps as f64,
+                &format!("an integer in [1, {}]", crate::MAX_SUBSTEPS),
+            ));
         }
         let w = diag(&r.process_std) * (self.dt / params::DT_REF);
         let model = CoupledModel::new(VehicleParams::table_iv(), self.dt, r.substeps)
             .and_then(|m| m.with_tau_max(Vector3::from(r.tau_max)))
             .and_then(|m| m.with_process_noise(w))
-            .map_err(|e| InputError::Invalid {
-                field: p("robot"),
-                value: String::new(),
-                reason: e.to_string(),
+            .map_err(|e| match e {
+                thaus_dynamics::DynamicsError::Input(e) => prefix(&p("robot"), e),
+                e => InputError::Invalid {
+                    field: p("robot"),
+                    value: String::new(),
+                    reason: e.to_string(),
+                },
             })?;
         let mut divers = Vec::with_capacity(self.divers.len());
         for (k, d) in self.divers.iter().enumerate() {
@@ -387,8 +400,19 @@ impl PlanningSpec {
         // validation below names its struct fields).
         validate::open_interval(&p("beta"), self.beta, 0.5, 1.0)?;
         validate::open_interval(&p("delta"), self.delta, 0.0, 0.5)?;
-        validate::positive(&p("robot_radius"), self.robot_radius)?;
-        validate::positive(&p("diver_radius"), self.diver_radius)?;
+        for (key, r) in [
+            ("robot_radius", self.robot_radius),
+            ("diver_radius", self.diver_radius),
+        ] {
+            validate::positive(&p(key), r)?;
+            if r > crate::MAX_RADIUS {
+                return Err(validate::out_of_range(
+                    &p(key),
+                    r,
+                    &format!("<= {} m", crate::MAX_RADIUS),
+                ));
+            }
+        }
         validate::finite(&p("goal.right"), self.goal.right)?;
         validate::finite(&p("goal.ahead"), self.goal.ahead)?;
         if self.divers.is_empty() {
@@ -440,18 +464,23 @@ impl PlanningSpec {
     }
 
     fn diver_model(&self, path: &str, d: &PlanningDiverSpec) -> Result<Diver, InputError> {
-        non_negative_all(&format!("{path}.process_std"), &d.process_std)?;
-        for (i, s) in d.measurement_std.iter().enumerate() {
-            validate::positive(&format!("{path}.measurement_std[{i}]"), *s)?;
-        }
+        std_all(&format!("{path}.process_std"), &d.process_std, true)?;
+        std_all(
+            &format!("{path}.measurement_std"),
+            &d.measurement_std,
+            false,
+        )?;
         let noise = DiverNoise {
             w_d: diag(&d.process_std),
             v_d: diag(&d.measurement_std),
         };
-        let wrap = |e: thaus_diver::DiverError| InputError::Invalid {
-            field: path.to_owned(),
-            value: String::new(),
-            reason: e.to_string(),
+        let wrap = |e: thaus_diver::DiverError| match e {
+            thaus_diver::DiverError::Input(e) => prefix(path, e),
+            e => InputError::Invalid {
+                field: path.to_owned(),
+                value: String::new(),
+                reason: e.to_string(),
+            },
         };
         Ok(match d.kind {
             PlanningDiverKind::ConstantVelocity => {

@@ -11,13 +11,19 @@
 //!   [`thaus_sim::DecoupledPlant`]), `substeps` (RK4 substeps of the coupled model),
 //!   `noise` (on/off), `process_std` (x, y, ψ, u, v, r), `initial_robot`
 //!   (x, y, ψ, u, v, r), and `[world.robot_sensor]` with `period` (steps), `std`
-//!   (x, y, ψ) and `dropouts` (a list of `[start, end)` times).
+//!   (x, y, ψ), `dropouts` (a list of `[start, end)` times) and, optionally, outliers:
+//!   `outlier_probability` (per measurement, in [0, 1]) with `outlier_sigma` (the
+//!   spike's length in standard deviations, > 0), both or neither
+//!   ([`thaus_sim::Outliers`]).
 //! * `[[divers]]`: `kind` (`cv`, `stationary`, `goal`, `scripted`), `initial`
-//!   (x, y, ẋ, ẏ), `heading`, `[divers.sensor]` (`period`, `std` (x, y), `dropouts`), and
-//!   per kind: `process_std` (cv, goal: W_D on the velocity), `position_jitter_std`
-//!   (stationary), `goal`, `nominal_speed`, `relax_time`, `arrival_radius` (goal),
-//!   `segments` (scripted: `{ start, end, velocity = [vx, vy] }`, zero velocity outside).
-//!   A key that does not belong to the kind is an error.
+//!   (x, y, ẋ, ẏ), `heading`, `[divers.sensor]` (`period`, `std` (x, y), `dropouts`, and
+//!   the optional `outlier_probability`, `outlier_sigma`), and per kind: `process_std`
+//!   (cv, goal: W_D on the velocity), `position_jitter_std` (stationary), `goal`,
+//!   `nominal_speed`, `relax_time`, `arrival_radius` (goal), `segments` (scripted:
+//!   `{ start, end, velocity = [vx, vy] }`, zero velocity outside), and for a `cv` diver
+//!   an optional `[divers.manoeuvre]` (`kind` = `"stop"`, `"turn_left"`, `"turn_right"`
+//!   or `"sprint"`, `at` in s within the run, `speed` in m/s for a sprint only;
+//!   [`thaus_sim::Manoeuvre`]). A key that does not belong to the kind is an error.
 //! * `[[controllers]]`: `name`, `kind` (`potential_field`, `pid` or `rhc`), `[controllers.estimator]`
 //!   (the controller's own filters: `robot_process_std`, `diver_process_std`,
 //!   `robot_velocity_std`, `diver_velocity_std`, `heading_speed_threshold`,
@@ -44,8 +50,9 @@ use thaus_sim::estimation::{FilterSettings, RobotModel};
 use thaus_sim::reactive::ReactiveSettings;
 use thaus_sim::{
     BeliefTracker, Controller, DecoupledPlant, DiverConfig, DiverMotion, EstimatorConfig,
-    GaussianNoise, GoalGeometry, Interval, PidStationKeeping, Plant, PotentialFieldController,
-    Script, Segment, Sensor, SimError, SummarySettings, WorldConfig,
+    GaussianNoise, GoalGeometry, Interval, Manoeuvre, ManoeuvreKind, Outliers, PidStationKeeping,
+    Plant, PotentialFieldController, Script, Segment, Sensor, SimError, SummarySettings,
+    WorldConfig,
 };
 
 use crate::Scenario;
@@ -94,6 +101,10 @@ pub struct PoseSensorSpec {
     pub std: [f64; 3],
     /// `[start, end)` intervals without measurements (s).
     pub dropouts: Vec<[f64; 2]>,
+    /// Probability that a measurement is an outlier (fault injection).
+    pub outlier_probability: Option<f64>,
+    /// Length of an outlier spike in standard deviations of the noise.
+    pub outlier_sigma: Option<f64>,
 }
 
 /// `[divers.sensor]`.
@@ -106,6 +117,37 @@ pub struct PositionSensorSpec {
     pub std: [f64; 2],
     /// `[start, end)` intervals without measurements (s).
     pub dropouts: Vec<[f64; 2]>,
+    /// Probability that a measurement is an outlier (fault injection).
+    pub outlier_probability: Option<f64>,
+    /// Length of an outlier spike in standard deviations of the noise.
+    pub outlier_sigma: Option<f64>,
+}
+
+/// What a diver does at its manoeuvre.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ManoeuvreKindSpec {
+    /// Stops and holds still.
+    Stop,
+    /// Turns 90° to its left.
+    TurnLeft,
+    /// Turns 90° to its right.
+    TurnRight,
+    /// Swims at `speed` along its direction.
+    Sprint,
+}
+
+/// `[divers.manoeuvre]`: a sudden change of a `cv` diver's true velocity (fault
+/// injection; the robot's models stay constant velocity).
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ManoeuvreSpec {
+    /// What the diver does.
+    pub kind: ManoeuvreKindSpec,
+    /// When (s), in [0, world.duration].
+    pub at: f64,
+    /// sprint: the new speed (m/s).
+    pub speed: Option<f64>,
 }
 
 /// The kind of a diver.
@@ -160,6 +202,8 @@ pub struct DiverSpec {
     pub arrival_radius: Option<f64>,
     /// scripted: the velocity segments.
     pub segments: Option<Vec<SegmentSpec>>,
+    /// cv: a manoeuvre (fault injection).
+    pub manoeuvre: Option<ManoeuvreSpec>,
 }
 
 /// The kind of a controller.
@@ -353,19 +397,50 @@ impl ClosedLoop {
     /// # Errors
     /// No controller of that name, or (not after [`crate::load`]) bad settings.
     pub fn controller(&self, name: Option<&str>) -> Result<Box<dyn Controller>, SimError> {
-        let spec = match name {
+        build_controller(self.spec(name)?, &self.world, self.planning.as_ref())
+    }
+
+    /// A fresh copy of the belief tracker of controller `name` (the first with `None`):
+    /// the same filters and gates, so that fed the observations the controller sees it
+    /// holds the controller's beliefs and refuses the same measurements — what
+    /// [`thaus_sim::RejectionCounter`] needs to count the gate's rejections.
+    ///
+    /// # Errors
+    /// No controller of that name, or (not after [`crate::load`]) bad settings.
+    pub fn belief_tracker(&self, name: Option<&str>) -> Result<BeliefTracker, SimError> {
+        build_tracker(self.spec(name)?, &self.world)
+    }
+
+    /// Controller `name` wrapped in a [`thaus_sim::RejectionCounter`] that adds its
+    /// filters' gate rejections to `counter`.
+    ///
+    /// # Errors
+    /// As [`ClosedLoop::controller`].
+    pub fn counted_controller(
+        &self,
+        name: Option<&str>,
+        counter: std::sync::Arc<std::sync::atomic::AtomicU64>,
+    ) -> Result<Box<dyn Controller>, SimError> {
+        Ok(Box::new(thaus_sim::RejectionCounter::new(
+            self.controller(name)?,
+            self.belief_tracker(name)?,
+            counter,
+        )))
+    }
+
+    fn spec(&self, name: Option<&str>) -> Result<&ControllerSpec, SimError> {
+        Ok(match name {
             None => self.controllers.first(),
             Some(n) => self.controllers.iter().find(|c| c.name == n),
         }
         .ok_or_else(|| InputError::Invalid {
             field: "controllers".into(),
-            value: name.unwrap_or("").into(),
+            value: format!("{:?}", name.unwrap_or("")),
             reason: format!(
                 "no such controller; the file has {:?}",
                 self.controller_names()
             ),
-        })?;
-        build_controller(spec, &self.world, self.planning.as_ref())
+        })?)
     }
 
     /// The combined collision radius R (m): the `[planning]` section's robot and diver
@@ -406,6 +481,7 @@ fn process<const N: usize>(
     std: [f64; N],
     dt: f64,
 ) -> Result<GaussianNoise<N>, InputError> {
+    non_negative_all(field, &std)?;
     let s = (dt / thaus_core::params::DT_REF).sqrt();
     GaussianNoise::from_std(field, std.map(|x| x * s))
 }
@@ -421,16 +497,44 @@ fn dropouts(field: &str, d: &[[f64; 2]]) -> Result<Vec<Interval>, InputError> {
         .collect()
 }
 
+/// The outliers of the sensor `field` (`field.outlier_probability` with
+/// `field.outlier_sigma`): both or neither.
+fn outliers(
+    field: &str,
+    probability: Option<f64>,
+    sigma: Option<f64>,
+) -> Result<Option<Outliers>, InputError> {
+    let o = match (probability, sigma) {
+        (None, None) => return Ok(None),
+        (Some(probability), Some(sigma)) => Outliers { probability, sigma },
+        (p, _) => {
+            let (missing, given) = if p.is_some() {
+                ("outlier_sigma", "outlier_probability")
+            } else {
+                ("outlier_probability", "outlier_sigma")
+            };
+            return Err(InputError::Invalid {
+                field: format!("{field}.{missing}"),
+                value: "missing".into(),
+                reason: format!("required with {field}.{given}"),
+            });
+        }
+    };
+    o.validate(field)?;
+    Ok(Some(o))
+}
+
 fn positive_std<const N: usize>(field: &str, std: &[f64; N]) -> Result<(), InputError> {
     for (i, s) in std.iter().enumerate() {
-        positive(&format!("{field}[{i}]"), *s)?;
+        crate::std_dev(&format!("{field}[{i}]"), *s, false)?;
     }
     Ok(())
 }
 
+/// Standard deviations that may be 0 (no noise).
 fn non_negative_all(field: &str, v: &[f64]) -> Result<(), InputError> {
     for (i, s) in v.iter().enumerate() {
-        non_negative(&format!("{field}[{i}]"), *s)?;
+        crate::std_dev(&format!("{field}[{i}]"), *s, true)?;
     }
     Ok(())
 }
@@ -495,7 +599,7 @@ fn must_not<T>(field: &str, kind: &str, v: &Option<T>) -> Result<(), InputError>
     }
 }
 
-fn build_diver(f: &str, d: &DiverSpec, dt: f64) -> Result<DiverConfig, InputError> {
+fn build_diver(f: &str, d: &DiverSpec, dt: f64, duration: f64) -> Result<DiverConfig, InputError> {
     for (i, v) in d.initial.iter().enumerate() {
         finite(&format!("{f}.initial[{i}]"), *v)?;
     }
@@ -509,6 +613,7 @@ fn build_diver(f: &str, d: &DiverSpec, dt: f64) -> Result<DiverConfig, InputErro
         period: d.sensor.period,
         noise: GaussianNoise::from_std(&format!("{sf}.std"), d.sensor.std)?,
         dropouts: dropouts(&sf, &d.sensor.dropouts)?,
+        outliers: outliers(&sf, d.sensor.outlier_probability, d.sensor.outlier_sigma)?,
     };
     let kind = match d.kind {
         DiverKind::Cv => "cv",
@@ -544,6 +649,14 @@ fn build_diver(f: &str, d: &DiverSpec, dt: f64) -> Result<DiverConfig, InputErro
         check(name, is(DiverKind::Goal), v)?;
     }
     check("segments", is(DiverKind::Scripted), d.segments.is_some())?;
+    // A manoeuvre is a fault of the constant-velocity model the robot assumes.
+    if !is(DiverKind::Cv) {
+        must_not(&field("manoeuvre"), kind, &d.manoeuvre)?;
+    }
+    let manoeuvre = d
+        .manoeuvre
+        .map(|m| manoeuvre(&field("manoeuvre"), &m, duration))
+        .transpose()?;
     let v_d = diag2(d.sensor.std);
     let pre = |e: thaus_diver::DiverError| prefixed(f, SimError::Diver(e));
     let motion = match d.kind {
@@ -552,9 +665,12 @@ fn build_diver(f: &str, d: &DiverSpec, dt: f64) -> Result<DiverConfig, InputErro
             non_negative_all(&field("process_std"), &w)?;
             let noise = DiverNoise { w_d: diag2(w), v_d };
             if is(DiverKind::Cv) {
-                DiverMotion::Model(Diver::ConstantVelocity(
-                    ConstantVelocity::new(dt, &noise).map_err(pre)?,
-                ))
+                let model =
+                    Diver::ConstantVelocity(ConstantVelocity::new(dt, &noise).map_err(pre)?);
+                match manoeuvre {
+                    Some(manoeuvre) => DiverMotion::Manoeuvring { model, manoeuvre },
+                    None => DiverMotion::Model(model),
+                }
             } else {
                 let g = d.goal.unwrap_or_default();
                 let p = GoalParams {
@@ -614,8 +730,50 @@ fn build_diver(f: &str, d: &DiverSpec, dt: f64) -> Result<DiverConfig, InputErro
     })
 }
 
+/// `[divers.manoeuvre]` (`field`) of a run of `duration` s.
+fn manoeuvre(field: &str, m: &ManoeuvreSpec, duration: f64) -> Result<Manoeuvre, InputError> {
+    let speed = format!("{field}.speed");
+    let kind = match (m.kind, m.speed) {
+        (ManoeuvreKindSpec::Sprint, Some(v)) => ManoeuvreKind::Sprint { speed: v },
+        (ManoeuvreKindSpec::Sprint, None) => {
+            return Err(InputError::Invalid {
+                field: speed,
+                value: "missing".into(),
+                reason: "required for kind = \"sprint\"".into(),
+            });
+        }
+        (_, Some(_)) => {
+            return Err(InputError::Invalid {
+                field: speed,
+                value: "given".into(),
+                reason: "only a sprint (kind = \"sprint\") has a speed".into(),
+            });
+        }
+        (ManoeuvreKindSpec::Stop, None) => ManoeuvreKind::Stop,
+        (ManoeuvreKindSpec::TurnLeft, None) => ManoeuvreKind::TurnLeft,
+        (ManoeuvreKindSpec::TurnRight, None) => ManoeuvreKind::TurnRight,
+    };
+    let out = Manoeuvre { kind, at: m.at };
+    out.validate(field)?;
+    if m.at > duration {
+        return Err(out_of_range(
+            &format!("{field}.at"),
+            m.at,
+            &format!("<= world.duration = {duration} (the run ends before)"),
+        ));
+    }
+    Ok(out)
+}
+
 fn build_world(w: &WorldSpec, divers: &[DiverSpec]) -> Result<WorldConfig, InputError> {
     positive("world.dt", w.dt)?;
+    if w.dt > crate::MAX_DT {
+        return Err(out_of_range(
+            "world.dt",
+            w.dt,
+            &format!("<= {} s", crate::MAX_DT),
+        ));
+    }
     positive("world.duration", w.duration)?;
     let steps = (w.duration / w.dt).round();
     if (steps * w.dt - w.duration).abs() > 1e-9 * w.duration.max(1.0) {
@@ -625,15 +783,25 @@ fn build_world(w: &WorldSpec, divers: &[DiverSpec]) -> Result<WorldConfig, Input
             reason: format!("must be a whole number of steps of world.dt = {}", w.dt),
         });
     }
-    if steps > 10_000_000.0 {
+    // The log of a run is held in memory: bound its size (see MAX_DIVER_STEPS).
+    let per_step = divers.len().max(1) as f64;
+    if steps * per_step > crate::MAX_DIVER_STEPS {
         return Err(out_of_range(
             "world.duration",
             w.duration,
-            "at most 1e7 steps",
+            &format!(
+                "at most {} steps × divers (here {steps:.0} steps of {} s × {per_step} divers)",
+                crate::MAX_DIVER_STEPS,
+                w.dt
+            ),
         ));
     }
-    if w.substeps == 0 {
-        return Err(out_of_range("world.substeps", 0.0, ">= 1"));
+    if w.substeps == 0 || w.substeps > crate::MAX_SUBSTEPS {
+        return Err(out_of_range(
+            "world.substeps",
+            w.substeps as f64,
+            &format!("an integer in [1, {}]", crate::MAX_SUBSTEPS),
+        ));
     }
     for (i, v) in w.initial_robot.iter().enumerate() {
         finite(&format!("world.initial_robot[{i}]"), *v)?;
@@ -658,11 +826,16 @@ fn build_world(w: &WorldSpec, divers: &[DiverSpec]) -> Result<WorldConfig, Input
             period: rs.period,
             noise: GaussianNoise::from_std("world.robot_sensor.std", rs.std)?,
             dropouts: dropouts("world.robot_sensor", &rs.dropouts)?,
+            outliers: outliers(
+                "world.robot_sensor",
+                rs.outlier_probability,
+                rs.outlier_sigma,
+            )?,
         },
         divers: divers
             .iter()
             .enumerate()
-            .map(|(i, d)| build_diver(&format!("divers[{i}]"), d, w.dt))
+            .map(|(i, d)| build_diver(&format!("divers[{i}]"), d, w.dt, w.duration))
             .collect::<Result<_, _>>()?,
         seed: w.seed,
     };
@@ -670,11 +843,9 @@ fn build_world(w: &WorldSpec, divers: &[DiverSpec]) -> Result<WorldConfig, Input
     Ok(world)
 }
 
-fn build_controller(
-    c: &ControllerSpec,
-    world: &WorldConfig,
-    planning: Option<&crate::PlanningSpec>,
-) -> Result<Box<dyn Controller>, SimError> {
+/// The belief tracker of controller `c`: its `[controllers.estimator]` filters on the
+/// world's sensors.
+fn build_tracker(c: &ControllerSpec, world: &WorldConfig) -> Result<BeliefTracker, SimError> {
     let e = &c.estimator;
     let model = coupled_of(world)?;
     let robot = RobotModel::new(
@@ -704,7 +875,15 @@ fn build_controller(
         heading_speed_threshold: e.heading_speed_threshold,
     };
     let headings: Vec<f64> = world.divers.iter().map(|d| d.heading).collect();
-    let tracker = BeliefTracker::new(config, &headings)?;
+    BeliefTracker::new(config, &headings)
+}
+
+fn build_controller(
+    c: &ControllerSpec,
+    world: &WorldConfig,
+    planning: Option<&crate::PlanningSpec>,
+) -> Result<Box<dyn Controller>, SimError> {
+    let tracker = build_tracker(c, world)?;
     Ok(match c.kind {
         ControllerKind::PotentialField => {
             let p = c
@@ -888,7 +1067,7 @@ fn build(s: &Scenario) -> Result<ClosedLoop, InputError> {
         if controllers[..i].iter().any(|o| o.name == c.name) {
             return Err(InputError::Invalid {
                 field: format!("{f}.name"),
-                value: c.name.clone(),
+                value: format!("{:?}", c.name),
                 reason: "names must be unique".into(),
             });
         }

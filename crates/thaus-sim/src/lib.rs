@@ -22,11 +22,13 @@
 //!   piecewise-constant velocities integrated exactly (S4's diver).
 //! * **Sensors** ([`Sensor`]): a rate (every `period` steps), Gaussian noise, and
 //!   dropout intervals.
+//! * **Faults** ([`faults`], issue 7): outlier spikes on a sensor ([`Outliers`]) and a
+//!   diver that stops, turns or sprints ([`Manoeuvre`]).
 //! * **Noise** (spec §3): one ChaCha8 generator per noise source, all keyed by the run's
 //!   seed, each on its own ChaCha stream ([`noise_stream`]; ids: vehicle 0, pose sensor 1,
-//!   diver i motion 2 + 2i, diver i sensor 3 + 2i), so that adding a sensor or a diver
-//!   does not change any other source's numbers. With `noise = false` the truth follows
-//!   the mean maps and the sensors are exact.
+//!   diver i motion 2 + 2i, diver i sensor 3 + 2i; outliers 2³² and 2³² + 1 + i), so that
+//!   adding a sensor, a diver or a fault does not change any other source's numbers. With
+//!   `noise = false` the truth follows the mean maps and the sensors are exact.
 //! * **Reproducibility**: a run depends only on the [`WorldConfig`] and the controller's
 //!   settings; [`Trajectory::truth_hash`] (SHA-256 of the f64 bit patterns of the truth
 //!   log) is pinned by a golden test.
@@ -131,6 +133,7 @@
 pub mod campaign;
 mod controller;
 mod error;
+pub mod faults;
 mod metrics;
 mod rhc;
 mod sim;
@@ -145,6 +148,10 @@ pub use controller::{
     PidStationKeeping, PotentialFieldController,
 };
 pub use error::SimError;
+pub use faults::{
+    Manoeuvre, ManoeuvreKind, Outliers, RejectionCounter, STREAM_ROBOT_OUTLIERS,
+    stream_diver_outliers,
+};
 pub use metrics::{
     GoalGeometry, Summary, SummarySettings, TrackingMetrics, summarize, tracking_metrics,
 };

@@ -8,6 +8,7 @@ use thaus_dynamics::coupled::{Input, State};
 use thaus_core::Gaussian;
 
 use crate::controller::{ControlStatus, Controller, Observation};
+use crate::faults::STREAM_ROBOT_OUTLIERS;
 use crate::world::{
     DiverTruth, STREAM_ROBOT_SENSOR, STREAM_VEHICLE, WorldConfig, measure_pose, noise_stream,
 };
@@ -47,6 +48,12 @@ pub struct Trajectory {
     /// The planner's record per row, for a controller that plans
     /// ([`Controller::planner_record`]).
     pub planner: Vec<Option<PlannerRecord>>,
+    /// Whether the pose measurement of row k carried an outlier spike
+    /// ([`crate::Outliers`]); `false` where there was no measurement.
+    pub robot_outliers: Vec<bool>,
+    /// Whether diver i's position measurement of row k carried an outlier spike,
+    /// `diver_outliers[i][k]`.
+    pub diver_outliers: Vec<Vec<bool>>,
 }
 
 impl Trajectory {
@@ -94,7 +101,9 @@ impl Trajectory {
 /// Runs `controller` in the world `world` from t = 0 for `world.steps` steps.
 ///
 /// Each step k: the sensors measure the truth x_k (each from its own noise stream, if
-/// due and not in a dropout); the controller turns the measurements into τ_k; the plant
+/// due and not in a dropout; a sensor with [`crate::Outliers`] spikes some measurements,
+/// logged in [`Trajectory::robot_outliers`] and [`Trajectory::diver_outliers`]); the
+/// controller turns the measurements into τ_k; the plant
 /// saturates τ_k and steps x_{k+1} = f(x_k, sat τ_k) + ω_k (ω from the vehicle stream when
 /// the noise is on); the divers step. The controller is reset first, so a run depends
 /// only on `world` (and its seed) and the controller's settings: it is bit-for-bit
@@ -109,11 +118,12 @@ pub fn run(world: &WorldConfig, controller: &mut dyn Controller) -> Result<Traje
     let n = world.steps + 1;
     let mut vehicle_rng = noise_stream(world.seed, STREAM_VEHICLE);
     let mut sensor_rng = noise_stream(world.seed, STREAM_ROBOT_SENSOR);
+    let mut outlier_rng = noise_stream(world.seed, STREAM_ROBOT_OUTLIERS);
     let mut divers: Vec<DiverTruth> = world
         .divers
         .iter()
         .enumerate()
-        .map(|(i, d)| DiverTruth::new(d, world.seed, i))
+        .map(|(i, d)| DiverTruth::new(d, world.seed, i, world.dt))
         .collect();
     let mut log = Trajectory {
         dt: world.dt,
@@ -126,6 +136,8 @@ pub fn run(world: &WorldConfig, controller: &mut dyn Controller) -> Result<Traje
         robot_beliefs: Vec::with_capacity(n),
         diver_beliefs: Vec::new(),
         planner: Vec::with_capacity(n),
+        robot_outliers: Vec::with_capacity(n),
+        diver_outliers: vec![Vec::with_capacity(n); world.divers.len()],
     };
     let mut measurements: Vec<Option<Vector2<f64>>> = vec![None; world.divers.len()];
     let mut x = world.initial_robot;
@@ -133,12 +145,26 @@ pub fn run(world: &WorldConfig, controller: &mut dyn Controller) -> Result<Traje
     for k in 0..n {
         // Time as k·dt, not a running sum, so that it does not drift.
         let t = k as f64 * world.dt;
-        let robot_y = world
-            .robot_sensor
-            .fires(k, t)
-            .then(|| measure_pose(&x, &world.robot_sensor, world.noise, &mut sensor_rng));
-        for ((m, d), cfg) in measurements.iter_mut().zip(&mut divers).zip(&world.divers) {
-            *m = cfg.sensor.fires(k, t).then(|| d.measure(cfg, world.noise));
+        let robot_y = world.robot_sensor.fires(k, t).then(|| {
+            measure_pose(
+                &x,
+                &world.robot_sensor,
+                world.noise,
+                &mut sensor_rng,
+                &mut outlier_rng,
+            )
+        });
+        log.robot_outliers.push(robot_y.is_some_and(|y| y.1));
+        let robot_y = robot_y.map(|y| y.0);
+        for (((m, d), cfg), spiked) in measurements
+            .iter_mut()
+            .zip(&mut divers)
+            .zip(&world.divers)
+            .zip(&mut log.diver_outliers)
+        {
+            let y = cfg.sensor.fires(k, t).then(|| d.measure(cfg, world.noise));
+            spiked.push(y.is_some_and(|y| y.1));
+            *m = y.map(|y| y.0);
         }
         let out = controller.control(&Observation {
             step: k,

@@ -13,6 +13,7 @@ use thaus_dynamics::channel::{Channel, ChannelState, FirstOrderPlant, Integrated
 use thaus_dynamics::coupled::{CoupledModel, Input, State};
 
 use crate::SimError;
+use crate::faults::{Manoeuvre, ManoeuvreKind, Outliers, stream_diver_outliers};
 
 /// Stream id of the vehicle process noise (see [`noise_stream`]).
 pub const STREAM_VEHICLE: u64 = 0;
@@ -69,6 +70,11 @@ impl<const N: usize> GaussianNoise<N> {
     /// The covariance.
     pub fn cov(&self) -> &SMatrix<f64, N, N> {
         &self.cov
+    }
+
+    /// The lower-triangular square-root factor L, L·Lᵀ = the covariance.
+    pub fn factor(&self) -> &SMatrix<f64, N, N> {
+        &self.sqrt
     }
 
     /// One draw.
@@ -282,7 +288,7 @@ impl Interval {
 
 /// A sensor: a measurement every `period` steps (from step 0), none inside a dropout
 /// interval, with additive Gaussian noise of covariance `noise` when the world's noise
-/// is on.
+/// is on, and optionally outliers ([`Outliers`], a fault of issue 7).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Sensor<const P: usize> {
     /// Steps between measurements (≥ 1).
@@ -291,6 +297,8 @@ pub struct Sensor<const P: usize> {
     pub noise: GaussianNoise<P>,
     /// Intervals of time with no measurement.
     pub dropouts: Vec<Interval>,
+    /// Spikes added to some measurements (`None`: none).
+    pub outliers: Option<Outliers>,
 }
 
 impl<const P: usize> Sensor<P> {
@@ -300,16 +308,21 @@ impl<const P: usize> Sensor<P> {
             period: 1,
             noise,
             dropouts: Vec::new(),
+            outliers: None,
         }
     }
 
-    /// Checks the period and the dropouts, naming `field.period`, `field.dropouts[i]`.
+    /// Checks the period, the dropouts and the outliers, naming `field.period`,
+    /// `field.dropouts[i]`, `field.outlier_probability`, `field.outlier_sigma`.
     pub fn validate(&self, field: &str) -> Result<(), InputError> {
         if self.period == 0 {
             return Err(out_of_range(&format!("{field}.period"), 0.0, ">= 1"));
         }
         for (i, d) in self.dropouts.iter().enumerate() {
             d.validate(&format!("{field}.dropouts[{i}]"))?;
+        }
+        if let Some(o) = &self.outliers {
+            o.validate(field)?;
         }
         Ok(())
     }
@@ -404,6 +417,13 @@ pub enum DiverMotion {
     Model(Diver),
     /// A piecewise-constant velocity schedule.
     Scripted(Script),
+    /// A model diver that changes its velocity once ([`Manoeuvre`], a fault of issue 7).
+    Manoeuvring {
+        /// The model before and (except after a stop) after the manoeuvre.
+        model: Diver,
+        /// The change.
+        manoeuvre: Manoeuvre,
+    },
 }
 
 /// One diver of the truth: motion, initial state (x, y, ẋ, ẏ), initial heading and its
@@ -472,7 +492,15 @@ impl WorldConfig {
             }
             finite(&format!("{f}.heading"), d.heading)?;
             d.sensor.validate(&format!("{f}.sensor"))?;
-            if let DiverMotion::Model(m) = &d.motion
+            let model = match &d.motion {
+                DiverMotion::Model(m) => Some(m),
+                DiverMotion::Manoeuvring { model, manoeuvre } => {
+                    manoeuvre.validate(&format!("{f}.manoeuvre"))?;
+                    Some(model)
+                }
+                DiverMotion::Scripted(_) => None,
+            };
+            if let Some(m) = model
                 && m.dt() != self.dt
             {
                 return Err(out_of_range(
@@ -502,69 +530,129 @@ impl WorldConfig {
     }
 }
 
+/// Whether a row at time `t` is at or after `at`, with a tolerance of round-off in k·dt.
+fn reached(t: f64, at: f64, dt: f64) -> bool {
+    t >= at - 1e-9 * dt
+}
+
 /// The running truth of a diver.
 #[derive(Debug, Clone)]
 pub(crate) struct DiverTruth {
     pub state: DiverState,
     pub heading: f64,
+    /// Whether its manoeuvre (if any) has happened.
+    manoeuvred: bool,
     motion_rng: ChaCha8Rng,
     sensor_rng: ChaCha8Rng,
+    outlier_rng: ChaCha8Rng,
 }
 
 impl DiverTruth {
-    pub fn new(cfg: &DiverConfig, seed: u64, i: usize) -> Self {
+    pub fn new(cfg: &DiverConfig, seed: u64, i: usize, dt: f64) -> Self {
         let mut state = cfg.initial;
         if let DiverMotion::Scripted(s) = &cfg.motion {
             let v = s.velocity(0.0);
             state[2] = v.x;
             state[3] = v.y;
         }
-        let heading = thaus_diver::state_heading(&state, cfg.heading);
+        let mut heading = thaus_diver::state_heading(&state, cfg.heading);
+        let mut manoeuvred = false;
+        if let DiverMotion::Manoeuvring { manoeuvre, .. } = &cfg.motion
+            && reached(0.0, manoeuvre.at, dt)
+        {
+            state = manoeuvre.apply(&state, heading);
+            heading = thaus_diver::state_heading(&state, heading);
+            manoeuvred = true;
+        }
         Self {
             state,
             heading,
+            manoeuvred,
             motion_rng: noise_stream(seed, stream_diver_motion(i)),
             sensor_rng: noise_stream(seed, stream_diver_sensor(i)),
+            outlier_rng: noise_stream(seed, stream_diver_outliers(i)),
         }
     }
 
     /// Advances from time `t` to `t + dt`.
     pub fn step(&mut self, cfg: &DiverConfig, noise: bool, t: f64, dt: f64) {
+        let model = |m: &Diver, x: &DiverState, rng: &mut ChaCha8Rng| {
+            if noise {
+                m.sample_step(x, rng)
+            } else {
+                m.step(x)
+            }
+        };
         self.state = match &cfg.motion {
-            DiverMotion::Model(m) if noise => m.sample_step(&self.state, &mut self.motion_rng),
-            DiverMotion::Model(m) => m.step(&self.state),
+            DiverMotion::Model(m) => model(m, &self.state, &mut self.motion_rng),
             DiverMotion::Scripted(s) => {
                 let p = self.state.xy() + s.displacement(t, t + dt);
                 let v = s.velocity(t + dt);
                 DiverState::new(p.x, p.y, v.x, v.y)
             }
+            DiverMotion::Manoeuvring {
+                model: m,
+                manoeuvre,
+            } => {
+                // A stopped diver holds still: its model (and its noise) no longer acts.
+                let next = if self.manoeuvred && matches!(manoeuvre.kind, ManoeuvreKind::Stop) {
+                    self.state
+                } else {
+                    model(m, &self.state, &mut self.motion_rng)
+                };
+                if !self.manoeuvred && reached(t + dt, manoeuvre.at, dt) {
+                    self.manoeuvred = true;
+                    manoeuvre.apply(&next, self.heading)
+                } else {
+                    next
+                }
+            }
         };
         self.heading = thaus_diver::state_heading(&self.state, self.heading);
     }
 
-    pub fn measure(&mut self, cfg: &DiverConfig, noise: bool) -> Vector2<f64> {
-        let p = self.state.xy();
+    /// A position measurement, and whether it carries an outlier spike.
+    pub fn measure(&mut self, cfg: &DiverConfig, noise: bool) -> (Vector2<f64>, bool) {
+        let mut p = self.state.xy();
         if noise {
-            p + cfg.sensor.noise.sample(&mut self.sensor_rng)
-        } else {
-            p
+            p += cfg.sensor.noise.sample(&mut self.sensor_rng);
         }
+        let spike = cfg
+            .sensor
+            .outliers
+            .and_then(|o| o.draw(&cfg.sensor.noise, &mut self.outlier_rng));
+        if let Some(s) = spike {
+            p += s;
+        }
+        (p, spike.is_some())
     }
 }
 
-/// A pose measurement (x, y, ψ) of `x`, ψ wrapped.
+/// A pose measurement (x, y, ψ) of `x`, ψ wrapped, and whether it carries an outlier
+/// spike (drawn from `outlier_rng`).
 pub(crate) fn measure_pose<R: Rng + ?Sized>(
     x: &State,
     sensor: &Sensor<3>,
     noise: bool,
     rng: &mut R,
-) -> Vector3<f64> {
+    outlier_rng: &mut R,
+) -> (Vector3<f64>, bool) {
     let mut y = Vector3::new(x[0], x[1], x[2]);
     if noise {
         y += sensor.noise.sample(rng);
+    }
+    let spike = sensor
+        .outliers
+        .and_then(|o| o.draw(&sensor.noise, outlier_rng));
+    if let Some(s) = spike {
+        y += s;
+    }
+    // Only a drawn error can leave the wrapped interval: an exact measurement of the
+    // truth is left bit for bit as it is.
+    if noise || spike.is_some() {
         y[2] = angle::wrap(y[2]);
     }
-    y
+    (y, spike.is_some())
 }
 
 #[cfg(test)]
@@ -626,6 +714,7 @@ mod tests {
                 start: 1.0,
                 end: 2.0,
             }],
+            outliers: None,
         };
         let fired: Vec<usize> = (0..12).filter(|&k| s.fires(k, k as f64 * 0.25)).collect();
         assert_eq!(fired, vec![0, 2, 8, 10]);

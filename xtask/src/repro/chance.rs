@@ -92,21 +92,26 @@ pub fn run(r: &mut super::Repro) -> Result<()> {
     ratios.sort_by(f64::total_cmp);
     let q = |p: f64| ratios[((ratios.len() - 1) as f64 * p).round() as usize];
     let below = ratios.iter().filter(|&&x| x < 0.9).count();
+    let g = table.grid();
     md.push_str(&format!(
         "### Tightness of the κ table\n\n\
          Ratio of the worst-bearing exact probability on the table's ellipse to δ, over {n} quasi-random \
          points (log-uniform δ ∈ [1e-4, 0.2], R/σ_max ∈ [0.05, 50], σ_min/σ_max ∈ [0.01, 1]). \
          {zero} points have exact κ = 0 (P at zero separation ≤ δ) and are left out; over the other {}:\n\n\
-         | min | 1 % | 10 % | median | max | share < 0.9 |\n|---|---|---|---|---|---|\n\
+         | min | 1 % | 5 % | median | max | share < 0.9 |\n|---|---|---|---|---|---|\n\
          | {:.4} | {:.4} | {:.4} | {:.4} | {:.6} | {:.2} % |\n\n\
-         Largest ratio over all {n} points (conservativeness; must be ≤ 1): {worst_conservative:.9}.\n",
+         Largest ratio over all {n} points (conservativeness; must be ≤ 1): {worst_conservative:.9}. \
+         Table: {} × {} × {} nodes (δ × R/σ_max × σ_min/σ_max), `data/chance/kappa_table.csv`.\n",
         ratios.len(),
         q(0.0),
         q(0.01),
-        q(0.1),
+        q(0.05),
         q(0.5),
         q(1.0),
         100.0 * below as f64 / ratios.len() as f64,
+        g.delta.count,
+        g.rho.count,
+        g.ratio.count,
     ));
     r.section(md);
 

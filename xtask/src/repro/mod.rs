@@ -9,6 +9,7 @@
 mod campaign;
 mod chance;
 mod channels;
+mod faults;
 mod planning;
 mod reactive;
 
@@ -64,13 +65,30 @@ const SECTIONS: &[Section] = &[
     ("reactive", reactive::run),
     ("receding horizon", planning::run),
     ("closed-loop campaign", campaign::run),
+    ("fault injection", faults::run),
 ];
 
-pub fn run(_args: &[String]) -> Result<()> {
+/// `cargo xtask repro [--only TEXT]`: every section, or (while developing one) only the
+/// sections whose name contains TEXT, whose report goes to `REPORT.partial.md` so that
+/// `REPORT.md` stays whole.
+pub fn run(args: &[String]) -> Result<()> {
+    let only = match args {
+        [] => None,
+        [flag, text] if flag == "--only" => Some(text.as_str()),
+        _ => anyhow::bail!("usage: cargo xtask repro [--only SECTION]"),
+    };
+    let sections: Vec<&Section> = SECTIONS
+        .iter()
+        .filter(|(name, _)| only.is_none_or(|o| name.contains(o)))
+        .collect();
+    if sections.is_empty() {
+        let names: Vec<&str> = SECTIONS.iter().map(|s| s.0).collect();
+        anyhow::bail!("no repro section matches {only:?}; the sections are {names:?}");
+    }
     let root = crate::root();
     let out = root.join("target/repro");
     std::fs::create_dir_all(&out)?;
-    let bar = ProgressBar::new(SECTIONS.len() as u64);
+    let bar = ProgressBar::new(sections.len() as u64);
     bar.set_style(
         ProgressStyle::with_template("[{elapsed_precise}] {bar:30} {pos}/{len} {prefix}: {msg}")
             .expect("static template"),
@@ -83,7 +101,7 @@ pub fn run(_args: &[String]) -> Result<()> {
         bar,
     };
     let start = Instant::now();
-    for (name, f) in SECTIONS {
+    for (name, f) in sections {
         r.bar.set_prefix(*name);
         let t = Instant::now();
         f(&mut r).with_context(|| format!("repro section {name}"))?;
@@ -107,7 +125,11 @@ pub fn run(_args: &[String]) -> Result<()> {
     for f in &r.figures {
         md.push_str(&format!("- `{f}.svg`, `{f}.png`\n"));
     }
-    let report = r.out.join("REPORT.md");
+    let report = r.out.join(if only.is_some() {
+        "REPORT.partial.md"
+    } else {
+        "REPORT.md"
+    });
     let tmp = r.out.join("REPORT.md.tmp");
     std::fs::write(&tmp, md)?;
     std::fs::rename(&tmp, &report)?;
