@@ -13,7 +13,9 @@
 //! `t,x,y,psi,std_x,std_y` (the robot belief's mean and position standard deviations)
 //! then, per diver i, `d{i}_x,d{i}_y,d{i}_vx,d{i}_vy,d{i}_std_x,d{i}_std_y` (empty before
 //! the first measurement). A planning controller (`kind = "rhc"`) adds
-//! `DIR/planner.csv`: `t,status,fallback,iterations,solve_time_us,cost,max_violation`
+//! `DIR/planner.csv`: `t,status,fallback,iterations,solve_time_us,cost,max_violation,
+//! collision_violation,linear_violation` (the last two: the largest violation of each kind,
+//! Mahalanobis distance and metres)
 //! per row, `status` one of `converged`, `budget`, `infeasible`, `failed` (or `none` for a
 //! row without a plan) and `fallback` empty or `previous_tail`, `stop_and_keep_clear`,
 //! `last_iterate`, `brake`.
@@ -214,24 +216,28 @@ fn beliefs_csv(t: &Trajectory) -> String {
 }
 
 fn planner_csv(t: &Trajectory) -> String {
-    let mut s = String::from("t,status,fallback,iterations,solve_time_us,cost,max_violation\n");
+    let mut s = String::from(
+        "t,status,fallback,iterations,solve_time_us,cost,max_violation,collision_violation,linear_violation\n",
+    );
     for k in 0..t.times.len() {
         match t.planner.get(k).copied().flatten() {
             Some(p) => {
                 let _ = writeln!(
                     s,
-                    "{},{},{},{},{:.1},{},{}",
+                    "{},{},{},{},{:.1},{},{},{},{}",
                     t.times[k],
                     p.outcome.name(),
                     p.fallback.map_or("", |f| f.name()),
                     p.iterations,
                     p.solve_time.as_secs_f64() * 1e6,
                     p.cost,
-                    p.max_violation
+                    p.max_violation,
+                    p.collision_violation,
+                    p.linear_violation
                 );
             }
             None => {
-                let _ = writeln!(s, "{},none,,,,,", t.times[k]);
+                let _ = writeln!(s, "{},none,,,,,,,", t.times[k]);
             }
         }
     }

@@ -208,7 +208,9 @@ fn run_logs_beliefs_and_planner_outcomes_for_s5cl() {
     let mut lines = planner.lines();
     assert_eq!(
         lines.next(),
-        Some("t,status,fallback,iterations,solve_time_us,cost,max_violation")
+        Some(
+            "t,status,fallback,iterations,solve_time_us,cost,max_violation,collision_violation,linear_violation"
+        )
     );
     let body: Vec<&str> = lines.collect();
     assert_eq!(body.len(), 9);

@@ -15,7 +15,7 @@ use nalgebra::{Matrix2x3, Matrix6x3, Vector2, Vector3, Vector6};
 use crate::RhcError;
 use crate::eval::{Evaluation, stage_q};
 use crate::problem::Problem;
-use crate::qp::{ClarabelQp, QpResult, YAW_TRUST, control_box, qp_margin};
+use crate::qp::{ClarabelQp, QpResult, YAW_TRUST, control_box, qp_margin, slack_price};
 
 /// Index arithmetic of the condensed layout.
 #[derive(Debug, Clone, Copy)]
@@ -290,7 +290,7 @@ impl Condensed {
             }
         }
         for kk in 0..lay.ns() {
-            self.qp.q[3 * m + kk] = rho;
+            self.qp.q[3 * m + kk] = slack_price(rho, kk < m * lay.ls);
         }
         // b.
         let tau_max = problem.model.tau_max();
@@ -321,7 +321,7 @@ impl Condensed {
         match self.qp.solve(true) {
             Some(it) => {
                 let chance = (6 * m, m * (lay.l + lay.d));
-                self.qp.finish(it, &mut self.step, 3 * m, chance)
+                self.qp.finish(it, &mut self.step, 3 * m, chance, m * lay.l)
             }
             None => QpResult::failed(),
         }

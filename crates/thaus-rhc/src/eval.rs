@@ -15,6 +15,14 @@ use crate::problem::{Mode, Problem};
 /// but finite so that the merit arithmetic stays meaningful.
 pub(crate) const UNUSABLE: f64 = 1e6;
 
+/// The weight of a collision violation (Mahalanobis distance) against a linear one
+/// (metres) in the ℓ₁ merit and the subproblem's slack prices. Diver safety comes before
+/// the walls: when the problem is infeasible the planner gives up wall clearance first.
+/// Measured on S5-CL (40 PCL episodes, seed 2025): with equal weights 30 of the 42
+/// collision steps followed an infeasible step whose plan violated the collision
+/// constraint.
+pub(crate) const COLLISION_PRIORITY: f64 = 10.0;
+
 /// How much a constraint with this margin (feasible when ≥ 0) is violated. A NaN margin
 /// — a degenerate covariance, a diverged rollout — counts as [`UNUSABLE`], never as
 /// satisfied (`f64::max` would silently drop it).
@@ -44,6 +52,9 @@ pub(crate) struct Prediction {
     pub diver_covs: Vec<Vec<Matrix4<f64>>>,
     /// Goal positions, stages 0..=m.
     pub goals: Vec<Vector2<f64>>,
+    /// The position block of each diver's covariance as the chance constraints use it,
+    /// `diver_chance_pp[d][i]`, stages 0..=m (see [`Evaluation::chance_covariance`]).
+    pub diver_chance_pp: Vec<Vec<Matrix2<f64>>>,
 }
 
 impl Prediction {
@@ -54,7 +65,25 @@ impl Prediction {
             diver_means: vec![vec![DiverState::zeros(); m + 1]; n],
             diver_covs: vec![vec![Matrix4::zeros(); m + 1]; n],
             goals: vec![Vector2::zeros(); m + 1],
+            diver_chance_pp: vec![vec![Matrix2::zeros(); m + 1]; n],
         }
+    }
+}
+
+/// The covariance of stage i (1..=m) that the chance constraints use, from the stage
+/// before: the prediction A_{i−1}Σ_{i−1}A_{i−1}ᵀ + W, before the stage's anticipated
+/// measurement (see [`crate::ChanceCovariance::Predicted`]), or Σ_i itself.
+pub(crate) fn chance_covariance<const N: usize>(
+    predicted: bool,
+    a_prev: &nalgebra::SMatrix<f64, N, N>,
+    cov_prev: &nalgebra::SMatrix<f64, N, N>,
+    w: &nalgebra::SMatrix<f64, N, N>,
+    cov: &nalgebra::SMatrix<f64, N, N>,
+) -> nalgebra::SMatrix<f64, N, N> {
+    if predicted {
+        a_prev * cov_prev * a_prev.transpose() + w
+    } else {
+        *cov
     }
 }
 
@@ -83,10 +112,12 @@ pub(crate) struct Evaluation {
     /// Whether each κ came from outside the table's grid (a conservative bound).
     pub kappa_outside_grid: Vec<bool>,
     /// The ℓ₁ violation of the merit: Σ over stages of the largest linear violation,
-    /// plus Σ max(0, −margin) over the collision constraints.
+    /// plus [`COLLISION_PRIORITY`]·Σ max(0, −margin) over the collision constraints.
     pub violation_sum: f64,
     /// max(0, −margin) over every constraint.
     pub max_violation: f64,
+    /// max(0, −margin) over the collision constraints.
+    pub max_collision_violation: f64,
     /// ∂(cost_cov)/∂μ̂_i (partial, through A_i), i = 0..m−1.
     pub grad_cov_mu: Vec<Vector6<f64>>,
     /// ∂(cost_cov)/∂τ_i (partial, through A_i).
@@ -117,6 +148,7 @@ impl Evaluation {
             kappa_outside_grid: vec![false; nc],
             violation_sum: 0.0,
             max_violation: 0.0,
+            max_collision_violation: 0.0,
             grad_cov_mu: vec![Vector6::zeros(); m],
             grad_cov_tau: vec![Vector3::zeros(); m],
             gradient_valid: false,
@@ -194,8 +226,12 @@ impl Evaluator<'_> {
         let nd = p.divers.len();
         let mut vsum = 0.0;
         let mut vmax: f64 = 0.0;
+        let mut cmax: f64 = 0.0;
+        let predicted = p.chance_covariance == crate::ChanceCovariance::Predicted;
+        let w = self.robot_model.process_cov();
+        let jac = e.prop.state_jacobians();
         for i in 1..=m {
-            let s = &covs[i];
+            let s = &chance_covariance(predicted, &jac[i - 1], &covs[i - 1], &w, &covs[i]);
             // The linear constraints of a stage share one slack in the subproblem, so
             // the merit charges the stage's largest linear violation.
             let mut stage_lin: f64 = 0.0;
@@ -210,7 +246,7 @@ impl Evaluator<'_> {
             let pp = pos_block6(s);
             for d in 0..nd {
                 let k = (i - 1) * nd + d;
-                let sc = pp + self.prediction.diver_covs[d][i].fixed_view::<2, 2>(0, 0);
+                let sc = pp + self.prediction.diver_chance_pp[d][i];
                 let dm = &self.prediction.diver_means[d][i];
                 let r: Vector2<f64> = means[i].fixed_rows::<2>(0) - dm.fixed_rows::<2>(0);
                 let (kappa, outside) = self.kappa.kappa(&sc);
@@ -224,17 +260,20 @@ impl Evaluator<'_> {
                 // one shared slack per stage raised the S5-CL collision steps, PCL 136 →
                 // 147 and OL 5 → 16 of 6000, seed 2025).
                 let viol = violation(g);
-                vsum += viol;
+                vsum += COLLISION_PRIORITY * viol;
                 vmax = vmax.max(viol);
+                cmax = cmax.max(viol);
             }
         }
         // A cost that is not finite (a diverged rollout) makes the plan unusable.
         if !e.cost.is_finite() {
             vsum += UNUSABLE;
             vmax = UNUSABLE;
+            cmax = UNUSABLE;
         }
         e.violation_sum = vsum;
         e.max_violation = vmax;
+        e.max_collision_violation = cmax;
 
         e.gradient_valid = false;
         Ok(())

@@ -63,16 +63,38 @@
 //! (callgrind) puts 87 % of the instructions in Clarabel, most of them in QDLDL's
 //! factorisation and solves; see `docs/performance.md`.
 //!
-//! ## Open loop on S5 is infeasible
+//! ## Open loop on S5 is conservative
 //!
 //! With the spec's noise (W puts 0.2 m of position noise on every 0.25 s step), the
-//! open-loop covariances at the end of the 5 s horizon reach σ ≈ 1.1 m in x and 1.4 m in
-//! y for the robot and about 1.3 m for the diver. The y-walls tightened by Φ⁻¹(0.99)·σ
-//! then leave |y| ≤ 0.65 m, and no x between the tightened x-walls keeps the Mahalanobis
-//! distance to the diver above √κ: no plan satisfies every chance constraint, whatever
-//! the κ source. The planner says so ([`PlanStatus::Infeasible`]) and returns its least
-//! violating plan, which stays away from the goal — the paper's "OL is conservative",
-//! here in its extreme form. PCL converges to a plan that ends within 0.1 m of the goal.
+//! open-loop covariances at the end of the 5 s horizon reach σ ≈ 1 m in x and y for the
+//! robot, and the diver's grow alike. The tightened walls and the κ-ellipse around the
+//! diver then leave only points far from the goal: the OL plan ends 2.9 m from it (both
+//! κ sources, `thaus plan data/scenarios/s5_rendezvous.toml --mode ol`), the paper's "OL
+//! is conservative". PCL converges to a plan that ends within 0.1 m of the goal. (Before
+//! collisions were weighted above walls in the merit, see below, the SCP stalled on OL at
+//! an infeasible point; it is still budget-limited there: 30 iterations, best feasible
+//! plan returned as [`PlanStatus::BudgetExceeded`].)
+//!
+//! ## Safety choices beyond the paper
+//!
+//! * The chance constraints of stage i use the covariance predicted from stage i − 1,
+//!   before the anticipated measurement of stage i ([`ChanceCovariance::Predicted`], the
+//!   default): the true state reaches stage i before that measurement can act, and at
+//!   stage 1 this makes the constraint the exact one-step risk of the command applied.
+//!   The paper's PCL constraint on the updated covariance is
+//!   [`ChanceCovariance::Updated`]. In OL both are the same.
+//! * A collision violation weighs 10× a wall violation (metres) in the ℓ₁ merit and the
+//!   slack prices, and an infeasible step's fallback is the candidate with the smallest
+//!   collision violation first: when not everything can hold, diver clearance comes
+//!   before the walls.
+//! * A warm start that became infeasible is replaced by the stop-and-keep-clear plan
+//!   when that one is feasible, so the step returns a feasible plan whenever one of the
+//!   two is.
+//!
+//! Measured on S5-CL (40 PCLRHC episodes, seed 2025, `cargo run --release -p thaus
+//! --example cl_diag -- 40`): the collision step rate went from 0.0175 to 0.0092, with
+//! no collision after a feasible step (all 22 follow infeasible steps whose plan violates
+//! the collision constraint at the first stages: the beliefs moved inside the κ-ellipse).
 //!
 //! For tuning, `THAUS_SCP_TRACE=1` in the environment prints one line per SCP iteration
 //! on standard error (trust radius, penalty, merit, predicted and actual reduction,
@@ -117,6 +139,7 @@ mod scp;
 pub use error::RhcError;
 pub use planner::{DiverBelief, Fallback, Plan, PlanStatus, Planner};
 pub use problem::{
-    CollisionSpec, Cost, GoalSpec, HalfPlane, KappaSource, MAX_HORIZON, Mode, Problem,
+    ChanceCovariance, CollisionSpec, Cost, GoalSpec, HalfPlane, KappaSource, MAX_HORIZON, Mode,
+    Problem,
 };
 pub use scp::{Formulation, ScpSettings};

@@ -469,10 +469,29 @@ impl Planner {
         )?;
         let grad = self.fixed.settings.covariance_gradient;
         let ev = self.fixed.evaluator(&self.prediction, robot, grad);
+        let tol = self.fixed.settings.violation_tolerance;
+        // A warm start that violates a constraint (the beliefs moved since the last
+        // plan) is replaced by the stop-and-keep-clear plan when that one is feasible: the
+        // SCP then starts from, and always keeps, a feasible plan.
+        if self.has_previous {
+            stop_and_keep_clear(
+                &self.fixed.problem,
+                robot,
+                &self.prediction,
+                &mut self.candidate,
+            );
+            let warm_ok = ev.evaluate(&self.controls, &mut self.scp.trial).is_ok()
+                && self.scp.trial.max_violation <= tol;
+            if !warm_ok
+                && ev.evaluate(&self.candidate, &mut self.scp.trial).is_ok()
+                && self.scp.trial.max_violation <= tol
+            {
+                self.controls.copy_from_slice(&self.candidate);
+            }
+        }
         let (stats, best_found) =
             self.scp
                 .solve(&ev, &self.fixed.settings, &mut self.controls, start, trust)?;
-        let tol = self.fixed.settings.violation_tolerance;
         let plan = &mut self.plan;
         plan.iterations = stats.iterations;
         plan.qp_iterations = stats.qp_iterations;
@@ -490,9 +509,10 @@ impl Planner {
             plan.copy_evaluation(&self.controls, &self.scp.trial, &self.prediction);
         } else {
             // No feasible plan: pick the least-violating of the previous plan's tail, a
-            // stop-and-keep-clear plan and the last iterate; flag it.
+            // stop-and-keep-clear plan and the last iterate — collisions first, then
+            // everything else (see `violation_key`); flag it.
             plan.status = PlanStatus::Infeasible;
-            let mut choice = (Fallback::LastIterate, self.scp.current.max_violation);
+            let mut choice = (Fallback::LastIterate, violation_key(&self.scp.current));
             self.scp.best_controls.copy_from_slice(&self.controls);
             if self.has_previous {
                 let m = self.fixed.problem.horizon;
@@ -500,9 +520,9 @@ impl Planner {
                 self.candidate.copy_within(1..m, 0);
                 self.candidate[m - 1] = self.candidate[m.saturating_sub(2)];
                 if ev.evaluate(&self.candidate, &mut self.scp.trial).is_ok()
-                    && self.scp.trial.max_violation < choice.1
+                    && violation_key(&self.scp.trial) < choice.1
                 {
-                    choice = (Fallback::PreviousTail, self.scp.trial.max_violation);
+                    choice = (Fallback::PreviousTail, violation_key(&self.scp.trial));
                     self.scp.best_controls.copy_from_slice(&self.candidate);
                 }
             }
@@ -513,9 +533,9 @@ impl Planner {
                 &mut self.candidate,
             );
             if ev.evaluate(&self.candidate, &mut self.scp.trial).is_ok()
-                && self.scp.trial.max_violation < choice.1
+                && violation_key(&self.scp.trial) < choice.1
             {
-                choice = (Fallback::StopAndKeepClear, self.scp.trial.max_violation);
+                choice = (Fallback::StopAndKeepClear, violation_key(&self.scp.trial));
                 self.scp.best_controls.copy_from_slice(&self.candidate);
             }
             self.controls.copy_from_slice(&self.scp.best_controls);
@@ -529,6 +549,12 @@ impl Planner {
         self.plan.solve_time = start.elapsed();
         Ok(())
     }
+}
+
+/// How a fallback candidate ranks (smaller is better): its largest collision violation
+/// first — diver safety before walls — then its largest violation of any kind.
+fn violation_key(e: &Evaluation) -> (f64, f64) {
+    (e.max_collision_violation, e.max_violation)
 }
 
 /// The divers' predicted beliefs (OL or PCL, as the robot's) and the goal at every stage.
@@ -550,6 +576,16 @@ fn predict_divers(
             })?;
         out.diver_means[d].copy_from_slice(prop.means());
         out.diver_covs[d].copy_from_slice(prop.covariances());
+        let predicted = problem.chance_covariance == crate::ChanceCovariance::Predicted;
+        let w = thaus_estimation::Model::process_cov(model);
+        let covs = prop.covariances();
+        let jac = prop.state_jacobians();
+        out.diver_chance_pp[d][0] = covs[0].fixed_view::<2, 2>(0, 0).into_owned();
+        for i in 1..=m {
+            let c =
+                crate::eval::chance_covariance(predicted, &jac[i - 1], &covs[i - 1], &w, &covs[i]);
+            out.diver_chance_pp[d][i] = c.fixed_view::<2, 2>(0, 0).into_owned();
+        }
     }
     let g = problem.goal;
     let mut heading = divers[g.diver].heading;

@@ -16,6 +16,23 @@ pub enum Mode {
     PartiallyClosedLoop,
 }
 
+/// Which covariance of stage i the chance constraints (linear and collision) use.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum ChanceCovariance {
+    /// The covariance predicted for stage i from stage i − 1, before the anticipated
+    /// measurement at stage i: A_{i−1}Σ_{i−1}A_{i−1}ᵀ + W (the same as Σ_i in OL).
+    /// Default. The state at stage i is reached before its measurement can be used, so
+    /// this is the covariance the true state has for the plan made at stage i − 1; at
+    /// stage 1 it makes the constraint the exact one-step-ahead risk of the command about
+    /// to be applied. Measured on S5-CL (40 PCL episodes, seed 2025): the updated
+    /// covariance let 6–8 % of the steps start inside the κ-ellipse.
+    #[default]
+    Predicted,
+    /// Σ_i itself: in PCL the covariance after the anticipated measurement (eq. 33), as
+    /// the paper constrains it; optimistic by one measurement update.
+    Updated,
+}
+
 /// Where the collision threshold κ comes from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum KappaSource {
@@ -172,6 +189,8 @@ pub struct Problem {
     pub beta: f64,
     /// The collision chance constraint, for every diver at every stage.
     pub collision: CollisionSpec,
+    /// Which stage covariance the chance constraints use.
+    pub chance_covariance: ChanceCovariance,
 }
 
 impl Problem {
@@ -194,6 +213,7 @@ impl Problem {
             linear: HalfPlane::tank((-2.0, 8.0), (-4.0, 4.0)),
             beta: params::BETA,
             collision: CollisionSpec::default(),
+            chance_covariance: ChanceCovariance::default(),
         }
     }
 

@@ -164,6 +164,18 @@ pub(crate) fn qp_margin(margin: f64) -> f64 {
     }
 }
 
+/// The price of an elastic slack: ρ for a linear constraint, ρ·[`COLLISION_PRIORITY`]
+/// for a collision.
+///
+/// [`COLLISION_PRIORITY`]: crate::eval::COLLISION_PRIORITY
+pub(crate) fn slack_price(rho: f64, linear: bool) -> f64 {
+    if linear {
+        rho
+    } else {
+        rho * crate::eval::COLLISION_PRIORITY
+    }
+}
+
 /// The box on one control step: the input limit and the trust region together, as
 /// (upper bound, −lower bound), both ≥ 0 while the plan is within the limits.
 pub(crate) fn control_box(tau_max: f64, t: f64, trust: f64) -> (f64, f64) {
@@ -176,22 +188,27 @@ impl ClarabelQp {
     /// After a successful [`solve`](Self::solve): copies the control step (the first
     /// 3m variables in both layouts) into `step` and summarises the solution; the
     /// slacks start at variable `slack_start`, the chance-constraint rows are
-    /// `chance.0 .. chance.0 + chance.1`.
+    /// `chance.0 .. chance.0 + chance.1`, the first `linear_rows` of them linear.
     pub fn finish(
         &mut self,
         iterations: u32,
         step: &mut [Vector3<f64>],
         slack_start: usize,
         chance: (usize, usize),
+        linear_rows: usize,
     ) -> QpResult {
         let x = self.x();
         for (j, s) in step.iter_mut().enumerate() {
             *s = Vector3::new(x[3 * j], x[3 * j + 1], x[3 * j + 2]);
         }
         let max_slack = x[slack_start..].iter().fold(0.0f64, |a, v| a.max(*v));
+        // In units of ρ: a collision row's multiplier is priced at ρ·COLLISION_PRIORITY.
         let max_chance_dual = self.z()[chance.0..chance.0 + chance.1]
             .iter()
-            .fold(0.0f64, |a, z| a.max(z.abs()));
+            .enumerate()
+            .fold(0.0f64, |a, (k, z)| {
+                a.max(z.abs() / slack_price(1.0, k < linear_rows))
+            });
         QpResult {
             solved: true,
             objective: self.objective(),
@@ -469,7 +486,7 @@ impl Subproblem {
             }
         }
         for kk in 0..lay.n_slack() {
-            self.qp.q[9 * m + kk] = rho;
+            self.qp.q[9 * m + kk] = slack_price(rho, kk < m * lay.ls);
         }
         // b.
         for v in self.qp.b.iter_mut().take(6 * m) {
@@ -500,7 +517,9 @@ impl Subproblem {
             self.qp.b[lay.row_psi(i, 1)] = trust * YAW_TRUST;
         }
         match self.qp.solve(false) {
-            Some(it) => self.qp.finish(it, &mut self.step, 9 * m, lay.chance_rows()),
+            Some(it) => self
+                .qp
+                .finish(it, &mut self.step, 9 * m, lay.chance_rows(), m * lay.l),
             None => QpResult::failed(),
         }
     }

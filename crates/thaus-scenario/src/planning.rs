@@ -6,6 +6,7 @@
 //! horizon = 20         # stages
 //! mode = "pcl"         # "ol" | "pcl"
 //! kappa = "table"      # "table" | "small_object"
+//! chance_covariance = "predicted"  # optional: "predicted" (default) | "updated"
 //! beta = 0.99          # level of the linear chance constraints, in (0.5, 1)
 //! delta = 0.01         # collision bound, in (0, 0.5)
 //! robot_radius = 0.5   # m
@@ -23,8 +24,8 @@ use thaus_core::{Gaussian, InputError, params, validate};
 use thaus_diver::{ConstantVelocity, Diver, DiverNoise, GoalDirected, GoalParams, Stationary};
 use thaus_dynamics::coupled::{CoupledModel, VehicleParams};
 use thaus_rhc::{
-    CollisionSpec, Cost, DiverBelief, GoalSpec, HalfPlane, KappaSource, MAX_HORIZON, Mode, Problem,
-    ScpSettings,
+    ChanceCovariance, CollisionSpec, Cost, DiverBelief, GoalSpec, HalfPlane, KappaSource,
+    MAX_HORIZON, Mode, Problem, ScpSettings,
 };
 
 /// Belief propagation mode, as written in a file.
@@ -61,6 +62,27 @@ impl From<KappaSpec> for KappaSource {
         match k {
             KappaSpec::Table => KappaSource::Table,
             KappaSpec::SmallObject => KappaSource::SmallObject,
+        }
+    }
+}
+
+/// Which stage covariance the chance constraints use, as written in a file
+/// (see [`ChanceCovariance`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ChanceCovarianceSpec {
+    /// Before the stage's anticipated measurement (default).
+    #[default]
+    Predicted,
+    /// After it (the paper's PCL constraint).
+    Updated,
+}
+
+impl From<ChanceCovarianceSpec> for ChanceCovariance {
+    fn from(k: ChanceCovarianceSpec) -> Self {
+        match k {
+            ChanceCovarianceSpec::Predicted => ChanceCovariance::Predicted,
+            ChanceCovarianceSpec::Updated => ChanceCovariance::Updated,
         }
     }
 }
@@ -204,6 +226,9 @@ pub struct PlanningSpec {
     pub mode: ModeSpec,
     /// κ source.
     pub kappa: KappaSpec,
+    /// Which stage covariance the chance constraints use.
+    #[serde(default)]
+    pub chance_covariance: ChanceCovarianceSpec,
     /// Linear chance-constraint level β.
     pub beta: f64,
     /// Collision bound δ.
@@ -433,6 +458,7 @@ impl PlanningSpec {
                 diver_radius: self.diver_radius,
                 kappa: self.kappa.into(),
             },
+            chance_covariance: self.chance_covariance.into(),
         };
         // The problem's own validation names its fields without the section prefix.
         problem.validate().map_err(|e| prefix(path, e))?;

@@ -97,6 +97,12 @@ pub struct PlannerRecord {
     pub cost: f64,
     /// Largest constraint violation of the applied plan (NaN for `Failed`).
     pub max_violation: f64,
+    /// Largest collision-constraint violation of the applied plan, in Mahalanobis
+    /// distance: max over stages and divers of √κ − √(rᵀΣ_C⁻¹r), or 0 (NaN for `Failed`).
+    pub collision_violation: f64,
+    /// Largest linear-constraint violation of the applied plan, in the constraint's units
+    /// (metres for walls), or 0 (NaN for `Failed`).
+    pub linear_violation: f64,
 }
 
 /// A receding-horizon controller (paper Sec. V-C–E): at every step the
@@ -278,6 +284,26 @@ impl Controller for RhcController {
         }
         let outcome = match self.planner.step(&robot, &self.inputs) {
             Ok(plan) if plan.controls[0].iter().all(|v| v.is_finite()) => {
+                if std::env::var_os("THAUS_DIAG").is_some() && plan.status == PlanStatus::Infeasible
+                {
+                    let cm: Vec<String> = plan
+                        .collision_margin
+                        .iter()
+                        .map(|m| format!("{m:.2}"))
+                        .collect();
+                    let lm: Vec<String> = plan
+                        .linear_margin
+                        .chunks(4)
+                        .map(|c| format!("{:.2}", c.iter().cloned().fold(f64::INFINITY, f64::min)))
+                        .collect();
+                    eprintln!(
+                        "INF {:?} it {} col [{}] lin [{}]",
+                        plan.fallback,
+                        plan.iterations,
+                        cm.join(" "),
+                        lm.join(" ")
+                    );
+                }
                 let outcome = match plan.status {
                     PlanStatus::Converged => PlanOutcome::Converged,
                     PlanStatus::BudgetExceeded => PlanOutcome::BudgetExceeded,
@@ -298,6 +324,8 @@ impl Controller for RhcController {
                         solve_time: plan.solve_time,
                         cost: plan.cost,
                         max_violation: plan.max_violation,
+                        collision_violation: worst_deficit(&plan.collision_margin),
+                        linear_violation: worst_deficit(&plan.linear_margin),
                     },
                 ))
             }
@@ -319,6 +347,8 @@ impl Controller for RhcController {
                         solve_time: Duration::ZERO,
                         cost: f64::NAN,
                         max_violation: f64::NAN,
+                        collision_violation: f64::NAN,
+                        linear_violation: f64::NAN,
                     },
                 )
             }
@@ -345,6 +375,15 @@ impl Controller for RhcController {
     fn planner_record(&self) -> Option<PlannerRecord> {
         self.record
     }
+}
+
+/// The largest deficit −margin over the margins, 0 when every margin is ≥ 0 (NaN margins,
+/// which the planner counts as violated, give NaN).
+fn worst_deficit(margins: &[f64]) -> f64 {
+    margins.iter().fold(
+        0.0f64,
+        |w, &m| if m.is_nan() { f64::NAN } else { w.max(-m) },
+    )
 }
 
 #[cfg(test)]
