@@ -284,26 +284,6 @@ impl Controller for RhcController {
         }
         let outcome = match self.planner.step(&robot, &self.inputs) {
             Ok(plan) if plan.controls[0].iter().all(|v| v.is_finite()) => {
-                if std::env::var_os("THAUS_DIAG").is_some() && plan.status == PlanStatus::Infeasible
-                {
-                    let cm: Vec<String> = plan
-                        .collision_margin
-                        .iter()
-                        .map(|m| format!("{m:.2}"))
-                        .collect();
-                    let lm: Vec<String> = plan
-                        .linear_margin
-                        .chunks(4)
-                        .map(|c| format!("{:.2}", c.iter().cloned().fold(f64::INFINITY, f64::min)))
-                        .collect();
-                    eprintln!(
-                        "INF {:?} it {} col [{}] lin [{}]",
-                        plan.fallback,
-                        plan.iterations,
-                        cm.join(" "),
-                        lm.join(" ")
-                    );
-                }
                 let outcome = match plan.status {
                     PlanStatus::Converged => PlanOutcome::Converged,
                     PlanStatus::BudgetExceeded => PlanOutcome::BudgetExceeded,
