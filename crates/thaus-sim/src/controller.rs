@@ -152,8 +152,29 @@ impl EstimatorConfig {
 /// this step's measurement if there is one (a dropout is prediction only, a measurement
 /// failing the χ² gate is counted in [`BeliefTracker::rejected`]). Nothing allocates
 /// after [`BeliefTracker::new`].
+///
+/// A belief that is lost restarts at the measurement, as at the first one (counted in
+/// [`BeliefTracker::restarts`]):
+/// * after [`REACQUIRE_AFTER`] gate rejections in a row — a diver that turned or
+///   sprinted beyond what W_D predicts leaves the gate, and every refused measurement
+///   leaves the prediction further behind;
+/// * for the robot, when a pose arrives while the heading's standard deviation exceeds
+///   [`MAX_HEADING_STD`] — after a long pose dropout the EKF's linearisation through
+///   the rotation is meaningless, and updating through it diverged (measured: a 3 s
+///   dropout grew the heading variance to 12 rad², and the update then ran the
+///   velocities to hundreds of m/s and the belief to NaN);
+/// * when a cycle leaves a non-finite belief: it is dropped and restarts at the next
+///   measurement, never handed to a controller.
+///
+/// A restarted robot belief takes its velocity prior from the larger of the configured
+/// one and [`RESTART_VELOCITY_STD`]: the vehicle may be moving.
 #[derive(Debug, Clone)]
 pub struct BeliefTracker {
+    /// Consecutive gate rejections of the robot belief, then of each diver's.
+    streak: Vec<usize>,
+    restarts: usize,
+    /// The robot belief was dropped and awaits its restart.
+    robot_lost: bool,
     config: EstimatorConfig,
     robot_ekf: RobotEkf,
     diver_kf: DiverFilter<ConstantVelocity>,
@@ -163,6 +184,14 @@ pub struct BeliefTracker {
     initial_headings: Vec<f64>,
     rejected: usize,
 }
+
+/// Gate rejections in a row after which a belief restarts at the next measurement.
+pub const REACQUIRE_AFTER: usize = 3;
+/// Heading standard deviation (rad) above which a pose measurement restarts the robot
+/// belief instead of updating it.
+pub const MAX_HEADING_STD: f64 = 0.5;
+/// Velocity prior (u, v, r standard deviations) of a restarted robot belief, at least.
+pub const RESTART_VELOCITY_STD: [f64; 3] = [0.5, 0.5, 0.5];
 
 impl BeliefTracker {
     /// A tracker for `initial_headings.len()` divers; the initial headings are what the
@@ -179,6 +208,9 @@ impl BeliefTracker {
             headings: initial_headings.iter().map(|h| angle::wrap(*h)).collect(),
             initial_headings: initial_headings.to_vec(),
             rejected: 0,
+            streak: vec![0; 1 + initial_headings.len()],
+            restarts: 0,
+            robot_lost: false,
         })
     }
 
@@ -190,17 +222,43 @@ impl BeliefTracker {
             *h = angle::wrap(*h0);
         }
         self.rejected = 0;
+        self.streak.iter_mut().for_each(|s| *s = 0);
+        self.restarts = 0;
+        self.robot_lost = false;
     }
 
     /// One filter cycle for every belief.
     pub fn update(&mut self, obs: &Observation<'_>) -> Result<(), SimError> {
+        let lost = self.robot.as_ref().is_some_and(|b| {
+            obs.robot.is_some()
+                && (self.streak[0] >= REACQUIRE_AFTER
+                    || b.cov[(2, 2)] > MAX_HEADING_STD * MAX_HEADING_STD)
+        });
+        if lost {
+            self.robot = None;
+            self.restarts += 1;
+            self.robot_lost = true;
+        }
         match (&mut self.robot, obs.robot) {
             (Some(b), y) => {
                 let out = self.robot_ekf.step(b, &obs.last_command, y.as_ref())?;
-                self.rejected += usize::from(matches!(out, UpdateOutcome::Rejected(_)));
+                let refused = matches!(out, UpdateOutcome::Rejected(_));
+                self.rejected += usize::from(refused);
+                self.streak[0] = if refused { self.streak[0] + 1 } else { 0 };
+                if !b.mean.iter().chain(b.cov.iter()).all(|v| v.is_finite()) {
+                    self.robot = None;
+                    self.restarts += 1;
+                    self.robot_lost = true;
+                }
             }
             (None, Some(y)) => {
-                let vs = self.config.robot_velocity_std;
+                self.streak[0] = 0;
+                let mut vs = self.config.robot_velocity_std;
+                if std::mem::take(&mut self.robot_lost) {
+                    for (v, r) in vs.iter_mut().zip(RESTART_VELOCITY_STD) {
+                        *v = v.max(r);
+                    }
+                }
                 let mut cov = Matrix6::zeros();
                 let r = thaus_estimation::Model::measurement_cov(&self.config.robot);
                 cov.fixed_view_mut::<3, 3>(0, 0).copy_from(&r);
@@ -216,14 +274,26 @@ impl BeliefTracker {
         }
         for (i, slot) in self.divers.iter_mut().enumerate() {
             let y = obs.divers.get(i).copied().flatten();
+            let streak = &mut self.streak[1 + i];
+            if slot.is_some() && y.is_some() && *streak >= REACQUIRE_AFTER {
+                *slot = None;
+                self.restarts += 1;
+            }
             match (slot.as_mut(), y) {
                 (Some(b), y) => {
                     let out =
                         self.diver_kf
                             .step(b, &nalgebra::SVector::<f64, 0>::zeros(), y.as_ref())?;
-                    self.rejected += usize::from(matches!(out, UpdateOutcome::Rejected(_)));
+                    let refused = matches!(out, UpdateOutcome::Rejected(_));
+                    self.rejected += usize::from(refused);
+                    *streak = if refused { *streak + 1 } else { 0 };
+                    if !b.mean.iter().chain(b.cov.iter()).all(|v| v.is_finite()) {
+                        *slot = None;
+                        self.restarts += 1;
+                    }
                 }
                 (None, Some(y)) => {
+                    *streak = 0;
                     let r = thaus_diver::DiverModel::measurement_cov(&self.config.diver);
                     let s = self.config.diver_velocity_std;
                     let mut cov = Matrix4::zeros();
@@ -279,6 +349,11 @@ impl BeliefTracker {
     /// How many measurements the gates have refused so far.
     pub fn rejected(&self) -> usize {
         self.rejected
+    }
+
+    /// How many times a lost belief was restarted at a measurement so far.
+    pub fn restarts(&self) -> usize {
+        self.restarts
     }
 }
 
@@ -469,5 +544,88 @@ impl Controller for PidStationKeeping {
 
     fn robot_belief(&self) -> Option<&Gaussian<6>> {
         self.tracker.robot()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use thaus_estimation::FilterSettings;
+
+    fn tracker() -> BeliefTracker {
+        let model = thaus_dynamics::coupled::CoupledModel::reference();
+        let v = nalgebra::Matrix3::from_diagonal(&Vector3::new(0.04, 0.04, 0.0025));
+        let config = EstimatorConfig {
+            robot: RobotModel::new(model, v).unwrap(),
+            diver: ConstantVelocity::reference(0.25).unwrap(),
+            filter: FilterSettings::default(),
+            robot_velocity_std: [0.05, 0.05, 0.01],
+            diver_velocity_std: 0.3,
+            heading_speed_threshold: 0.1,
+        };
+        BeliefTracker::new(config, &[0.0]).unwrap()
+    }
+
+    fn observe(t: &mut BeliefTracker, k: usize, robot: Option<Vector3<f64>>, diver: Vector2<f64>) {
+        let divers = [Some(diver)];
+        t.update(&Observation {
+            step: k,
+            t: 0.25 * k as f64,
+            dt: 0.25,
+            last_command: Input::zeros(),
+            robot,
+            divers: &divers,
+        })
+        .unwrap();
+    }
+
+    #[test]
+    fn a_diver_lost_by_the_gate_is_reacquired_at_the_measurement() {
+        let mut t = tracker();
+        for k in 0..8 {
+            observe(&mut t, k, Some(Vector3::zeros()), Vector2::new(2.0, 0.0));
+        }
+        assert_eq!(t.rejected(), 0);
+        // The diver is suddenly measured 5 m away (it swam off unpredicted): refused
+        // REACQUIRE_AFTER times, then the belief restarts there.
+        let far = Vector2::new(2.0, 5.0);
+        for k in 8..8 + REACQUIRE_AFTER {
+            observe(&mut t, k, Some(Vector3::zeros()), far);
+        }
+        assert_eq!(t.rejected(), REACQUIRE_AFTER);
+        assert_eq!(t.restarts(), 0);
+        observe(&mut t, 20, Some(Vector3::zeros()), far);
+        assert_eq!(t.restarts(), 1);
+        let b = t.divers()[0].unwrap();
+        assert!((b.mean.fixed_rows::<2>(0) - far).norm() < 1e-12, "{b:?}");
+        // And it tracks again: the next measurement nearby is accepted.
+        observe(
+            &mut t,
+            21,
+            Some(Vector3::zeros()),
+            far + Vector2::new(0.05, 0.0),
+        );
+        assert_eq!(t.rejected(), REACQUIRE_AFTER);
+    }
+
+    #[test]
+    fn a_robot_belief_with_a_lost_heading_restarts_at_the_next_pose() {
+        let mut t = tracker();
+        observe(&mut t, 0, Some(Vector3::zeros()), Vector2::new(2.0, 0.0));
+        // A long pose dropout: prediction only, the heading variance grows.
+        let mut k = 1;
+        while t.robot().unwrap().cov[(2, 2)] <= MAX_HEADING_STD * MAX_HEADING_STD {
+            observe(&mut t, k, None, Vector2::new(2.0, 0.0));
+            k += 1;
+            assert!(k < 100_000, "the heading variance does not grow");
+        }
+        assert_eq!(t.restarts(), 0);
+        let pose = Vector3::new(1.0, -1.0, 0.3);
+        observe(&mut t, k, Some(pose), Vector2::new(2.0, 0.0));
+        assert_eq!(t.restarts(), 1);
+        let b = t.robot().unwrap();
+        assert!((b.mean.fixed_rows::<3>(0) - pose).norm() < 1e-12, "{b:?}");
+        // The restarted velocity prior is the wider one.
+        assert!((b.cov[(3, 3)] - RESTART_VELOCITY_STD[0].powi(2)).abs() < 1e-12);
     }
 }
