@@ -195,7 +195,9 @@ pub struct Problem {
 
 impl Problem {
     /// S5 of the spec with the given mode: the reference vehicle, one constant-velocity
-    /// diver, m = 20, the tank walls, β = 0.99, δ = 0.01, R = 1 m.
+    /// diver, m = 20, the tank walls, β = 0.99, δ = 0.01, R = 1 m, and the chance
+    /// constraints on the stage covariance as the spec writes them
+    /// ([`ChanceCovariance::Updated`]).
     pub fn s5(mode: Mode) -> Self {
         let model = CoupledModel::reference();
         let diver = thaus_diver::ConstantVelocity::reference(model.dt())
@@ -213,7 +215,8 @@ impl Problem {
             linear: HalfPlane::tank((-2.0, 8.0), (-4.0, 4.0)),
             beta: params::BETA,
             collision: CollisionSpec::default(),
-            chance_covariance: ChanceCovariance::default(),
+            // Spec S5: Σ_C = Σ_pp + Σ_D,pp of the stage, after its update in PCL.
+            chance_covariance: ChanceCovariance::Updated,
         }
     }
 
