@@ -230,8 +230,15 @@ impl Evaluator<'_> {
         let predicted = p.chance_covariance == crate::ChanceCovariance::Predicted;
         let w = self.robot_model.process_cov();
         let jac = e.prop.state_jacobians();
+        // The open-loop covariance of the first stages (see `Problem::open_loop_stages`).
+        let mut ol = covs[0];
         for i in 1..=m {
-            let s = &chance_covariance(predicted, &jac[i - 1], &covs[i - 1], &w, &covs[i]);
+            let s = &if i <= p.open_loop_stages {
+                ol = jac[i - 1] * ol * jac[i - 1].transpose() + w;
+                ol
+            } else {
+                chance_covariance(predicted, &jac[i - 1], &covs[i - 1], &w, &covs[i])
+            };
             // The linear constraints of a stage share one slack in the subproblem, so
             // the merit charges the stage's largest linear violation.
             let mut stage_lin: f64 = 0.0;

@@ -77,24 +77,35 @@
 //!
 //! ## Safety choices beyond the paper
 //!
-//! * The chance constraints of stage i use the covariance predicted from stage i − 1,
-//!   before the anticipated measurement of stage i ([`ChanceCovariance::Predicted`], the
-//!   default): the true state reaches stage i before that measurement can act, and at
-//!   stage 1 this makes the constraint the exact one-step risk of the command applied.
-//!   The paper's PCL constraint on the updated covariance is
-//!   [`ChanceCovariance::Updated`]. In OL both are the same.
+//! The spec's S5 ([`Problem::s5`], `data/scenarios/s5_rendezvous.toml`) constrains the
+//! stage covariance as the paper does. In closed loop that let PCLRHC collide more often
+//! than δ; three settings, and two fixed rules, change that:
+//!
+//! * [`ChanceCovariance::Predicted`] (the scenario-file default): the chance constraints
+//!   of stage i use the covariance predicted from stage i − 1, before the anticipated
+//!   measurement of stage i — the true state reaches stage i before that measurement can
+//!   act, and at stage 1 the constraint is the exact one-step risk of the command applied.
+//!   [`ChanceCovariance::Updated`] is the paper's. In OL both are the same.
+//! * [`Problem::open_loop_stages`] = k: stages 1..=k use the open-loop covariance. PCL
+//!   assumes the controls react to every future measurement, but within a second the
+//!   vehicle can hardly move in reaction, so the true spread there is close to the
+//!   open-loop one.
 //! * A collision violation weighs 10× a wall violation (metres) in the ℓ₁ merit and the
 //!   slack prices, and an infeasible step's fallback is the candidate with the smallest
 //!   collision violation first: when not everything can hold, diver clearance comes
 //!   before the walls.
-//! * A warm start that became infeasible is replaced by the stop-and-keep-clear plan
-//!   when that one is feasible, so the step returns a feasible plan whenever one of the
-//!   two is.
+//! * A warm start that became infeasible is replaced by the stop-and-keep-clear plan when
+//!   that one is feasible, so a step returns a feasible plan whenever one of the two is.
 //!
-//! Measured on S5-CL (40 PCLRHC episodes, seed 2025, `cargo run --release -p thaus
-//! --example cl_diag -- 40`): the collision step rate went from 0.0175 to 0.0092, with
-//! no collision after a feasible step (all 22 follow infeasible steps whose plan violates
-//! the collision constraint at the first stages: the beliefs moved inside the κ-ellipse).
+//! Measured on S5-CL (PCLRHC, campaign seed 2025, `thaus campaign
+//! data/scenarios/s5_closed_loop.toml --controller pclrhc`, or `cargo run --release -p
+//! thaus --example cl_diag -- 40` for the per-outcome split), collision step rate:
+//! the spec's S5 constraints 0.0175 (40 episodes); `Predicted` with the weights 0.0118
+//! (200 episodes, Wilson 95 % 0.0100–0.0139); and with `open_loop_stages = 4` (the S5-CL
+//! file) 0.0017 (100 episodes, 0.0009–0.0031), tracking error median 2.59 m against
+//! OLRHC's 3.47 m. Every collision left follows an infeasible step whose plan already
+//! violated the collision constraint at its first stages (the beliefs moved inside the
+//! κ-ellipse); none follows a feasible step.
 //!
 //! For tuning, `THAUS_SCP_TRACE=1` in the environment prints one line per SCP iteration
 //! on standard error (trust radius, penalty, merit, predicted and actual reduction,

@@ -581,9 +581,14 @@ fn predict_divers(
         let covs = prop.covariances();
         let jac = prop.state_jacobians();
         out.diver_chance_pp[d][0] = covs[0].fixed_view::<2, 2>(0, 0).into_owned();
+        let mut ol = covs[0];
         for i in 1..=m {
-            let c =
-                crate::eval::chance_covariance(predicted, &jac[i - 1], &covs[i - 1], &w, &covs[i]);
+            let c = if i <= problem.open_loop_stages {
+                ol = jac[i - 1] * ol * jac[i - 1].transpose() + w;
+                ol
+            } else {
+                crate::eval::chance_covariance(predicted, &jac[i - 1], &covs[i - 1], &w, &covs[i])
+            };
             out.diver_chance_pp[d][i] = c.fixed_view::<2, 2>(0, 0).into_owned();
         }
     }

@@ -191,6 +191,18 @@ pub struct Problem {
     pub collision: CollisionSpec,
     /// Which stage covariance the chance constraints use.
     pub chance_covariance: ChanceCovariance,
+    /// The chance constraints of stages 1..=k use the open-loop covariance (prediction
+    /// only, from the current belief), whatever `mode` and `chance_covariance` say;
+    /// 0 (the paper, the spec) for none.
+    ///
+    /// PCL assumes that the controls will react to every future measurement, but the
+    /// vehicle's authority over its position within a few steps is small (at the input
+    /// limits about 3 cm in one 0.25 s step from rest): over the first stages the true
+    /// spread is close to the open-loop one. Measured on S5-CL (PCLRHC, seed 2025): with 0
+    /// the collision step rate was 0.0118 over 200 episodes (95 % Wilson 0.0100–0.0139),
+    /// above δ = 0.01; with 4 (one second) 0.0017 over 100 (0.0009–0.0031), the tracking
+    /// error median 2.59 m against OLRHC's 3.47 m.
+    pub open_loop_stages: usize,
 }
 
 impl Problem {
@@ -217,6 +229,7 @@ impl Problem {
             collision: CollisionSpec::default(),
             // Spec S5: Σ_C = Σ_pp + Σ_D,pp of the stage, after its update in PCL.
             chance_covariance: ChanceCovariance::Updated,
+            open_loop_stages: 0,
         }
     }
 
@@ -227,6 +240,13 @@ impl Problem {
                 "horizon",
                 self.horizon as f64,
                 &format!("an integer in [1, {MAX_HORIZON}]"),
+            ));
+        }
+        if self.open_loop_stages > self.horizon {
+            return Err(validate::out_of_range(
+                "open_loop_stages",
+                self.open_loop_stages as f64,
+                &format!("an integer in [0, horizon = {}]", self.horizon),
             ));
         }
         validate::pd("v", &self.v)?;

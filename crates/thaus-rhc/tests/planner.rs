@@ -394,3 +394,31 @@ fn a_diverging_rollout_counts_as_violated() {
         assert!(plan.max_violation > 1.0);
     }
 }
+
+/// With `open_loop_stages = m` a PCL problem constrains every stage on the open-loop
+/// covariance: its constraint violation for any controls is the OL problem's, while with
+/// 0 it is smaller (PCL covariances are smaller).
+#[test]
+fn open_loop_stages_constrain_on_the_open_loop_covariance() {
+    let controls = vec![Vector3::new(10.0, -5.0, 0.5); 20];
+    let violation = |mode, k| {
+        let mut problem = Problem::s5(mode);
+        problem.open_loop_stages = k;
+        let mut planner = Planner::new(problem, ScpSettings::default()).unwrap();
+        planner
+            .evaluate(&s5_robot(), &[s5_diver()], &controls)
+            .unwrap()
+            .1
+    };
+    let ol = violation(Mode::OpenLoop, 0);
+    let pcl_all_ol = violation(Mode::PartiallyClosedLoop, 20);
+    let pcl = violation(Mode::PartiallyClosedLoop, 0);
+    assert!(ol > 0.0, "{ol}");
+    assert!((ol - pcl_all_ol).abs() <= 1e-9 * ol, "{ol} vs {pcl_all_ol}");
+    assert!(pcl < ol, "{pcl} vs {ol}");
+    // And the setting is validated against the horizon.
+    let mut bad = Problem::s5(Mode::PartiallyClosedLoop);
+    bad.open_loop_stages = 21;
+    let err = Planner::new(bad, ScpSettings::default()).err().unwrap();
+    assert!(err.to_string().contains("open_loop_stages"), "{err}");
+}

@@ -7,6 +7,7 @@
 //! mode = "pcl"         # "ol" | "pcl"
 //! kappa = "table"      # "table" | "small_object"
 //! chance_covariance = "predicted"  # optional: "predicted" (default) | "updated"
+//! open_loop_stages = 0  # optional: stages 1..=k constrained on the open-loop covariance
 //! beta = 0.99          # level of the linear chance constraints, in (0.5, 1)
 //! delta = 0.01         # collision bound, in (0, 0.5)
 //! robot_radius = 0.5   # m
@@ -229,6 +230,9 @@ pub struct PlanningSpec {
     /// Which stage covariance the chance constraints use.
     #[serde(default)]
     pub chance_covariance: ChanceCovarianceSpec,
+    /// Stages 1..=k whose chance constraints use the open-loop covariance.
+    #[serde(default)]
+    pub open_loop_stages: usize,
     /// Linear chance-constraint level β.
     pub beta: f64,
     /// Collision bound δ.
@@ -459,6 +463,7 @@ impl PlanningSpec {
                 kappa: self.kappa.into(),
             },
             chance_covariance: self.chance_covariance.into(),
+            open_loop_stages: self.open_loop_stages,
         };
         // The problem's own validation names its fields without the section prefix.
         problem.validate().map_err(|e| prefix(path, e))?;
