@@ -16,6 +16,23 @@ pub enum Mode {
     PartiallyClosedLoop,
 }
 
+/// Which covariance of stage i the chance constraints (linear and collision) use.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum ChanceCovariance {
+    /// The covariance predicted for stage i from stage i − 1, before the anticipated
+    /// measurement at stage i: A_{i−1}Σ_{i−1}A_{i−1}ᵀ + W (the same as Σ_i in OL).
+    /// Default. The state at stage i is reached before its measurement can be used, so
+    /// this is the covariance the true state has for the plan made at stage i − 1; at
+    /// stage 1 it makes the constraint the exact one-step-ahead risk of the command about
+    /// to be applied. Measured on S5-CL (40 PCL episodes, seed 2025): the updated
+    /// covariance let 6–8 % of the steps start inside the κ-ellipse.
+    #[default]
+    Predicted,
+    /// Σ_i itself: in PCL the covariance after the anticipated measurement (eq. 33), as
+    /// the paper constrains it; optimistic by one measurement update.
+    Updated,
+}
+
 /// Where the collision threshold κ comes from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum KappaSource {
@@ -172,11 +189,27 @@ pub struct Problem {
     pub beta: f64,
     /// The collision chance constraint, for every diver at every stage.
     pub collision: CollisionSpec,
+    /// Which stage covariance the chance constraints use.
+    pub chance_covariance: ChanceCovariance,
+    /// The chance constraints of stages 1..=k use the open-loop covariance (prediction
+    /// only, from the current belief), whatever `mode` and `chance_covariance` say;
+    /// 0 (the paper, the spec) for none.
+    ///
+    /// PCL assumes that the controls will react to every future measurement, but the
+    /// vehicle's authority over its position within a few steps is small (at the input
+    /// limits about 3 cm in one 0.25 s step from rest): over the first stages the true
+    /// spread is close to the open-loop one. Measured on S5-CL (PCLRHC, seed 2025): with 0
+    /// the collision step rate was 0.0118 over 200 episodes (95 % Wilson 0.0100–0.0139),
+    /// above δ = 0.01; with 4 (one second) 0.0017 over 100 (0.0009–0.0031), the tracking
+    /// error median 2.59 m against OLRHC's 3.47 m.
+    pub open_loop_stages: usize,
 }
 
 impl Problem {
     /// S5 of the spec with the given mode: the reference vehicle, one constant-velocity
-    /// diver, m = 20, the tank walls, β = 0.99, δ = 0.01, R = 1 m.
+    /// diver, m = 20, the tank walls, β = 0.99, δ = 0.01, R = 1 m, and the chance
+    /// constraints on the stage covariance as the spec writes them
+    /// ([`ChanceCovariance::Updated`]).
     pub fn s5(mode: Mode) -> Self {
         let model = CoupledModel::reference();
         let diver = thaus_diver::ConstantVelocity::reference(model.dt())
@@ -194,6 +227,9 @@ impl Problem {
             linear: HalfPlane::tank((-2.0, 8.0), (-4.0, 4.0)),
             beta: params::BETA,
             collision: CollisionSpec::default(),
+            // Spec S5: Σ_C = Σ_pp + Σ_D,pp of the stage, after its update in PCL.
+            chance_covariance: ChanceCovariance::Updated,
+            open_loop_stages: 0,
         }
     }
 
@@ -204,6 +240,13 @@ impl Problem {
                 "horizon",
                 self.horizon as f64,
                 &format!("an integer in [1, {MAX_HORIZON}]"),
+            ));
+        }
+        if self.open_loop_stages > self.horizon {
+            return Err(validate::out_of_range(
+                "open_loop_stages",
+                self.open_loop_stages as f64,
+                &format!("an integer in [0, horizon = {}]", self.horizon),
             ));
         }
         validate::pd("v", &self.v)?;
