@@ -144,8 +144,9 @@ pub use campaign::{
     episode_seed, run_campaign, summarize_campaign,
 };
 pub use controller::{
-    BeliefTracker, ControlOutput, ControlStatus, Controller, EstimatorConfig, Observation,
-    PidStationKeeping, PotentialFieldController,
+    BeliefTracker, ControlOutput, ControlStatus, Controller, EstimatorConfig, MAX_HEADING_STD,
+    Observation, PidStationKeeping, PotentialFieldController, REACQUIRE_AFTER,
+    RESTART_VELOCITY_STD,
 };
 pub use error::SimError;
 pub use faults::{
