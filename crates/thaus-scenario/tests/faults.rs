@@ -542,15 +542,14 @@ fn bad_fault_keys_name_the_key_and_the_value() {
     assert!(msg.contains("stationary"), "{msg}");
 }
 
-/// Known problem, kept as a regression test: after a 3 s pose dropout the robot EKF's
-/// velocity covariance has grown by orders of magnitude (the coupled model's yaw is
-/// unstable while the robot moves sideways, and the EKF propagates that), the returning
-/// pose measurements then drive the velocity estimate to hundreds of m/s, the RK4
-/// prediction overflows and the belief becomes NaN; the potential field then stops with
-/// an error ("robot.x = NaN"). Seen in 2 of 20 episodes of `cargo xtask repro`'s fault
-/// row. The fix belongs to the filter (thaus-estimation / the tracker), not to the fault.
+/// Regression: after a 3 s pose dropout the robot EKF's heading and velocity covariance
+/// had grown by orders of magnitude (the coupled model's yaw is unstable while the robot
+/// moves sideways), the returning pose measurements drove the velocity estimate to
+/// hundreds of m/s and the belief to NaN, and the potential field stopped with an error
+/// ("robot.x = NaN"; 2 of 20 episodes of the report's fault row). The `BeliefTracker` now
+/// restarts a robot belief whose heading standard deviation exceeds `MAX_HEADING_STD` at
+/// the returning pose.
 #[test]
-#[ignore = "known: EKF diverges after a 3 s pose dropout (see the doc comment)"]
 fn regression_ekf_survives_a_3_s_pose_dropout() {
     let mut cl = variant(|t| dropout(t, ROBOT_SENSOR, 5.0, 8.0));
     cl.world.steps = 60;
