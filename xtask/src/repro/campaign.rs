@@ -13,9 +13,10 @@ use super::Repro;
 use crate::plot::{Chart, Series};
 
 /// Episodes per controller: enough for percentiles and a first look at the rates, small
-/// enough to keep `cargo xtask repro` within its budget (the full campaign runs from the
-/// CLI, `thaus campaign --runs 1000`).
-const RUNS: u64 = 100;
+/// enough to keep `cargo xtask repro` within its 5-minute budget (100 took 255 s, and the
+/// whole repro 435 s); larger campaigns run from the CLI (`thaus campaign --runs 1000`),
+/// and docs/campaigns.md gives the 100- and 200-episode figures.
+const RUNS: u64 = 40;
 /// The campaign seed.
 const SEED: u64 = 2025;
 

@@ -238,13 +238,25 @@ fn report(rows: &[Row]) -> String {
             if ok { "yes" } else { "NO" }
         ));
     }
-    md.push_str(
-        "\nOL is infeasible under the spec's parameters: by the last stages the open-loop \
-         covariances (σ ≈ 1.1 m in x and 1.4 m in y for the robot) leave, between the \
-         y-walls tightened by Φ⁻¹(0.99)·σ, no position whose Mahalanobis distance from the \
-         diver reaches √κ. The planner reports it as infeasible and returns its least \
-         violating plan — the one drawn in Fig. 14 — which, as in the paper, stays away \
-         from the goal.\n",
-    );
+    // What the rows show, from the rows (the distance to the goal at stage m).
+    let distance = |mode: Mode| {
+        rows.iter()
+            .filter(|r| r.mode == mode)
+            .map(|r| {
+                let m = r.plan.means.len() - 1;
+                (r.plan.means[m].fixed_rows::<2>(0) - r.plan.goals[m]).norm()
+            })
+            .fold(f64::NAN, f64::max)
+    };
+    md.push_str(&format!(
+        "\nOL is pushed away from the goal: its open-loop covariances grow to σ ≈ 1 m by \
+         the last stages, and the tightened walls and the κ-ellipse around the diver leave \
+         only points far from it (final distance up to {:.2} m); PCL ends within {:.2} m. \
+         A row whose status is `infeasible` is the planner's flagged least-violating plan, \
+         never labelled safe. The small-object κ is not conservative here (E8): with it the \
+         exact probability can exceed δ on a plan that satisfies its constraints.\n",
+        distance(Mode::OpenLoop),
+        distance(Mode::PartiallyClosedLoop)
+    ));
     md
 }
