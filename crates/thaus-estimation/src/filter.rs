@@ -260,8 +260,10 @@ pub(crate) fn predict_in_place<M, const N: usize, const U: usize, const P: usize
 {
     let (mut next, a) = model.step_with_jacobian(&belief.mean, u);
     model.normalize(&mut next);
+    let mut cov = model.predicted_cov(&a, &belief.cov, &model.process_cov());
+    model.add_second_order_cov(&belief.mean, u, &a, &belief.cov, &mut cov);
     belief.mean = next;
-    belief.cov = congruence(&a, &belief.cov, &model.process_cov());
+    belief.cov = cov;
 }
 
 /// AΣAᵀ + W for symmetric Σ and W: the lower triangle is computed and mirrored, so the
@@ -286,6 +288,94 @@ pub(crate) fn congruence<const N: usize>(
         }
     }
     out
+}
+
+/// The PCL posterior covariance of eq. 33, Σ − ΣCᵀS⁻¹CΣ with S = CΣCᵀ + V (which is
+/// (I − KC)Σ at the optimal gain), one triangle computed and mirrored. For P ≤ 3, S⁻¹ is
+/// the adjugate over the determinant, Σ − (CΣ)ᵀ adj(S) (CΣ) / det S: one division, off
+/// the critical path (the products need only adj S), and no square root, where the
+/// Cholesky factor puts P of each in a dependent chain. Larger P use
+/// [`InnovationFactor`]. `None` if S is not numerically positive definite.
+#[inline(always)]
+pub(crate) fn pcl_posterior<const N: usize, const P: usize>(
+    cov: &SMatrix<f64, N, N>,
+    c: &MeasurementMap<N, P>,
+    v: &SMatrix<f64, P, P>,
+) -> Option<SMatrix<f64, N, N>> {
+    if P > 3 {
+        return InnovationFactor::new(cov, c, v).map(|f| f.posterior_cov(cov));
+    }
+    let cs = c.left(cov);
+    let (adj, det) = spd_adjugate(&(c.right_t(&cs) + v))?;
+    let r = 1.0 / det;
+    let h = adj * cs;
+    let mut out = *cov;
+    for j in 0..N {
+        for i in j..N {
+            let e = out[(i, j)] - cs.column(i).dot(&h.column(j)) * r;
+            out[(i, j)] = e;
+            out[(j, i)] = e;
+        }
+    }
+    Some(out)
+}
+
+/// The adjugate (transposed cofactor matrix) and the determinant of a symmetric
+/// positive definite S with P ≤ 3, from its lower triangle, so that S⁻¹ = adj S / det S;
+/// `None` if a leading minor is not positive (or not finite), i.e. S is not numerically
+/// positive definite (Sylvester's criterion).
+///
+/// # Panics
+/// If P > 3 (a programming error: callers check P).
+#[inline(always)]
+pub(crate) fn spd_adjugate<const P: usize>(
+    s: &SMatrix<f64, P, P>,
+) -> Option<(SMatrix<f64, P, P>, f64)> {
+    // `!(x > 0)` also refuses NaN.
+    let positive = |x: f64| x > 0.0 && x.is_finite();
+    let mut adj = SMatrix::<f64, P, P>::zeros();
+    let det = match P {
+        1 => {
+            adj[(0, 0)] = 1.0;
+            s[(0, 0)]
+        }
+        2 => {
+            let (a, b, d) = (s[(0, 0)], s[(1, 0)], s[(1, 1)]);
+            if !positive(a) {
+                return None;
+            }
+            adj[(0, 0)] = d;
+            adj[(1, 1)] = a;
+            adj[(0, 1)] = -b;
+            adj[(1, 0)] = -b;
+            a * d - b * b
+        }
+        3 => {
+            let (a, b, c) = (s[(0, 0)], s[(1, 0)], s[(2, 0)]);
+            let (d, e, f) = (s[(1, 1)], s[(2, 1)], s[(2, 2)]);
+            let c00 = d * f - e * e;
+            let c10 = c * e - b * f;
+            let c20 = b * e - c * d;
+            let c21 = b * c - a * e;
+            let minor = a * d - b * b;
+            if !(positive(a) && positive(minor)) {
+                return None;
+            }
+            let cof = [
+                [c00, c10, c20],
+                [c10, a * f - c * c, c21],
+                [c20, c21, minor],
+            ];
+            for (i, row) in cof.iter().enumerate() {
+                for (j, x) in row.iter().enumerate() {
+                    adj[(i, j)] = *x;
+                }
+            }
+            a * c00 + b * c10 + c * c20
+        }
+        _ => panic!("spd_adjugate: P = {P} > 3"),
+    };
+    positive(det).then_some((adj, det))
 }
 
 /// The innovation covariance S = CΣCᵀ + V of a belief, factored: S = LLᵀ.
@@ -698,6 +788,76 @@ mod tests {
                     .zip(before.cov.iter())
                     .all(|(x, y)| x.to_bits() == y.to_bits())
             );
+        }
+    }
+
+    /// The closed-form S⁻¹ of the PCL update against the Cholesky path, for every P it
+    /// serves and the fallback above it, on a full covariance and a C that selects,
+    /// leads, or mixes states.
+    #[test]
+    fn closed_form_pcl_posterior_agrees_with_the_cholesky_path() {
+        fn check<const P: usize>(c: SMatrix<f64, P, 5>, v: SMatrix<f64, P, P>) {
+            let l = SMatrix::<f64, 5, 5>::from_fn(|i, j| {
+                if j <= i {
+                    0.3 + 0.1 * ((3 * i + j) % 4) as f64
+                } else {
+                    0.0
+                }
+            });
+            let cov = l * l.transpose();
+            let m = LinearModel::new(
+                SMatrix::<f64, 5, 5>::identity(),
+                SMatrix::<f64, 5, 0>::zeros(),
+                SMatrix::<f64, 5, 5>::zeros(),
+                c,
+                v,
+            )
+            .unwrap();
+            let map = MeasurementMap::of(&m);
+            let want = InnovationFactor::new(&cov, &map, &v)
+                .unwrap()
+                .posterior_cov(&cov);
+            let got = pcl_posterior(&cov, &map, &v).unwrap();
+            assert_eq!(got, got.transpose());
+            for (w, g) in want.iter().zip(got.iter()) {
+                assert_close(*w, *g, 1e-12, 1e-12 * want.amax());
+            }
+            // A belief that is not finite is refused, not absorbed.
+            let mut bad = cov;
+            bad.fill_diagonal(f64::NAN);
+            assert!(pcl_posterior(&bad, &map, &v).is_none());
+        }
+        let v1 = SMatrix::<f64, 1, 1>::new(0.04);
+        check(SMatrix::<f64, 1, 5>::new(0.0, 0.0, 1.0, 0.0, 0.0), v1);
+        let mut c2 = SMatrix::<f64, 2, 5>::identity();
+        check(c2, Matrix2::new(0.04, 0.01, 0.01, 0.09));
+        c2[(1, 4)] = 0.7;
+        check(c2, Matrix2::new(0.04, 0.01, 0.01, 0.09));
+        let v3 = nalgebra::Matrix3::new(0.04, 0.0, 0.01, 0.0, 0.04, 0.0, 0.01, 0.0, 0.0025 + 0.01);
+        check(SMatrix::<f64, 3, 5>::identity(), v3);
+        let mut c3 = SMatrix::<f64, 3, 5>::identity();
+        c3[(2, 3)] = -0.4;
+        check(c3, v3);
+        check(
+            SMatrix::<f64, 4, 5>::identity(),
+            nalgebra::Matrix4::identity() * 0.05,
+        );
+    }
+
+    #[test]
+    fn spd_adjugate_refuses_matrices_that_are_not_positive_definite() {
+        assert!(spd_adjugate(&SMatrix::<f64, 1, 1>::new(0.0)).is_none());
+        assert!(spd_adjugate(&SMatrix::<f64, 1, 1>::new(f64::NAN)).is_none());
+        assert!(spd_adjugate(&Matrix2::new(1.0, 2.0, 2.0, 1.0)).is_none());
+        assert!(spd_adjugate(&Matrix2::new(-1.0, 0.0, 0.0, -1.0)).is_none());
+        // A positive determinant but a negative leading 2×2 minor.
+        let s = nalgebra::Matrix3::new(1.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, -1.0);
+        assert!(spd_adjugate(&s).is_none());
+        let s = nalgebra::Matrix3::new(2.0, 0.5, 0.1, 0.5, 1.0, 0.2, 0.1, 0.2, 0.5);
+        let (adj, det) = spd_adjugate(&s).unwrap();
+        let id = s * adj / det;
+        for (e, g) in nalgebra::Matrix3::<f64>::identity().iter().zip(id.iter()) {
+            assert_close(*e, *g, 1e-14, 1e-14);
         }
     }
 

@@ -43,6 +43,47 @@ pub trait Model<const N: usize, const U: usize, const P: usize> {
     /// The per-step process-noise covariance W (symmetric positive semi-definite).
     fn process_cov(&self) -> SMatrix<f64, N, N>;
 
+    /// The predicted covariance AΣAᵀ + W of eq. 31 (erratum E5), exactly symmetric,
+    /// for this model's Jacobian `a` (as [`step_with_jacobians`](Model::step_with_jacobians)
+    /// returns it), a symmetric Σ = `cov` and W = `w`. The default is the dense
+    /// product with one triangle computed and mirrored. A model whose A has a known
+    /// sparsity may override it with a structured product; it must agree with the
+    /// default to rounding.
+    #[inline]
+    fn predicted_cov(
+        &self,
+        a: &SMatrix<f64, N, N>,
+        cov: &SMatrix<f64, N, N>,
+        w: &SMatrix<f64, N, N>,
+    ) -> SMatrix<f64, N, N> {
+        crate::filter::congruence(a, cov, w)
+    }
+
+    /// Adds the second-order (Hessian) term of the prediction covariance to `cov_next`:
+    ///
+    /// ```text
+    /// Σ_{i|i−1} += ½ Σ_jk tr(H_j Σ H_k Σ) e_j e_kᵀ,   H_j = ∂²f_d,j/∂x² at (x, τ)
+    /// ```
+    ///
+    /// with Σ = `cov` the covariance of the belief at `x` (before the step) and `a` the
+    /// Jacobian A = ∂f_d/∂x at (x, τ) that the caller has already computed. It is what
+    /// a quadratic map adds to the covariance of a Gaussian beyond AΣAᵀ (exactly, for
+    /// a quadratic map), and what the truth adds when f_d has products of uncertain
+    /// states. The default adds nothing (the first-order EKF of eq. 31 with E5), which
+    /// is exact for linear models. [`Ekf::predict`](crate::Ekf::predict) calls it; the
+    /// [`BeliefPropagator`](crate::BeliefPropagator) does not (see the crate docs).
+    /// The added term must be symmetric positive semi-definite.
+    #[inline]
+    fn add_second_order_cov(
+        &self,
+        _x: &SVector<f64, N>,
+        _u: &SVector<f64, U>,
+        _a: &SMatrix<f64, N, N>,
+        _cov: &SMatrix<f64, N, N>,
+        _cov_next: &mut SMatrix<f64, N, N>,
+    ) {
+    }
+
     /// The measurement matrix C.
     fn measurement_matrix(&self) -> SMatrix<f64, P, N>;
 
@@ -92,13 +133,25 @@ where
 }
 
 /// The measurement matrix C of a model, applied by row/column selection when C only
-/// selects states (every row a unit vector, as for the robot's [I₃ 0] and the diver's
+/// selects states (every row a unit vector) and by a fixed-size block view when it
+/// selects the leading P states, C = [I_P 0] (the robot's [I₃ 0] and the diver's
 /// [I₂ 0]). Detecting that costs P·N comparisons per call, far less than the products
 /// with C it replaces, which are most of an update's arithmetic.
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct MeasurementMap<const N: usize, const P: usize> {
     c: SMatrix<f64, P, N>,
-    selection: Option<[usize; P]>,
+    structure: Structure<P>,
+}
+
+/// How C picks states.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Structure<const P: usize> {
+    /// C = [I_P 0].
+    Leading,
+    /// Row r of C is the unit vector e_{idx[r]}.
+    Select([usize; P]),
+    /// Anything else.
+    Dense,
 }
 
 impl<const N: usize, const P: usize> MeasurementMap<N, P> {
@@ -125,27 +178,33 @@ impl<const N: usize, const P: usize> MeasurementMap<N, P> {
                 None => selection = false,
             }
         }
-        Self {
-            c,
-            selection: selection.then_some(idx),
-        }
+        let structure = if !selection {
+            Structure::Dense
+        } else if idx.iter().enumerate().all(|(r, &j)| r == j) {
+            Structure::Leading
+        } else {
+            Structure::Select(idx)
+        };
+        Self { c, structure }
     }
 
     /// C·X.
-    #[inline]
+    #[inline(always)]
     pub(crate) fn left<const K: usize>(&self, x: &SMatrix<f64, N, K>) -> SMatrix<f64, P, K> {
-        match self.selection {
-            Some(idx) => SMatrix::from_fn(|r, k| x[(idx[r], k)]),
-            None => self.c * x,
+        match self.structure {
+            Structure::Leading => x.fixed_rows::<P>(0).into_owned(),
+            Structure::Select(idx) => SMatrix::from_fn(|r, k| x[(idx[r], k)]),
+            Structure::Dense => self.c * x,
         }
     }
 
     /// X·Cᵀ.
-    #[inline]
+    #[inline(always)]
     pub(crate) fn right_t<const K: usize>(&self, x: &SMatrix<f64, K, N>) -> SMatrix<f64, K, P> {
-        match self.selection {
-            Some(idx) => SMatrix::from_fn(|k, r| x[(k, idx[r])]),
-            None => x * self.c.transpose(),
+        match self.structure {
+            Structure::Leading => x.fixed_columns::<P>(0).into_owned(),
+            Structure::Select(idx) => SMatrix::from_fn(|k, r| x[(k, idx[r])]),
+            Structure::Dense => x * self.c.transpose(),
         }
     }
 }
@@ -296,8 +355,14 @@ mod tests {
         c_gen[(0, 1)] = 0.5;
         let mut c_two = c_sel;
         c_two[(1, 3)] = 1.0;
+        let c_lead = Matrix2x4::identity();
         let v = Matrix2::identity();
-        for (c, is_sel) in [(c_sel, true), (c_gen, false), (c_two, false)] {
+        for (c, structure) in [
+            (c_sel, Structure::Select([2, 0])),
+            (c_gen, Structure::Dense),
+            (c_two, Structure::Dense),
+            (c_lead, Structure::Leading),
+        ] {
             let m = LinearModel::new(
                 Matrix4::identity(),
                 SMatrix::<f64, 4, 0>::zeros(),
@@ -307,7 +372,7 @@ mod tests {
             )
             .unwrap();
             let map = MeasurementMap::of(&m);
-            assert_eq!(map.selection.is_some(), is_sel);
+            assert_eq!(map.structure, structure);
             assert_eq!(map.left(&x), c * x);
             assert_eq!(map.right_t(&x), x * c.transpose());
         }

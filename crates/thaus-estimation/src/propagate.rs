@@ -4,7 +4,7 @@
 use nalgebra::{SMatrix, SVector};
 use thaus_core::Gaussian;
 
-use crate::filter::{InnovationFactor, congruence};
+use crate::filter::pcl_posterior;
 use crate::model::MeasurementMap;
 use crate::{EstimationError, Model};
 
@@ -163,20 +163,45 @@ impl<const N: usize, const U: usize> BeliefPropagator<N, U> {
         let mut cov = initial.cov;
         self.means[0] = mean;
         self.covs[0] = cov;
-        for (i, u) in inputs.enumerate() {
-            let (mut next, a, b) = model.step_with_jacobians(&mean, &u);
-            model.normalize(&mut next);
-            self.a[i] = a;
-            self.b[i] = b;
-            cov = congruence(&a, &cov, &w);
-            if self.mode == Propagation::PartiallyClosedLoop {
-                let f = InnovationFactor::new(&cov, &c, &v)
-                    .ok_or(EstimationError::SingularInnovation { stage: i + 1 })?;
-                cov = f.posterior_cov(&cov);
+        let pcl = self.mode == Propagation::PartiallyClosedLoop;
+        // The mean recursion does not depend on the covariances. For a small model the
+        // two recursions are interleaved, so that the processor overlaps them; for a
+        // larger one (the robot, whose step dominates) all steps come first and then the
+        // covariances, which the compiler optimises better as two loops. Measured
+        // (criterion, S5 PCL, m = 20): the diver in two loops 0.74 µs against 0.55 µs
+        // interleaved, the robot interleaved 4.49 µs against 4.35 µs in two loops.
+        if N <= 4 {
+            for (i, u) in inputs.enumerate() {
+                let (mut next, a, b) = model.step_with_jacobians(&mean, &u);
+                model.normalize(&mut next);
+                self.a[i] = a;
+                self.b[i] = b;
+                cov = model.predicted_cov(&a, &cov, &w);
+                if pcl {
+                    cov = pcl_posterior(&cov, &c, &v)
+                        .ok_or(EstimationError::SingularInnovation { stage: i + 1 })?;
+                }
+                mean = next;
+                self.means[i + 1] = mean;
+                self.covs[i + 1] = cov;
             }
-            mean = next;
-            self.means[i + 1] = mean;
-            self.covs[i + 1] = cov;
+        } else {
+            for (i, u) in inputs.enumerate() {
+                let (mut next, a, b) = model.step_with_jacobians(&mean, &u);
+                model.normalize(&mut next);
+                self.a[i] = a;
+                self.b[i] = b;
+                mean = next;
+                self.means[i + 1] = mean;
+            }
+            for i in 0..m {
+                cov = model.predicted_cov(&self.a[i], &cov, &w);
+                if pcl {
+                    cov = pcl_posterior(&cov, &c, &v)
+                        .ok_or(EstimationError::SingularInnovation { stage: i + 1 })?;
+                }
+                self.covs[i + 1] = cov;
+            }
         }
         self.len = m;
         Ok(())
@@ -322,28 +347,48 @@ mod tests {
         assert_eq!((p.means().len(), p.state_jacobians().len()), (3, 2));
     }
 
+    /// OL propagation is the first-order prediction of eq. 31 with E5, and the filter's
+    /// prediction is the same plus the model's second-order term (which the propagator
+    /// leaves out, see the crate docs).
     #[test]
-    fn open_loop_is_repeated_filter_prediction_with_exact_jacobians() {
+    fn open_loop_is_eq_31_and_the_filter_prediction_adds_the_second_order_term() {
         let robot = RobotModel::reference();
         let ekf = Ekf::new(robot, FilterSettings::default()).unwrap();
+        let first = Ekf::new(robot.first_order(), FilterSettings::default()).unwrap();
+        assert!(robot.is_second_order() && !first.model().is_second_order());
         let b0 = s5_robot_belief();
         let taus = plan(20);
         let mut ol = BeliefPropagator::<6, 3>::new(Propagation::OpenLoop, 20).unwrap();
         ol.propagate(&robot, &b0, &taus).unwrap();
         assert_eq!(ol.horizon(), 20);
-        let mut b = b0;
         assert_eq!(ol.belief(0), b0);
+        let mut sigma = b0.cov;
         for (i, tau) in taus.iter().enumerate() {
-            let (_, a, bj) = robot.dynamics().step_with_jacobians(&b.mean, tau);
+            let mean = ol.means()[i];
+            let (_, a, bj) = robot.dynamics().step_with_jacobians(&mean, tau);
             assert_eq!(ol.state_jacobians()[i], a);
             assert_eq!(ol.input_jacobians()[i], bj);
             // E5 by hand: AΣAᵀ + W (not AΣ + ΣAᵀ + W).
-            let expected = a * b.cov * a.transpose() + robot.process_cov();
+            let expected = a * sigma * a.transpose() + robot.process_cov();
+            let mut b = Gaussian { mean, cov: sigma };
             ekf.predict(&mut b, tau).unwrap();
             assert_eq!(ol.means()[i + 1], b.mean);
-            for (e, g) in expected.iter().zip(ol.covariances()[i + 1].iter()) {
+            let mut second = Matrix6::zeros();
+            robot.add_second_order_cov(&mean, tau, &a, &sigma, &mut second);
+            for ((e, g), f) in expected
+                .iter()
+                .zip(ol.covariances()[i + 1].iter())
+                .zip((b.cov - second).iter())
+            {
                 assert_close(*e, *g, 1e-12, 1e-15);
+                assert_close(*e, *f, 1e-12, 1e-15);
             }
+            assert!(second.norm() > 1e-6, "the filter adds nothing at stage {i}");
+            // Made first order, the filter's prediction is the propagator's.
+            let mut c = Gaussian { mean, cov: sigma };
+            first.predict(&mut c, tau).unwrap();
+            assert_eq!(c.cov, ol.covariances()[i + 1]);
+            sigma = ol.covariances()[i + 1];
         }
     }
 
@@ -372,6 +417,37 @@ mod tests {
         }
     }
 
+    /// The first-order filter, fed the most likely measurement y = Cμ̂ at every stage,
+    /// is the PCL propagator (eq. 33 through the filter's Joseph update): what a planner
+    /// may use to re-check its beliefs independently.
+    #[test]
+    fn first_order_filter_with_most_likely_measurements_is_pcl_propagation() {
+        let robot = RobotModel::reference();
+        let ekf = Ekf::new(
+            robot.first_order(),
+            FilterSettings {
+                gate_probability: None,
+            },
+        )
+        .unwrap();
+        let b0 = s5_robot_belief();
+        let taus = plan(20);
+        let mut pcl = BeliefPropagator::<6, 3>::new(Propagation::PartiallyClosedLoop, 20).unwrap();
+        pcl.propagate(&robot, &b0, &taus).unwrap();
+        let mut b = b0;
+        for (i, tau) in taus.iter().enumerate() {
+            ekf.predict(&mut b, tau).unwrap();
+            let y = robot.measurement_matrix() * b.mean;
+            assert!(ekf.update(&mut b, &y).is_accepted());
+            assert_eq!(b.mean, pcl.means()[i + 1]);
+            assert!(
+                (b.cov - pcl.covariances()[i + 1]).amax() < 1e-12,
+                "stage {}",
+                i + 1
+            );
+        }
+    }
+
     #[test]
     fn set_mode_switches_propagation() {
         let robot = RobotModel::reference();
@@ -384,5 +460,185 @@ mod tests {
         p.propagate(&robot, &b0, &plan(4)).unwrap();
         assert!(p.covariances()[4][(0, 0)] < ol[(0, 0)]);
         assert_eq!(p.capacity(), 4);
+    }
+}
+
+#[cfg(test)]
+mod generic_path_tests {
+    //! The structured products (the robot's and the constant-velocity diver's
+    //! `predicted_cov`, the leading-block measurement map) against the generic path.
+    use super::*;
+    use crate::{Ekf, FilterSettings, LinearModel, RobotModel};
+    use nalgebra::{Matrix2, Matrix2x4, Matrix3, Matrix3x6, Matrix4, Matrix6, Matrix6x3};
+    use nalgebra::{Vector3, Vector4, Vector6};
+    use thaus_core::testing::assert_close;
+    use thaus_diver::{ConstantVelocity, DiverModel};
+
+    /// The robot with every default of [`Model`] but the second-order term: the dense
+    /// AΣAᵀ + W.
+    struct Dense(RobotModel);
+
+    impl Model<6, 3, 3> for Dense {
+        fn step(&self, x: &Vector6<f64>, u: &Vector3<f64>) -> Vector6<f64> {
+            self.0.step(x, u)
+        }
+        fn step_with_jacobians(
+            &self,
+            x: &Vector6<f64>,
+            u: &Vector3<f64>,
+        ) -> (Vector6<f64>, Matrix6<f64>, Matrix6x3<f64>) {
+            self.0.step_with_jacobians(x, u)
+        }
+        fn process_cov(&self) -> Matrix6<f64> {
+            self.0.process_cov()
+        }
+        fn add_second_order_cov(
+            &self,
+            x: &Vector6<f64>,
+            u: &Vector3<f64>,
+            a: &Matrix6<f64>,
+            cov: &Matrix6<f64>,
+            cov_next: &mut Matrix6<f64>,
+        ) {
+            self.0.add_second_order_cov(x, u, a, cov, cov_next);
+        }
+        fn measurement_matrix(&self) -> Matrix3x6<f64> {
+            self.0.measurement_matrix()
+        }
+        fn measurement_cov(&self) -> Matrix3<f64> {
+            self.0.measurement_cov()
+        }
+        fn innovation(&self, y: &Vector3<f64>, y_hat: &Vector3<f64>) -> Vector3<f64> {
+            self.0.innovation(y, y_hat)
+        }
+        fn difference(&self, a: &Vector6<f64>, b: &Vector6<f64>) -> Vector6<f64> {
+            self.0.difference(a, b)
+        }
+        fn normalize(&self, x: &mut Vector6<f64>) {
+            self.0.normalize(x);
+        }
+    }
+
+    /// Entry by entry within 10⁻¹² of the largest entry.
+    fn assert_matrices_close<const N: usize>(want: &SMatrix<f64, N, N>, got: &SMatrix<f64, N, N>) {
+        let scale = want.amax();
+        for (w, g) in want.iter().zip(got.iter()) {
+            assert_close(*w, *g, 1e-12, 1e-12 * scale);
+        }
+    }
+
+    fn robot_belief() -> Gaussian<6> {
+        // A full covariance, so that every block of the structured product matters.
+        let l = Matrix6::from_fn(|i, j| {
+            if j <= i {
+                0.05 + 0.02 * ((i * 7 + j * 3) % 5) as f64
+            } else {
+                0.0
+            }
+        });
+        Gaussian {
+            mean: Vector6::new(0.3, -0.2, 2.9, 0.4, -0.2, 0.3),
+            cov: l * l.transpose(),
+        }
+    }
+
+    fn plan(m: usize) -> Vec<Vector3<f64>> {
+        (0..m)
+            .map(|i| {
+                let t = i as f64;
+                Vector3::new(
+                    20.0 * (0.3 * t).cos(),
+                    10.0 * (0.2 * t).sin(),
+                    1.5 * (0.4 * t).sin(),
+                )
+            })
+            .collect()
+    }
+
+    #[test]
+    fn robot_structured_product_agrees_with_the_dense_one() {
+        let robot = RobotModel::reference();
+        let b0 = robot_belief();
+        let (_, a, _) = robot.step_with_jacobians(&b0.mean, &plan(1)[0]);
+        let w = robot.process_cov();
+        let got = robot.predicted_cov(&a, &b0.cov, &w);
+        assert_eq!(got, got.transpose());
+        assert_matrices_close(&(a * b0.cov * a.transpose() + w), &got);
+        // Bit for bit the dense product (the same sums in the same order).
+        assert_eq!(crate::filter::congruence(&a, &b0.cov, &w), got);
+        for mode in [Propagation::OpenLoop, Propagation::PartiallyClosedLoop] {
+            let mut fast = BeliefPropagator::<6, 3>::new(mode, 20).unwrap();
+            let mut slow = BeliefPropagator::<6, 3>::new(mode, 20).unwrap();
+            fast.propagate(&robot, &b0, &plan(20)).unwrap();
+            slow.propagate(&Dense(robot), &b0, &plan(20)).unwrap();
+            assert_eq!(fast.means(), slow.means());
+            for (s, f) in slow.covariances().iter().zip(fast.covariances()) {
+                assert_matrices_close(s, f);
+            }
+        }
+        // The filter's prediction takes the same path.
+        let fast = Ekf::new(robot, FilterSettings::default()).unwrap();
+        let slow = Ekf::new(Dense(robot), FilterSettings::default()).unwrap();
+        let (mut bf, mut bs) = (b0, b0);
+        for tau in plan(20) {
+            let y = Vector3::new(bf.mean[0] + 0.05, bf.mean[1] - 0.03, bf.mean[2] + 0.01);
+            assert!(fast.step(&mut bf, &tau, Some(&y)).unwrap().is_accepted());
+            assert!(slow.step(&mut bs, &tau, Some(&y)).unwrap().is_accepted());
+            assert_matrices_close(&bs.cov, &bf.cov);
+        }
+    }
+
+    #[test]
+    fn constant_velocity_blockwise_product_and_update_agree_with_the_generic_path() {
+        let diver = ConstantVelocity::reference(0.25).unwrap();
+        let l = Matrix4::new(
+            0.1, 0.0, 0.0, 0.0, //
+            0.03, 0.12, 0.0, 0.0, //
+            -0.02, 0.01, 0.05, 0.0, //
+            0.01, -0.03, 0.02, 0.06,
+        );
+        let d0 = Gaussian {
+            mean: Vector4::new(2.0, -1.5, 0.25, 0.1),
+            cov: l * l.transpose(),
+        };
+        let a = diver.jacobian(&d0.mean);
+        let w = DiverModel::process_cov(&diver);
+        let got = Model::<4, 0, 2>::predicted_cov(&diver, &a, &d0.cov, &w);
+        assert_eq!(got, got.transpose());
+        assert_matrices_close(&(a * d0.cov * a.transpose() + w), &got);
+        // Bit for bit the dense product (the same sums in the same order).
+        assert_eq!(crate::filter::congruence(&a, &d0.cov, &w), got);
+        // Any other Jacobian takes the dense product.
+        let mut other = a;
+        other[(2, 0)] = 0.1;
+        assert_matrices_close(
+            &(other * d0.cov * other.transpose() + w),
+            &Model::<4, 0, 2>::predicted_cov(&diver, &other, &d0.cov, &w),
+        );
+        // The fully generic path: a linear model with the dense product and a C that
+        // is not a selection, C' = TC_D with V' = TV_DTᵀ — the same measurement, so the
+        // same PCL covariances.
+        let t = Matrix2::new(1.0, 0.5, -0.3, 2.0);
+        let generic = LinearModel::new(
+            a,
+            SMatrix::<f64, 4, 0>::zeros(),
+            w,
+            t * Matrix2x4::identity(),
+            t * DiverModel::measurement_cov(&diver) * t.transpose(),
+        )
+        .unwrap();
+        for mode in [Propagation::OpenLoop, Propagation::PartiallyClosedLoop] {
+            let mut fast = BeliefPropagator::<4, 0>::new(mode, 20).unwrap();
+            let mut slow = BeliefPropagator::<4, 0>::new(mode, 20).unwrap();
+            fast.propagate_autonomous(&diver, &d0, 20).unwrap();
+            slow.propagate_autonomous(&generic, &d0, 20).unwrap();
+            for (s, f) in slow.means().iter().zip(fast.means()) {
+                assert_close(s[0], f[0], 1e-12, 1e-12);
+                assert_close(s[1], f[1], 1e-12, 1e-12);
+            }
+            for (s, f) in slow.covariances().iter().zip(fast.covariances()) {
+                assert_matrices_close(s, f);
+            }
+        }
     }
 }

@@ -5,16 +5,26 @@
 //!
 //! For a consistent filter the NEES eᵀΣ⁻¹e of an n-dimensional state is χ²_n, so the
 //! average over M independent runs at one step satisfies M·ANEES ~ χ²_{M·n}; likewise
-//! the NIS with the measurement dimension. Each step's average must lie in the 95 %
-//! interval [χ²_{Mn}(0.025), χ²_{Mn}(0.975)]/M (statrs); being a 95 % interval, a few of
-//! the 60 steps may fall outside by chance, so at most 10 % may. The average over the
-//! steps of the per-step averages has mean n and a variance no larger than that of one
-//! step's average (an average of correlated variables), so it must lie inside the same
-//! interval. A filter fed a W four times too small must fail the same checks: the test
-//! can tell an inconsistent filter.
+//! the NIS with the measurement dimension. The 95 % interval of one step's average is
+//! I = [χ²_{Mn}(0.025), χ²_{Mn}(0.975)]/M (statrs). Each of the four statistics (robot
+//! NEES and NIS, diver NEES and NIS) must satisfy one family-wise rule over its 60 steps:
 //!
-//! The diver KF (linear, exact) and the robot NIS meet these checks strictly; the robot
-//! NEES carries a bounded EKF allowance, see [`ROBOT_NEES_EKF_ALLOWANCE`].
+//! 1. the average over the steps of the per-step averages lies in I: it has mean n and,
+//!    being an average of correlated variables, a variance no larger than one step's,
+//!    so a consistent filter leaves it outside with probability at most 5 %;
+//! 2. at most K steps lie outside I, where K = 7 is the 0.99 quantile of
+//!    Binomial(60, 0.05) (statrs): about 3 steps out of 60 fall outside a 95 % interval
+//!    by chance. The count is binomial only for independent steps; the runs carry their
+//!    errors from step to step, which leaves each step's rate at 5 % but widens the
+//!    count's distribution, so for a consistent filter this rule is somewhat stricter
+//!    than its nominal 1 %.
+//!
+//! The intervals are the plain 95 % χ² intervals for every statistic, the robot's NEES
+//! included: the robot EKF's prediction carries the second-order term of its bilinear
+//! dynamics (crate docs, "The second-order term"). What remains of its NEES excess is
+//! a property of any Gaussian belief on this model, not of the filter's arithmetic (crate
+//! docs, "Consistency"). A filter fed a W four times too small must fail: the test can
+//! tell an inconsistent filter.
 
 mod common;
 
@@ -22,7 +32,7 @@ use nalgebra::{Matrix3, Vector3};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
-use statrs::distribution::{ChiSquared, ContinuousCDF};
+use statrs::distribution::{Binomial, ChiSquared, ContinuousCDF, DiscreteCDF};
 use thaus_core::{angle, params};
 use thaus_diver::{ConstantVelocity, DiverModel, sample_belief};
 use thaus_dynamics::coupled::{CoupledModel, State};
@@ -51,15 +61,16 @@ fn robot_state_sample(rng: &mut ChaCha8Rng) -> State {
     })
 }
 
-/// Runs the Monte Carlo with the robot filter's W scaled by `robot_w_scale` (1 = the
-/// truth's W) and the diver filter's W_D by `diver_w_scale`.
-fn monte_carlo(seed: u64, robot_w_scale: f64, diver_w_scale: f64) -> Sums {
+/// The robot filter's model, with W scaled by `w_scale` (1 = the truth's W).
+fn robot_model(w_scale: f64) -> RobotModel {
+    let w = CoupledModel::reference().process_noise() * w_scale;
+    RobotModel::with_dynamics(CoupledModel::reference().with_process_noise(w).unwrap())
+}
+
+/// Runs the Monte Carlo with `filter_robot` for the robot and the diver filter's W_D
+/// scaled by `diver_w_scale`.
+fn monte_carlo(seed: u64, filter_robot: RobotModel, diver_w_scale: f64) -> Sums {
     let truth_robot = CoupledModel::reference();
-    let filter_robot = RobotModel::with_dynamics(
-        CoupledModel::reference()
-            .with_process_noise(truth_robot.process_noise() * robot_w_scale)
-            .unwrap(),
-    );
     let robot_ekf = Ekf::new(filter_robot, FilterSettings::default()).unwrap();
     let truth_diver = ConstantVelocity::reference(common::DT).unwrap();
     let filter_diver = ConstantVelocity::from_step_covariances(
@@ -148,11 +159,20 @@ fn check(name: &str, sums: &[f64], counts: &[usize], dof: usize) -> (usize, f64,
     (outside, overall, (lo, hi))
 }
 
+/// The largest number of steps that may lie outside their 95 % interval: the 0.99
+/// quantile of Binomial(STEPS, 0.05).
+fn max_steps_outside() -> usize {
+    let count = Binomial::new(0.05, STEPS as u64).unwrap().inverse_cdf(0.99);
+    usize::try_from(count).unwrap()
+}
+
+/// The family-wise rule of the module docs.
 fn assert_consistent(name: &str, sums: &[f64], counts: &[usize], dof: usize) {
     let (outside, overall, (lo, hi)) = check(name, sums, counts, dof);
+    let k = max_steps_outside();
     assert!(
-        outside <= STEPS / 10,
-        "{name}: {outside} of {STEPS} steps outside the 95 % interval"
+        outside <= k,
+        "{name}: {outside} of {STEPS} steps outside the 95 % interval (at most {k})"
     );
     assert!(
         (lo..=hi).contains(&overall),
@@ -160,48 +180,12 @@ fn assert_consistent(name: &str, sums: &[f64], counts: &[usize], dof: usize) {
     );
 }
 
-/// How far above the 95 % interval the robot's per-step average NEES may lie.
-///
-/// The robot EKF is slightly over-confident, and this is a property of the EKF on this
-/// model, not a bug: the yaw equation's Coriolis term (M₁₁ − M₂₂)uv/M₃₃ is bilinear in
-/// the unmeasured velocities, and with W putting 0.1 m/s per step on u and v (against
-/// 0.01 rad/s on r) the second-order part σ_uσ_v of that product feeds yaw-rate
-/// variance that the first-order linearisation does not see. With this moving plan the
-/// per-step average NEES is 3–8 % above n = 6 (about 40 % of the steps above the upper
-/// 95 % bound, the mean over steps just inside it), while the NIS is consistent; at
-/// hover (τ = 0, where ∂ṙ/∂(u, v) vanishes) it is about 9.8. The allowance bounds the
-/// excess so that any further degradation fails.
-const ROBOT_NEES_EKF_ALLOWANCE: f64 = 1.10;
-
-/// The robot NEES: never below the 95 % interval (the EKF is not conservative), above
-/// it by at most [`ROBOT_NEES_EKF_ALLOWANCE`], and its mean over steps inside the
-/// interval widened by half that allowance.
-fn assert_ekf_nees(name: &str, sums: &[f64], dof: usize) {
-    let (_, overall, (lo, hi)) = check(name, sums, &vec![RUNS; STEPS], dof);
-    for (k, s) in sums.iter().enumerate() {
-        let a = s / RUNS as f64;
-        assert!(
-            a >= lo,
-            "{name}: step {k} average {a} below {lo}: the filter is conservative"
-        );
-        assert!(
-            a <= ROBOT_NEES_EKF_ALLOWANCE * hi,
-            "{name}: step {k} average {a} above {ROBOT_NEES_EKF_ALLOWANCE}·{hi}"
-        );
-    }
-    let widened = hi * (1.0 + 0.5 * (ROBOT_NEES_EKF_ALLOWANCE - 1.0));
-    assert!(
-        (lo..=widened).contains(&overall),
-        "{name}: average {overall} outside [{lo}, {widened}]"
-    );
-}
-
 #[test]
 fn filters_are_consistent_over_500_monte_carlo_runs_of_s5() {
-    let sums = monte_carlo(2024, 1.0, 1.0);
+    let sums = monte_carlo(2024, robot_model(1.0), 1.0);
     let all = vec![RUNS; STEPS];
     assert_consistent("robot NIS", &sums.robot_nis, &sums.robot_nis_count, 3);
-    assert_ekf_nees("robot NEES", &sums.robot_nees, 6);
+    assert_consistent("robot NEES", &sums.robot_nees, &all, 6);
     assert_consistent("diver NEES", &sums.diver_nees, &all, 4);
     assert_consistent("diver NIS", &sums.diver_nis, &sums.diver_nis_count, 2);
     // The 0.9999 gate refuses about one good measurement in ten thousand.
@@ -213,9 +197,29 @@ fn filters_are_consistent_over_500_monte_carlo_runs_of_s5() {
     );
 }
 
+/// The first-order EKF (no second-order term), on the same runs, fails the rule: the
+/// excess NEES of the bilinear dynamics that the term removes is what the test sees.
+#[test]
+fn the_first_order_robot_ekf_fails_the_rule() {
+    let sums = monte_carlo(2024, robot_model(1.0).first_order(), 1.0);
+    let (outside, _, _) = check(
+        "robot NEES, first order",
+        &sums.robot_nees,
+        &[RUNS; STEPS],
+        6,
+    );
+    assert!(outside > max_steps_outside(), "{outside} steps outside");
+}
+
+#[test]
+fn the_step_count_limit_is_the_binomial_quantile() {
+    // P(X ≤ 6) ≈ 0.970 and P(X ≤ 7) ≈ 0.990 for X ~ Binomial(60, 0.05).
+    assert_eq!(max_steps_outside(), 7);
+}
+
 #[test]
 fn consistency_check_detects_an_overconfident_filter() {
-    let sums = monte_carlo(7, 0.25, 0.25);
+    let sums = monte_carlo(7, robot_model(0.25), 0.25);
     let all = vec![RUNS; STEPS];
     let (_, robot, (_, hi)) = check("robot NEES (W/4)", &sums.robot_nees, &all, 6);
     assert!(robot > hi, "robot NEES {robot} not above {hi} with W/4");

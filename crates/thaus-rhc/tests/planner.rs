@@ -46,8 +46,10 @@ fn pcl_s5_converges_feasible_and_reaches_the_goal() {
 }
 
 /// The reported means and covariances follow from the controls alone: re-propagate them
-/// through a different path — the EKF's own predict and an update with the most likely
-/// measurement (y = Cμ̂, so the mean does not move and the covariance gets eq. 33).
+/// through a different path — a first-order prediction written out here (eq. 31 with E5:
+/// the planner's propagation is first order, while the EKF adds a second-order term) and
+/// the EKF's update with the most likely measurement (y = Cμ̂, so the mean does not move
+/// and the covariance gets eq. 33).
 #[test]
 fn means_and_covariances_are_consistent_with_the_controls() {
     let (planner, plan) = pcl_plan();
@@ -61,7 +63,11 @@ fn means_and_covariances_are_consistent_with_the_controls() {
     .unwrap();
     let mut b = s5_robot();
     for (i, u) in plan.controls.iter().enumerate() {
-        let _ = ekf.predict(&mut b, u);
+        let (mean, a, _) = model.step_with_jacobians(&b.mean, u);
+        b = Gaussian {
+            mean,
+            cov: a * b.cov * a.transpose() + model.process_cov(),
+        };
         let y = model.measurement_matrix() * b.mean;
         let before = b.mean;
         let outcome = ekf.update(&mut b, &y);

@@ -77,7 +77,7 @@ fn golden_hash_of_the_reference_trajectory() {
     assert_eq!(t.times.len(), 241);
     assert_eq!(
         t.truth_hash(),
-        "0c041f4c2c55ed3ef8a24a0927a176d8c526c23877a1d58d8562750c90d46a3f"
+        "f32f5ecbf44c5c73b3eae7e95bafb220743b7ad16159853ced74472873d8e8ed"
     );
 }
 
