@@ -286,7 +286,7 @@ mod tests {
         }
     }
 
-    fn plan(m: usize) -> Vec<Vector3<f64>> {
+    pub(super) fn plan(m: usize) -> Vec<Vector3<f64>> {
         (0..m)
             .map(|i| {
                 let t = i as f64;
@@ -468,6 +468,7 @@ mod tests {
 mod generic_path_tests {
     //! The structured products (the robot's and the constant-velocity diver's
     //! `predicted_cov`, the leading-block measurement map) against the generic path.
+    use super::tests::plan;
     use super::*;
     use crate::{Ekf, FilterSettings, LinearModel, RobotModel};
     use nalgebra::{Matrix2, Matrix2x4, Matrix3, Matrix3x6, Matrix4, Matrix6, Matrix6x3};
@@ -541,19 +542,6 @@ mod generic_path_tests {
             mean: Vector6::new(0.3, -0.2, 2.9, 0.4, -0.2, 0.3),
             cov: l * l.transpose(),
         }
-    }
-
-    fn plan(m: usize) -> Vec<Vector3<f64>> {
-        (0..m)
-            .map(|i| {
-                let t = i as f64;
-                Vector3::new(
-                    20.0 * (0.3 * t).cos(),
-                    10.0 * (0.2 * t).sin(),
-                    1.5 * (0.4 * t).sin(),
-                )
-            })
-            .collect()
     }
 
     #[test]

@@ -6,8 +6,9 @@
 use std::sync::atomic::{AtomicU64, Ordering};
 
 use anyhow::{Context, Result};
+use thaus::scenario::ClosedLoop;
 use thaus::sim::campaign::{CampaignSettings, ControllerSummary, Shard};
-use thaus::sim::{Campaign, run_campaign, summarize_campaign};
+use thaus::sim::{Campaign, Controller, SimError, run_campaign, summarize_campaign};
 
 use super::Repro;
 use crate::plot::{Chart, Series};
@@ -20,6 +21,41 @@ const RUNS: u64 = 40;
 /// The campaign seed.
 const SEED: u64 = 2025;
 
+/// Runs `runs` episodes of every controller of `names` on the closed loop `cl` (all
+/// shards, every thread), reporting progress as `label n/total` every ten jobs.
+pub(super) fn run_with_progress<F>(
+    r: &Repro,
+    cl: &ClosedLoop,
+    names: &[String],
+    runs: u64,
+    seed: u64,
+    label: &str,
+    factory: F,
+) -> Result<Campaign>
+where
+    F: Fn(&str) -> Result<Box<dyn Controller>, SimError> + Sync,
+{
+    let settings = CampaignSettings {
+        runs,
+        seed,
+        shard: Shard::ALL,
+        threads: None,
+        collision_radius: cl.collision_radius(),
+        goal: cl.goal,
+    };
+    let total = runs * names.len() as u64;
+    let done = AtomicU64::new(0);
+    let progress = || {
+        let n = done.fetch_add(1, Ordering::Relaxed) + 1;
+        if n.is_multiple_of(10) || n == total {
+            r.progress(&format!("{label} {n}/{total}"));
+        }
+    };
+    Ok(run_campaign(
+        &cl.world, names, factory, &settings, &progress,
+    )?)
+}
+
 pub fn run(r: &mut Repro) -> Result<()> {
     let file = r.scenario("s5_closed_loop.toml");
     let scenario = thaus::scenario::load(&file)?;
@@ -31,29 +67,10 @@ pub fn run(r: &mut Repro) -> Result<()> {
         .iter()
         .map(|s| s.to_string())
         .collect();
-    let settings = CampaignSettings {
-        runs: RUNS,
-        seed: SEED,
-        shard: Shard::ALL,
-        threads: None,
-        collision_radius: cl.collision_radius(),
-        goal: cl.goal,
-    };
-    let total = RUNS * names.len() as u64;
-    let done = AtomicU64::new(0);
-    let progress = || {
-        let n = done.fetch_add(1, Ordering::Relaxed) + 1;
-        if n.is_multiple_of(10) || n == total {
-            r.progress(&format!("S5-CL campaign {n}/{total}"));
-        }
-    };
-    let campaign = run_campaign(
-        &cl.world,
-        &names,
-        |n| cl.controller(Some(n)),
-        &settings,
-        &progress,
-    )?;
+    let campaign = run_with_progress(r, &cl, &names, RUNS, SEED, "S5-CL campaign", |n| {
+        cl.controller(Some(n))
+    })?;
+    let settings = campaign.settings;
     let summaries = summarize_campaign(&campaign);
     r.figure(
         "campaign_min_separation_cdf",

@@ -10,9 +10,9 @@ use std::time::{Duration, Instant};
 use anyhow::{Context, Result, bail};
 use thaus::dynamics::coupled::Input;
 use thaus::scenario::ClosedLoop;
-use thaus::sim::campaign::{CampaignSettings, ControllerSummary, Shard};
+use thaus::sim::campaign::ControllerSummary;
 use thaus::sim::{
-    ControlOutput, ControlStatus, Controller, Observation, SimError, episode_seed, run_campaign,
+    ControlOutput, ControlStatus, Controller, Observation, SimError, episode_seed,
     summarize_campaign,
 };
 use toml::{Table, Value};
@@ -207,33 +207,13 @@ pub fn run(r: &mut Repro) -> Result<()> {
             .closed_loop()?
             .context("S5-CL has no closed-loop sections")?;
         let counters: Vec<Arc<AtomicU64>> = names.iter().map(|_| Arc::default()).collect();
-        let settings = CampaignSettings {
-            runs: RUNS,
-            seed: SEED,
-            shard: Shard::ALL,
-            threads: None,
-            collision_radius: cl.collision_radius(),
-            goal: cl.goal,
-        };
-        let total = RUNS * names.len() as u64;
-        let done = AtomicU64::new(0);
-        let progress = || {
-            let n = done.fetch_add(1, Ordering::Relaxed) + 1;
-            if n.is_multiple_of(10) || n == total {
-                r.progress(&format!("fault {}: {n}/{total}", fault.name));
-            }
-        };
         let t0 = Instant::now();
-        let campaign = run_campaign(
-            &cl.world,
-            &names,
-            |n| {
+        let label = format!("fault {}:", fault.name);
+        let campaign =
+            super::campaign::run_with_progress(r, &cl, &names, RUNS, SEED, &label, |n| {
                 let k = names.iter().position(|m| m == n).unwrap_or(0);
                 cl.counted_controller(Some(n), counters[k].clone())
-            },
-            &settings,
-            &progress,
-        )?;
+            })?;
         let (outliers, measurements) = spikes(&cl)?;
         rows.push(Row {
             fault,
