@@ -43,26 +43,31 @@ pub fn run_cases(progress: &dyn Fn(&str)) -> Result<Vec<Case>> {
         .context("S5 has no [planning] section")?;
     let (robot0, divers0) = spec.beliefs("planning")?;
     let settings = spec.settings("planning")?;
-    use thaus::rhc::Formulation::{Banded, Condensed};
-    // B1 proper (banded, the default), then the condensed layout on the short horizons
-    // where it could compete, for the comparison the planner's docs quote.
+    use thaus::rhc::Formulation::{Banded, Condensed, Riccati};
+    // B1 proper (the Riccati interior-point method, the default), then the two Clarabel
+    // layouts on the horizons where they could compete, for the comparison the planner's
+    // docs quote. `write` takes the targets from the first case of each (mode, m).
     let cases: &[(&'static str, Mode, usize, thaus::rhc::Formulation)] = &[
+        ("pcl", Mode::PartiallyClosedLoop, 10, Riccati),
+        ("pcl", Mode::PartiallyClosedLoop, 20, Riccati),
+        ("pcl", Mode::PartiallyClosedLoop, 40, Riccati),
+        ("pcl", Mode::PartiallyClosedLoop, 80, Riccati),
+        ("pcl", Mode::PartiallyClosedLoop, 160, Riccati),
+        ("ol", Mode::OpenLoop, 10, Riccati),
+        ("ol", Mode::OpenLoop, 20, Riccati),
         ("pcl", Mode::PartiallyClosedLoop, 10, Banded),
         ("pcl", Mode::PartiallyClosedLoop, 20, Banded),
         ("pcl", Mode::PartiallyClosedLoop, 40, Banded),
         ("pcl", Mode::PartiallyClosedLoop, 80, Banded),
-        ("pcl", Mode::PartiallyClosedLoop, 160, Banded),
-        ("ol", Mode::OpenLoop, 10, Banded),
-        ("ol", Mode::OpenLoop, 20, Banded),
         ("pcl", Mode::PartiallyClosedLoop, 10, Condensed),
         ("pcl", Mode::PartiallyClosedLoop, 20, Condensed),
-        ("pcl", Mode::PartiallyClosedLoop, 40, Condensed),
     ];
     let mut out = Vec::new();
     for &(name, mode, m, formulation) in cases {
         let fname = match formulation {
             Banded => "banded",
             Condensed => "condensed",
+            Riccati => "riccati",
         };
         progress(&format!("B1 {name} m={m} {fname}"));
         let mut problem = spec.problem("planning")?;
@@ -157,13 +162,13 @@ pub fn write(cases: &[Case]) -> Result<Value> {
         serde_json::to_string_pretty(&summary)?,
     )?;
     println!(
-        "{:<5} {:>4} {:<5} {:>12} {:>12} {:>5}  status",
-        "mode", "m", "start", "median µs", "p90 µs", "iter"
+        "{:<10} {:<5} {:>4} {:<5} {:>12} {:>12} {:>5}  status",
+        "solver", "mode", "m", "start", "median µs", "p90 µs", "iter"
     );
     for c in cases {
         println!(
-            "{:<5} {:>4} {:<5} {:>12.0} {:>12.0} {:>5}  {}",
-            c.mode, c.m, c.start, c.median_us, c.p90_us, c.iterations, c.status
+            "{:<10} {:<5} {:>4} {:<5} {:>12.0} {:>12.0} {:>5}  {}",
+            c.formulation, c.mode, c.m, c.start, c.median_us, c.p90_us, c.iterations, c.status
         );
     }
     println!("warm growth per doubling (m = 20 → 160): {growth:.2}");

@@ -1,6 +1,6 @@
 //! Profiling driver: one cold S5 solve, then `N` (default 50) warm receding-horizon steps
 //! from the beliefs each plan predicted for its stage 1. Run under a profiler, e.g.
-//! `valgrind --tool=callgrind target/release/examples/profile_step 20 [m] [banded|condensed]`.
+//! `valgrind --tool=callgrind target/release/examples/profile_step 20 [m] [banded|condensed|riccati]`.
 
 use nalgebra::{Matrix4, Matrix6, Vector4, Vector6};
 use thaus_core::Gaussian;
@@ -17,6 +17,7 @@ fn main() -> Result<(), thaus_rhc::RhcError> {
         .unwrap_or(20);
     let formulation = match std::env::args().nth(3).as_deref() {
         Some("condensed") => Formulation::Condensed,
+        Some("riccati") => Formulation::Riccati,
         _ => Formulation::Banded,
     };
     let mut problem = Problem::s5(Mode::PartiallyClosedLoop);

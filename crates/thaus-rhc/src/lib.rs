@@ -44,24 +44,34 @@
 //! the trial plan, which the merit test judges. The diver's beliefs do not depend on the
 //! plan at all.
 //!
-//! ## The subproblem's layout, measured
+//! ## The subproblem's solver, measured
 //!
-//! Two layouts solve the same QP (a test checks they give the same plans):
-//! [`Formulation::Banded`] keeps the state deviations as variables with the linearised
-//! dynamics as equality constraints, so the KKT matrix is banded and its factorisation
-//! grows linearly with m; [`Formulation::Condensed`] eliminates the states through the
-//! sensitivities Φ_{i,j}, leaving 3m control variables but a dense Hessian and dense
-//! constraint rows. Measured with `examples/profile_step.rs` (30 warm receding-horizon
-//! steps of S5 after a cold one, release build, both layouts in the same run on this
-//! 2-core machine under load), the mean step was 1.16 vs 1.52 ms at m = 10, 3.5 vs
-//! 6.5 ms at m = 20, 5.4 vs 46 ms at m = 40 and 37 vs 864 ms at m = 80 (banded vs
-//! condensed). The banded layout is faster at every horizon and is the default.
+//! Three solvers of the same QP, chosen by [`ScpSettings::formulation`]:
+//!
+//! * [`Formulation::Riccati`] (the default): THAUS's own primal–dual interior-point
+//!   method (Mehrotra's predictor–corrector) whose Newton systems are solved by a
+//!   backward Riccati recursion over the stages, the slacks eliminated stage by stage
+//!   (`riccati.rs`): O(m) per iteration in dense 6×6 and 3×3 blocks, no sparse
+//!   factorisation, nothing allocated after set-up.
+//! * [`Formulation::Banded`]: Clarabel on the banded layout: the state deviations kept as
+//!   variables with the linearised dynamics as equality constraints; the KKT matrix is
+//!   banded and QDLDL's factorisation grows linearly with m.
+//! * [`Formulation::Condensed`]: Clarabel with the states eliminated through the
+//!   sensitivities Φ_{i,j}: 3m control variables, a dense Hessian and dense rows.
+//!
 //! Clarabel is built once per planner and each SCP iteration only overwrites the values
 //! of A, q and b (and P for the condensed layout) through its `update_*` functions;
 //! iterative refinement is off (it doubled the solve time and the KKT residual of
-//! converged subproblems stays below 1e-9 without it). A profile of a warm step
-//! (callgrind) puts 87 % of the instructions in Clarabel, most of them in QDLDL's
-//! factorisation and solves; see `docs/performance.md`.
+//! converged subproblems stays below 1e-9 without it). Measured in one run of
+//! `cargo xtask bench --b1-only` (B1, S5 PCL, median of 25): the warm receding-horizon
+//! step at m = 20 took 475 µs (Riccati), 1160 µs (banded) and 4062 µs (condensed); the
+//! cold solve 3.6, 10.4 and 52.8 ms; at m = 80 warm 1.9 vs 5.5 ms. A profile of the
+//! banded layout (callgrind) put 87 % of the instructions in Clarabel, 55 % of those in
+//! QDLDL; the Riccati method spends about 20 µs per interior-point iteration at m = 20,
+//! 12–18 iterations per subproblem. Tests check that all three agree: the two Clarabel
+//! layouts iteration for iteration, the Riccati method against Clarabel on single
+//! subproblems (objective, step and slacks; it converges to tighter residuals than
+//! Clarabel's defaults) and on whole solves (outcome and cost). See `docs/performance.md`.
 //!
 //! ## Open loop on S5 is conservative
 //!
@@ -145,6 +155,7 @@ mod kappa;
 mod planner;
 mod problem;
 mod qp;
+mod riccati;
 mod scp;
 
 pub use error::RhcError;

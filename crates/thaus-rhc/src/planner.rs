@@ -645,3 +645,94 @@ fn stop_and_keep_clear(
         x = model.step(&x, u);
     }
 }
+
+#[cfg(test)]
+mod tests {
+    //! The Riccati interior-point method against Clarabel on the same banded QP.
+
+    use super::*;
+    use crate::qp::Subproblem;
+    use crate::riccati::RiccatiQp;
+    use nalgebra::{Vector4, Vector6};
+
+    fn beliefs() -> (Gaussian<6>, DiverBelief) {
+        let robot = Gaussian {
+            mean: Vector6::zeros(),
+            cov: Matrix6::from_diagonal(&Vector6::new(0.01, 0.01, 0.0025, 0.0025, 0.0025, 1e-4)),
+        };
+        let diver = DiverBelief {
+            belief: Gaussian {
+                mean: Vector4::new(2.0, -1.5, 0.25, 0.0),
+                cov: Matrix4::from_diagonal(&Vector4::new(0.01, 0.01, 0.0025, 0.0025)),
+            },
+            heading: 0.0,
+        };
+        (robot, diver)
+    }
+
+    /// Same subproblems, both solvers: at zero controls (constraints violated, the elastic
+    /// slacks positive), at the converged plan (constraints active), with three divers and
+    /// without walls, at several trust radii and penalties.
+    #[test]
+    fn riccati_ipm_matches_clarabel_on_the_same_subproblem() {
+        let (robot, diver) = beliefs();
+        let mut three = Problem::s5(Mode::PartiallyClosedLoop);
+        three.divers = vec![three.divers[0]; 3];
+        let mut d1 = diver;
+        d1.belief.mean[1] = 0.0;
+        let mut d2 = diver;
+        d2.belief.mean[0] = 1.0;
+        let mut no_walls = Problem::s5(Mode::PartiallyClosedLoop);
+        no_walls.linear.clear();
+        let cases = [
+            (Problem::s5(Mode::PartiallyClosedLoop), vec![diver]),
+            (Problem::s5(Mode::OpenLoop), vec![diver]),
+            (three, vec![diver, d1, d2]),
+            (no_walls, vec![diver]),
+        ];
+        let mut compared = 0;
+        for (problem, divers) in cases {
+            let m = problem.horizon;
+            let mut planner = Planner::new(problem.clone(), ScpSettings::default()).unwrap();
+            let solved = planner.step(&robot, &divers).unwrap().controls.clone();
+            let ev = planner.fixed.evaluator(&planner.prediction, &robot, true);
+            let mut e = Evaluation::new(&problem);
+            let mut clarabel = Subproblem::new(&problem).unwrap();
+            let mut riccati = RiccatiQp::new(&problem);
+            let tau_max = problem.model.tau_max();
+            for controls in [vec![Vector3::zeros(); m], solved] {
+                ev.evaluate(&controls, &mut e).unwrap();
+                ev.ensure_gradient(&controls, &mut e);
+                for (trust, rho) in [(0.05, 100.0), (0.5, 100.0), (2.0, 1e4)] {
+                    let goals = &planner.prediction.goals;
+                    let a = clarabel.solve(&problem, goals, &controls, &e, trust, rho);
+                    let b = riccati.solve(&problem, goals, &controls, &e, trust, rho);
+                    assert!(a.solved && b.solved, "{a:?} {b:?}");
+                    assert!(b.kkt_residual <= 1e-6, "KKT residual {}", b.kkt_residual);
+                    let scale = 1.0 + a.objective.abs();
+                    assert!(
+                        (a.objective - b.objective).abs() <= 1e-6 * scale,
+                        "objectives {} vs {} (trust {trust}, rho {rho})",
+                        a.objective,
+                        b.objective
+                    );
+                    assert!((a.max_slack - b.max_slack).abs() <= 1e-6 * (1.0 + a.max_slack));
+                    for (x, y) in clarabel.step.iter().zip(&riccati.step) {
+                        let d = (x - y).component_div(&tau_max).amax();
+                        assert!(
+                            d <= 1e-3,
+                            "steps differ by {d} (trust {trust}, rho {rho}, kkt {} vs {}, obj {} vs {}, m {m}, divers {})",
+                            a.kkt_residual,
+                            b.kkt_residual,
+                            a.objective,
+                            b.objective,
+                            divers.len()
+                        );
+                    }
+                    compared += 1;
+                }
+            }
+        }
+        assert_eq!(compared, 24);
+    }
+}

@@ -584,6 +584,8 @@ pub(crate) enum Qp {
     Banded(Subproblem),
     /// States eliminated (`crate::condensed::Condensed`).
     Condensed(crate::condensed::Condensed),
+    /// States kept, solved by the Riccati interior-point method.
+    Riccati(Box<crate::riccati::RiccatiQp>),
 }
 
 impl Qp {
@@ -593,6 +595,9 @@ impl Qp {
             crate::Formulation::Banded => Self::Banded(Subproblem::new(problem)?),
             crate::Formulation::Condensed => {
                 Self::Condensed(crate::condensed::Condensed::new(problem)?)
+            }
+            crate::Formulation::Riccati => {
+                Self::Riccati(Box::new(crate::riccati::RiccatiQp::new(problem)))
             }
         })
     }
@@ -610,6 +615,7 @@ impl Qp {
         match self {
             Self::Banded(q) => q.solve(problem, goals, controls, e, trust, rho),
             Self::Condensed(q) => q.solve(problem, goals, controls, e, trust, rho),
+            Self::Riccati(q) => q.solve(problem, goals, controls, e, trust, rho),
         }
     }
 
@@ -618,6 +624,7 @@ impl Qp {
         match self {
             Self::Banded(q) => &q.step,
             Self::Condensed(q) => &q.step,
+            Self::Riccati(q) => &q.step,
         }
     }
 
@@ -626,6 +633,7 @@ impl Qp {
         match self {
             Self::Banded(q) => q.qp.last_solve_us,
             Self::Condensed(q) => q.qp.last_solve_us,
+            Self::Riccati(q) => q.last_solve_us,
         }
     }
 }

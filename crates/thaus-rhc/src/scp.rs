@@ -36,11 +36,11 @@ pub struct ScpSettings {
     pub accept_ratio: f64,
     /// Include the gradient of tr(QΣ) with respect to the plan (the adjoint pass).
     pub covariance_gradient: bool,
-    /// How the convex subproblem is laid out for Clarabel.
+    /// How the convex subproblem is laid out and solved.
     pub formulation: Formulation,
 }
 
-/// The layout of the convex subproblem (both solve the same QP).
+/// How the convex subproblem is laid out and solved (all three solve the same QP).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Formulation {
     /// States kept as variables with the dynamics as equality constraints: a banded KKT
@@ -49,6 +49,10 @@ pub enum Formulation {
     /// States eliminated through the sensitivities: 3m control variables, a dense
     /// Hessian and dense constraint rows, O(m³) per factorisation.
     Condensed,
+    /// The banded QP solved by THAUS's own interior-point method, whose Newton systems
+    /// are solved stage by stage with a Riccati recursion: O(m) with dense 6×6 blocks and
+    /// no general sparse factorisation (`riccati.rs`).
+    Riccati,
 }
 
 impl Default for ScpSettings {
@@ -65,7 +69,7 @@ impl Default for ScpSettings {
             reduction_tolerance: 1e-3,
             accept_ratio: 0.1,
             covariance_gradient: true,
-            formulation: Formulation::Banded,
+            formulation: Formulation::Riccati,
         }
     }
 }

@@ -1,54 +1,69 @@
-//! The banded and the condensed layouts solve the same QP: the same plans.
+//! The banded and the condensed Clarabel layouts solve the same QP with the same
+//! interior-point method: the same plans, iteration for iteration. The Riccati
+//! interior-point method solves that QP too, more accurately than Clarabel's default
+//! tolerances (see the crate's unit test against Clarabel on single subproblems), so its
+//! SCP path may differ by rounding: the same outcome and the same cost, controls within
+//! the SCP's own step tolerance.
 
 mod common;
 
 use common::{s5_diver, s5_robot};
-use thaus_rhc::{Formulation, Mode, PlanStatus, Planner, Problem, ScpSettings};
+use thaus_rhc::{DiverBelief, Formulation, Mode, Plan, PlanStatus, Planner, Problem, ScpSettings};
+
+fn plan(problem: &Problem, formulation: Formulation, divers: &[DiverBelief]) -> Plan {
+    let settings = ScpSettings {
+        formulation,
+        ..ScpSettings::default()
+    };
+    let mut planner = Planner::new(problem.clone(), settings).unwrap();
+    planner.step(&s5_robot(), divers).unwrap().clone()
+}
+
+/// Banded against `other`; `same_path` for the two Clarabel layouts.
+fn assert_same(a: &Plan, b: &Plan, same_path: bool, what: &str) {
+    assert_eq!(a.status, b.status, "{what}");
+    assert!(
+        b.kkt_residual <= 1e-6,
+        "{what}: KKT residual {}",
+        b.kkt_residual
+    );
+    if same_path {
+        assert_eq!(a.iterations, b.iterations, "{what}");
+    }
+    if a.status != PlanStatus::Converged {
+        return;
+    }
+    let dcost = (a.cost - b.cost).abs() / a.cost.abs();
+    let (cost_tol, control_tol) = if same_path {
+        (1e-6, 1e-4)
+    } else {
+        (1e-6, 5e-3)
+    };
+    assert!(dcost < cost_tol, "{what}: costs {} vs {}", a.cost, b.cost);
+    for (x, y) in a.controls.iter().zip(&b.controls) {
+        assert!(
+            (x - y).amax() < control_tol,
+            "{what}: controls differ: {x} vs {y}"
+        );
+    }
+}
 
 #[test]
-fn banded_and_condensed_give_the_same_plan() {
+fn formulations_give_the_same_plan() {
     for mode in [Mode::PartiallyClosedLoop, Mode::OpenLoop] {
-        let mut plans = Vec::new();
-        for formulation in [Formulation::Banded, Formulation::Condensed] {
-            let settings = ScpSettings {
-                formulation,
-                ..ScpSettings::default()
-            };
-            let mut planner = Planner::new(Problem::s5(mode), settings).unwrap();
-            plans.push(planner.step(&s5_robot(), &[s5_diver()]).unwrap().clone());
-        }
-        let (a, b) = (&plans[0], &plans[1]);
-        assert_eq!(a.status, b.status, "{mode:?}");
-        // OL is infeasible on S5 (see the crate docs): both layouts spend the budget on
-        // the same elastic problem, and rounding may shift the last accepted step by one
-        // iteration; compare the plans only when they converged.
-        if a.status != PlanStatus::Converged {
-            assert!(a.iterations.abs_diff(b.iterations) <= 1, "{mode:?}");
-            continue;
-        }
-        assert_eq!(a.iterations, b.iterations, "{mode:?}");
-        {
-            assert!(
-                b.kkt_residual <= 1e-6,
-                "{mode:?}: condensed KKT residual {}",
-                b.kkt_residual
-            );
-        }
-        let dcost = (a.cost - b.cost).abs() / a.cost.abs();
-        assert!(dcost < 1e-6, "{mode:?}: costs {} vs {}", a.cost, b.cost);
-        for (x, y) in a.controls.iter().zip(&b.controls) {
-            assert!(
-                (x - y).amax() < 1e-4,
-                "{mode:?}: controls differ: {x} vs {y}"
-            );
-        }
+        let problem = Problem::s5(mode);
+        let banded = plan(&problem, Formulation::Banded, &[s5_diver()]);
+        let condensed = plan(&problem, Formulation::Condensed, &[s5_diver()]);
+        let riccati = plan(&problem, Formulation::Riccati, &[s5_diver()]);
+        assert_same(&banded, &condensed, true, &format!("{mode:?} condensed"));
+        assert_same(&banded, &riccati, false, &format!("{mode:?} riccati"));
     }
 }
 
 /// The same with three divers and with no linear constraints, where index errors of
 /// one layout would show.
 #[test]
-fn layouts_agree_with_several_divers_and_without_walls() {
+fn formulations_agree_with_several_divers_and_without_walls() {
     let mut three = Problem::s5(Mode::PartiallyClosedLoop);
     three.divers = vec![three.divers[0]; 3];
     let mut d1 = s5_diver();
@@ -58,22 +73,14 @@ fn layouts_agree_with_several_divers_and_without_walls() {
     let divers3 = [s5_diver(), d1, d2];
     let mut no_walls = Problem::s5(Mode::PartiallyClosedLoop);
     no_walls.linear.clear();
-    for (problem, divers) in [(three, &divers3[..]), (no_walls, &divers3[..1])] {
-        let mut costs = Vec::new();
-        for formulation in [Formulation::Banded, Formulation::Condensed] {
-            let settings = ScpSettings {
-                formulation,
-                ..ScpSettings::default()
-            };
-            let mut planner = Planner::new(problem.clone(), settings).unwrap();
-            let plan = planner.step(&s5_robot(), divers).unwrap();
-            costs.push((plan.status, plan.iterations, plan.cost));
-        }
-        assert_eq!(costs[0].0, costs[1].0);
-        assert_eq!(costs[0].1, costs[1].1);
-        assert!(
-            (costs[0].2 - costs[1].2).abs() <= 1e-6 * costs[0].2.abs(),
-            "{costs:?}"
-        );
+    for (problem, divers, what) in [
+        (three, &divers3[..], "three divers"),
+        (no_walls, &divers3[..1], "no walls"),
+    ] {
+        let banded = plan(&problem, Formulation::Banded, divers);
+        let condensed = plan(&problem, Formulation::Condensed, divers);
+        let riccati = plan(&problem, Formulation::Riccati, divers);
+        assert_same(&banded, &condensed, true, &format!("{what} condensed"));
+        assert_same(&banded, &riccati, false, &format!("{what} riccati"));
     }
 }

@@ -1,0 +1,860 @@
+//! The convex subproblem of one SCP iteration, solved by a primal–dual interior-point
+//! method whose Newton systems are solved by a Riccati recursion over the stages.
+//!
+//! It solves the same QP as the banded Clarabel layout (`qp.rs`), in the same variables
+//! z = (δτ_0..δτ_{m−1}, δx_1..δx_m, elastic slacks):
+//!
+//! minimise Σ_j ½δτ_jᵀ(2R)δτ_j + g_τ,jᵀδτ_j + Σ_i ½δp_iᵀ(2Q_i)δp_i + g_x,iᵀδx_i + Σ_k ρ_k s_k
+//! subject to δx_{i+1} = A_iδx_i + B_iδτ_i (δx_0 = 0) and Gz ≤ h,
+//!
+//! where the rows of G are the control box (input limits and trust region), the yaw
+//! trust region, the linear chance constraints αᵀδx_i − s ≤ h, the tangent half-planes
+//! of the collision constraints −∇gᵀδp_i − s ≤ g, and s ≥ 0.
+//!
+//! # Method
+//!
+//! Mehrotra's predictor–corrector on the KKT conditions with slack t ≥ 0 and multiplier
+//! λ ≥ 0 of Gz ≤ h (Gz + t = h, t∘λ = σμ). Each Newton system reduces, after
+//! eliminating Δt and Δλ, to an equality-constrained QP with Hessian H + GᵀWG,
+//! W = diag(λ/t) (Rao, Wright & Rawlings 1998). Its structure is that of a linear–quadratic
+//! regulator: every row of G touches one stage only, and each elastic slack belongs to one
+//! stage, so the slacks are eliminated stage by stage (a Schur complement on a diagonal
+//! block) and the remaining system in (δx, δτ) is solved by the backward Riccati recursion
+//!
+//!   H_uu,i = R̃_i + B_iᵀP_{i+1}B_i,  K_i = −H_uu,i⁻¹B_iᵀP_{i+1}A_i,
+//!   P_i = Q̃_i + A_iᵀP_{i+1}A_i + (B_iᵀP_{i+1}A_i)ᵀK_i,
+//!
+//! and a forward pass; the costates P_iδx_i + p_i are the dynamics multipliers. The cost
+//! is O(m) per iteration with 6×6 and 3×3 dense blocks and no fill-in, against the general
+//! sparse LDLᵀ of the banded KKT matrix in Clarabel. One factorisation serves the
+//! predictor and the corrector.
+//!
+//! The iterate starts at z = 0 (which meets the dynamics), t = max(h, 1), λ = 1, and the
+//! method stops when the primal and dual residuals are below 1e-9 relative to the data and
+//! the complementarity gap tᵀλ below 1e-9 (or 1e-11 relative to the objective). The
+//! residuals reported are recomputed from scratch at the returned point, in the same form
+//! as for Clarabel: max(‖Gz + t − h‖∞, ‖Ez‖∞, ‖∇f + Eᵀν + Gᵀλ‖∞, tᵀλ).
+//!
+//! Every buffer is allocated in [`RiccatiQp::new`]; a solve allocates nothing.
+//!
+//! Written here rather than taken from a crate: the Rust QP solvers that are kept up
+//! (Clarabel, OSQP) take a general sparse matrix and factorise it as such; none exploits
+//! the stage structure of an optimal-control QP (as HPIPM does in C). Clarabel stays
+//! available ([`crate::Formulation::Banded`]) and the tests check the two against each
+//! other.
+
+// Index loops over parallel per-stage arrays read closer to the recursion than zips.
+#![allow(clippy::needless_range_loop)]
+
+use nalgebra::{Matrix2, Matrix3, Matrix3x6, Matrix6, Matrix6x3, Vector2, Vector3, Vector6};
+
+use crate::eval::{Evaluation, stage_q};
+use crate::problem::Problem;
+use crate::qp::{QpResult, YAW_TRUST, control_box, qp_margin, slack_price};
+
+/// Largest number of interior-point iterations.
+const MAX_ITER: u32 = 60;
+/// Relative tolerance of the primal and dual residuals.
+const TOL_RES: f64 = 1e-10;
+/// Absolute tolerance of the complementarity gap tᵀλ.
+const TOL_GAP: f64 = 1e-9;
+/// Relative tolerance of the gap against the objective.
+const TOL_GAP_REL: f64 = 1e-10;
+/// Looser tolerances accepted when the iteration limit is reached ("almost solved").
+const TOL_ALMOST: f64 = 1e-6;
+/// A step shorter than this ends the iteration (no progress left in double precision).
+const MIN_STEP: f64 = 1e-10;
+/// Fraction of the step to the boundary of the positive orthant.
+const STEP_FRACTION: f64 = 0.995;
+
+/// The solver and all its buffers.
+///
+/// Rows of G, in order: for each stage j = 0..m−1 the control box, rows 6j + 2c (upper,
+/// +δτ_j[c] ≤ h) and 6j + 2c + 1 (lower, −δτ_j[c] ≤ h); then for each stage i = 1..=m a
+/// block of `nsr` rows from `state_row(i)`: the yaw trust region (+δψ_i, −δψ_i), the
+/// L linear constraints αᵀδx_i − s_lin ≤ h, the D collision half-planes n_kᵀδp_i − s_k ≤ h,
+/// and the stage's slack bounds −s ≤ 0. Slacks of stage i: (i − 1)·ns + [lin, col_0..].
+pub(crate) struct RiccatiQp {
+    m: usize,
+    /// Linear constraints per stage.
+    nl: usize,
+    /// Divers.
+    nd: usize,
+    /// Linear slacks per stage (0 or 1).
+    ls: usize,
+    /// Slacks per stage.
+    ns: usize,
+    /// State rows per stage.
+    nsr: usize,
+    alpha: Vec<Vector6<f64>>,
+    // Data of the current subproblem.
+    a: Vec<Matrix6<f64>>,
+    b: Vec<Matrix6x3<f64>>,
+    r2: Matrix3<f64>,
+    q2: Vec<Matrix2<f64>>,
+    g_u: Vec<Vector3<f64>>,
+    g_x: Vec<Vector6<f64>>,
+    g_s: Vec<f64>,
+    normal: Vec<Vector2<f64>>,
+    h: Vec<f64>,
+    // The iterate.
+    u: Vec<Vector3<f64>>,
+    x: Vec<Vector6<f64>>,
+    s: Vec<f64>,
+    nu: Vec<Vector6<f64>>,
+    t: Vec<f64>,
+    lam: Vec<f64>,
+    // Residuals at the iterate.
+    rd_u: Vec<Vector3<f64>>,
+    rd_x: Vec<Vector6<f64>>,
+    rd_s: Vec<f64>,
+    re: Vec<Vector6<f64>>,
+    rp: Vec<f64>,
+    // Newton system.
+    w: Vec<f64>,
+    rc: Vec<f64>,
+    gz: Vec<f64>,
+    n_u: Vec<Vector3<f64>>,
+    n_x: Vec<Vector6<f64>>,
+    n_s: Vec<f64>,
+    du: Vec<Vector3<f64>>,
+    dx: Vec<Vector6<f64>>,
+    ds: Vec<f64>,
+    dnu: Vec<Vector6<f64>>,
+    dt: Vec<f64>,
+    dlam: Vec<f64>,
+    dt_aff: Vec<f64>,
+    dlam_aff: Vec<f64>,
+    // Factorisation.
+    ru: Vec<Matrix3<f64>>,
+    qx: Vec<Matrix6<f64>>,
+    ss: Vec<f64>,
+    sv: Vec<Vector6<f64>>,
+    p: Vec<Matrix6<f64>>,
+    pv: Vec<Vector6<f64>>,
+    k: Vec<Matrix3x6<f64>>,
+    kv: Vec<Vector3<f64>>,
+    hux: Vec<Matrix3x6<f64>>,
+    chol: Vec<Chol3>,
+    /// The control step δτ of the last solve.
+    pub step: Vec<Vector3<f64>>,
+    /// Wall time of the last solve (µs), for tracing.
+    pub last_solve_us: f64,
+}
+
+/// The residuals of the KKT conditions at an iterate (∞-norms; the gap is tᵀλ).
+#[derive(Debug, Clone, Copy)]
+struct Residuals {
+    /// Gz + t − h and the dynamics.
+    primal: f64,
+    /// Stationarity in the controls and states.
+    dual: f64,
+    /// Stationarity in the slacks.
+    dual_slack: f64,
+    gap: f64,
+}
+
+/// Which iterate a row product reads.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Point {
+    Iterate,
+    Direction,
+}
+
+impl RiccatiQp {
+    /// Lays out the rows for `problem` and allocates every buffer.
+    pub fn new(problem: &Problem) -> Self {
+        let m = problem.horizon;
+        let nl = problem.linear.len();
+        let nd = problem.divers.len();
+        let ls = usize::from(nl > 0);
+        let ns = ls + nd;
+        let nsr = 2 + nl + nd + ns;
+        let nr = 6 * m + m * nsr;
+        let nsl = m * ns;
+        let v3 = vec![Vector3::zeros(); m];
+        let v6 = vec![Vector6::zeros(); m + 1];
+        let f = |n: usize| vec![0.0; n];
+        Self {
+            m,
+            nl,
+            nd,
+            ls,
+            ns,
+            nsr,
+            alpha: problem.linear.iter().map(|h| h.alpha).collect(),
+            a: vec![Matrix6::zeros(); m],
+            b: vec![Matrix6x3::zeros(); m],
+            r2: 2.0 * problem.cost.r,
+            q2: vec![Matrix2::zeros(); m + 1],
+            g_u: v3.clone(),
+            g_x: v6.clone(),
+            g_s: f(nsl),
+            normal: vec![Vector2::zeros(); m * nd],
+            h: f(nr),
+            u: v3.clone(),
+            x: v6.clone(),
+            s: f(nsl),
+            nu: v6.clone(),
+            t: f(nr),
+            lam: f(nr),
+            rd_u: v3.clone(),
+            rd_x: v6.clone(),
+            rd_s: f(nsl),
+            re: vec![Vector6::zeros(); m],
+            rp: f(nr),
+            w: f(nr),
+            rc: f(nr),
+            gz: f(nr),
+            n_u: v3.clone(),
+            n_x: v6.clone(),
+            n_s: f(nsl),
+            du: v3.clone(),
+            dx: v6.clone(),
+            ds: f(nsl),
+            dnu: v6.clone(),
+            dt: f(nr),
+            dlam: f(nr),
+            dt_aff: f(nr),
+            dlam_aff: f(nr),
+            ru: vec![Matrix3::zeros(); m],
+            qx: vec![Matrix6::zeros(); m + 1],
+            ss: f(nsl),
+            sv: vec![Vector6::zeros(); nsl],
+            p: vec![Matrix6::zeros(); m + 1],
+            pv: v6,
+            k: vec![Matrix3x6::zeros(); m],
+            kv: v3.clone(),
+            hux: vec![Matrix3x6::zeros(); m],
+            chol: vec![Chol3::default(); m],
+            step: v3,
+            last_solve_us: 0.0,
+        }
+    }
+
+    /// First row of stage i's state rows (i ∈ 1..=m).
+    #[inline]
+    fn state_row(&self, i: usize) -> usize {
+        6 * self.m + (i - 1) * self.nsr
+    }
+
+    /// Writes the data of the subproblem at the plan `controls` with evaluation `e`,
+    /// trust radius `trust` and penalty `rho`, and solves it.
+    pub fn solve(
+        &mut self,
+        problem: &Problem,
+        goals: &[Vector2<f64>],
+        controls: &[Vector3<f64>],
+        e: &Evaluation,
+        trust: f64,
+        rho: f64,
+    ) -> QpResult {
+        let t0 = std::time::Instant::now();
+        self.load(problem, goals, controls, e, trust, rho);
+        let res = self.interior_point();
+        self.last_solve_us = t0.elapsed().as_secs_f64() * 1e6;
+        res
+    }
+
+    fn load(
+        &mut self,
+        problem: &Problem,
+        goals: &[Vector2<f64>],
+        controls: &[Vector3<f64>],
+        e: &Evaluation,
+        trust: f64,
+        rho: f64,
+    ) {
+        let (m, nl, nd, ls, ns) = (self.m, self.nl, self.nd, self.ls, self.ns);
+        let ajac = e.prop.state_jacobians();
+        let bjac = e.prop.input_jacobians();
+        let tau_max = problem.model.tau_max();
+        for j in 0..m {
+            self.a[j] = ajac[j];
+            self.b[j] = bjac[j];
+            self.g_u[j] = self.r2 * controls[j] + e.grad_cov_tau[j];
+            for c in 0..3 {
+                let (ub, neg_lb) = control_box(tau_max[c], controls[j][c], trust);
+                self.h[6 * j + 2 * c] = ub;
+                self.h[6 * j + 2 * c + 1] = neg_lb;
+            }
+        }
+        for i in 1..=m {
+            self.q2[i] = 2.0 * stage_q(problem, i);
+            let err = e.prop.means()[i].fixed_rows::<2>(0) - goals[i];
+            let g2 = self.q2[i] * err;
+            // ∂J_Σ/∂μ̂_i through A_i exists for i ≤ m − 1 (A_m is never formed).
+            let mut g = if i < m {
+                e.grad_cov_mu[i]
+            } else {
+                Vector6::zeros()
+            };
+            g[0] += g2[0];
+            g[1] += g2[1];
+            self.g_x[i] = g;
+            let r = self.state_row(i);
+            self.h[r] = trust * YAW_TRUST;
+            self.h[r + 1] = trust * YAW_TRUST;
+            for l in 0..nl {
+                self.h[r + 2 + l] = qp_margin(e.lin_margin[(i - 1) * nl + l]);
+            }
+            for d in 0..nd {
+                let k = (i - 1) * nd + d;
+                self.h[r + 2 + nl + d] = qp_margin(e.col_margin[k]);
+                self.normal[k] = -e.col_grad[k];
+            }
+            for q in 0..ns {
+                self.h[r + 2 + nl + nd + q] = 0.0;
+                self.g_s[(i - 1) * ns + q] = slack_price(rho, q < ls);
+            }
+        }
+    }
+
+    /// gz ← Gz at the iterate or the direction.
+    fn row_products(&mut self, at: Point) {
+        let (u, x, s) = match at {
+            Point::Iterate => (&self.u, &self.x, &self.s),
+            Point::Direction => (&self.du, &self.dx, &self.ds),
+        };
+        let (nl, nd, ls, ns) = (self.nl, self.nd, self.ls, self.ns);
+        for j in 0..self.m {
+            for c in 0..3 {
+                self.gz[6 * j + 2 * c] = u[j][c];
+                self.gz[6 * j + 2 * c + 1] = -u[j][c];
+            }
+        }
+        for i in 1..=self.m {
+            let r = 6 * self.m + (i - 1) * self.nsr;
+            let sb = (i - 1) * ns;
+            let xi = &x[i];
+            self.gz[r] = xi[2];
+            self.gz[r + 1] = -xi[2];
+            for l in 0..nl {
+                self.gz[r + 2 + l] = self.alpha[l].dot(xi) - s[sb];
+            }
+            for d in 0..nd {
+                let n = &self.normal[(i - 1) * nd + d];
+                self.gz[r + 2 + nl + d] = n[0] * xi[0] + n[1] * xi[1] - s[sb + ls + d];
+            }
+            for q in 0..ns {
+                self.gz[r + 2 + nl + nd + q] = -s[sb + q];
+            }
+        }
+    }
+
+    /// (gu, gx, gs) += Gᵀv.
+    #[allow(clippy::too_many_arguments)]
+    fn add_transpose(
+        &self,
+        v: &[f64],
+        gu: &mut [Vector3<f64>],
+        gx: &mut [Vector6<f64>],
+        gs: &mut [f64],
+    ) {
+        let (nl, nd, ls, ns) = (self.nl, self.nd, self.ls, self.ns);
+        for j in 0..self.m {
+            for c in 0..3 {
+                gu[j][c] += v[6 * j + 2 * c] - v[6 * j + 2 * c + 1];
+            }
+        }
+        for i in 1..=self.m {
+            let r = self.state_row(i);
+            let sb = (i - 1) * ns;
+            let mut g = gx[i];
+            g[2] += v[r] - v[r + 1];
+            for l in 0..nl {
+                g += v[r + 2 + l] * self.alpha[l];
+                gs[sb] -= v[r + 2 + l];
+            }
+            for d in 0..nd {
+                let n = &self.normal[(i - 1) * nd + d];
+                let vd = v[r + 2 + nl + d];
+                g[0] += vd * n[0];
+                g[1] += vd * n[1];
+                gs[sb + ls + d] -= vd;
+            }
+            for q in 0..ns {
+                gs[sb + q] -= v[r + 2 + nl + nd + q];
+            }
+            gx[i] = g;
+        }
+    }
+
+    /// Residuals at the iterate.
+    fn residuals(&mut self) -> Residuals {
+        let m = self.m;
+        for j in 0..m {
+            self.rd_u[j] =
+                self.r2 * self.u[j] + self.g_u[j] - self.b[j].transpose() * self.nu[j + 1];
+        }
+        for i in 1..=m {
+            let mut r = self.g_x[i] + self.nu[i];
+            let qp = self.q2[i] * self.x[i].fixed_rows::<2>(0);
+            r[0] += qp[0];
+            r[1] += qp[1];
+            if i < m {
+                r -= self.a[i].transpose() * self.nu[i + 1];
+            }
+            self.rd_x[i] = r;
+        }
+        self.rd_s.copy_from_slice(&self.g_s);
+        let (mut rd_u, mut rd_x, mut rd_s) = (
+            std::mem::take(&mut self.rd_u),
+            std::mem::take(&mut self.rd_x),
+            std::mem::take(&mut self.rd_s),
+        );
+        self.add_transpose(&self.lam, &mut rd_u, &mut rd_x, &mut rd_s);
+        (self.rd_u, self.rd_x, self.rd_s) = (rd_u, rd_x, rd_s);
+        self.row_products(Point::Iterate);
+        let mut pres = 0.0f64;
+        for r in 0..self.rp.len() {
+            self.rp[r] = self.gz[r] + self.t[r] - self.h[r];
+            pres = pres.max(self.rp[r].abs());
+        }
+        for i in 0..m {
+            let mut e = self.x[i + 1] - self.b[i] * self.u[i];
+            if i > 0 {
+                e -= self.a[i] * self.x[i];
+            }
+            self.re[i] = e;
+            pres = pres.max(e.amax());
+        }
+        let dres = self
+            .rd_u
+            .iter()
+            .map(|v| v.amax())
+            .chain(self.rd_x[1..].iter().map(|v| v.amax()))
+            .fold(0.0f64, f64::max);
+        let dres_s = self.rd_s.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        let gap = self
+            .t
+            .iter()
+            .zip(&self.lam)
+            .map(|(t, l)| t * l)
+            .sum::<f64>();
+        Residuals {
+            primal: pres,
+            dual: dres,
+            dual_slack: dres_s,
+            gap,
+        }
+    }
+
+    /// Forms H + GᵀWG, eliminates the slacks and runs the backward Riccati recursion.
+    /// Returns false if a stage Hessian is not positive definite.
+    fn factor(&mut self) -> bool {
+        let (m, nl, nd, ls, ns) = (self.m, self.nl, self.nd, self.ls, self.ns);
+        for (w, (l, t)) in self.w.iter_mut().zip(self.lam.iter().zip(&self.t)) {
+            *w = l / t;
+        }
+        for j in 0..m {
+            let mut ru = self.r2;
+            for c in 0..3 {
+                ru[(c, c)] += self.w[6 * j + 2 * c] + self.w[6 * j + 2 * c + 1];
+            }
+            self.ru[j] = ru;
+        }
+        for i in 1..=m {
+            let r = self.state_row(i);
+            let sb = (i - 1) * ns;
+            let wb = r + 2 + nl + nd;
+            let mut q = Matrix6::zeros();
+            q.fixed_view_mut::<2, 2>(0, 0).copy_from(&self.q2[i]);
+            q[(2, 2)] += self.w[r] + self.w[r + 1];
+            // Each slack is eliminated by a Schur complement on its (diagonal) block. For
+            // the linear slack shared by rows with weights w_l and normals a_l, and its
+            // bound's weight w₀, Σw_l a_l a_lᵀ − (Σw_l a_l)(Σw_l a_l)ᵀ/S equals
+            // [w₀Σw_l a_l a_lᵀ + Σ_{l<l'} w_l w_l'(a_l − a_l')(a_l − a_l')ᵀ]/S with
+            // S = w₀ + Σw_l: no cancellation where an active row's slack is positive
+            // (w_l ≫ w₀), where the plain difference would lose every digit.
+            if ls == 1 {
+                let w0 = self.w[wb];
+                let mut s_tot = w0;
+                let mut v = Vector6::zeros();
+                let mut num = Matrix6::zeros();
+                for l in 0..nl {
+                    let wl = self.w[r + 2 + l];
+                    let al = self.alpha[l];
+                    s_tot += wl;
+                    v += wl * al;
+                    num += (w0 * wl) * al * al.transpose();
+                    for l2 in l + 1..nl {
+                        let d = al - self.alpha[l2];
+                        num += (wl * self.w[r + 2 + l2]) * d * d.transpose();
+                    }
+                }
+                q += num / s_tot;
+                self.ss[sb] = s_tot;
+                self.sv[sb] = v;
+            }
+            for d in 0..nd {
+                let wc = self.w[r + 2 + nl + d];
+                let w0 = self.w[wb + ls + d];
+                let n = self.normal[(i - 1) * nd + d];
+                let s_tot = wc + w0;
+                let weff = wc * w0 / s_tot;
+                q[(0, 0)] += weff * n[0] * n[0];
+                q[(0, 1)] += weff * n[0] * n[1];
+                q[(1, 0)] += weff * n[0] * n[1];
+                q[(1, 1)] += weff * n[1] * n[1];
+                self.ss[sb + ls + d] = s_tot;
+                self.sv[sb + ls + d] = Vector6::new(wc * n[0], wc * n[1], 0.0, 0.0, 0.0, 0.0);
+            }
+            self.qx[i] = q;
+        }
+        // Backward recursion.
+        self.p[m] = self.qx[m];
+        for i in (0..m).rev() {
+            let pb = self.p[i + 1] * self.b[i];
+            let huu = self.ru[i] + self.b[i].transpose() * pb;
+            let Some(ch) = Chol3::new(&huu) else {
+                return false;
+            };
+            if i >= 1 {
+                let hux = pb.transpose() * self.a[i];
+                let k = -ch.solve_mat(&hux);
+                let pa = self.p[i + 1] * self.a[i];
+                let p = self.qx[i] + self.a[i].transpose() * pa + hux.transpose() * k;
+                self.p[i] = 0.5 * (p + p.transpose());
+                self.hux[i] = hux;
+                self.k[i] = k;
+            }
+            self.chol[i] = ch;
+        }
+        true
+    }
+
+    /// Solves the Newton system for the complementarity residual in `rc`, with the
+    /// factorisation of the current W; fills du, dx, ds, dnu, dt, dlam.
+    fn newton(&mut self) {
+        let m = self.m;
+        // Reduced gradient r̃ = r_d + Gᵀ((λ∘r_p − r_c)/t).
+        self.n_u.copy_from_slice(&self.rd_u);
+        self.n_x.copy_from_slice(&self.rd_x);
+        self.n_s.copy_from_slice(&self.rd_s);
+        for r in 0..self.gz.len() {
+            self.gz[r] = (self.lam[r] * self.rp[r] - self.rc[r]) / self.t[r];
+        }
+        let (mut n_u, mut n_x, mut n_s) = (
+            std::mem::take(&mut self.n_u),
+            std::mem::take(&mut self.n_x),
+            std::mem::take(&mut self.n_s),
+        );
+        self.add_transpose(&self.gz, &mut n_u, &mut n_x, &mut n_s);
+        (self.n_u, self.n_x, self.n_s) = (n_u, n_x, n_s);
+        // Slack elimination: g_x ← g_x + v g_s / S.
+        for k in 0..self.ss.len() {
+            let i = k / self.ns + 1;
+            let f = self.n_s[k] / self.ss[k];
+            self.n_x[i] += f * self.sv[k];
+        }
+        // Backward pass on the affine terms; the dynamics residual enters as c_i = −e_i.
+        self.pv[m] = self.n_x[m];
+        for i in (0..m).rev() {
+            let y = self.pv[i + 1] - self.p[i + 1] * self.re[i];
+            let hu = self.n_u[i] + self.b[i].transpose() * y;
+            self.kv[i] = -self.chol[i].solve(&hu);
+            if i >= 1 {
+                self.pv[i] =
+                    self.n_x[i] + self.a[i].transpose() * y + self.hux[i].transpose() * self.kv[i];
+            }
+        }
+        // Forward pass.
+        self.du[0] = self.kv[0];
+        self.dx[1] = self.b[0] * self.du[0] - self.re[0];
+        for i in 1..m {
+            self.du[i] = self.k[i] * self.dx[i] + self.kv[i];
+            self.dx[i + 1] = self.a[i] * self.dx[i] + self.b[i] * self.du[i] - self.re[i];
+        }
+        for i in 1..=m {
+            self.dnu[i] = -(self.p[i] * self.dx[i] + self.pv[i]);
+        }
+        for k in 0..self.ss.len() {
+            let i = k / self.ns + 1;
+            self.ds[k] = -(self.n_s[k] - self.sv[k].dot(&self.dx[i])) / self.ss[k];
+        }
+        self.row_products(Point::Direction);
+        for r in 0..self.gz.len() {
+            let gdz = self.gz[r];
+            self.dt[r] = -self.rp[r] - gdz;
+            self.dlam[r] = (self.lam[r] * (gdz + self.rp[r]) - self.rc[r]) / self.t[r];
+        }
+    }
+
+    /// The largest step in (0, 1] that keeps t and λ non-negative.
+    fn max_step(&self) -> f64 {
+        // Ratios −t/Δt only where Δt < 0, written without branches so that the loop
+        // vectorises (one division per entry).
+        let bound = |v: &[f64], d: &[f64]| {
+            v.iter().zip(d).fold(1.0f64, |a, (v, d)| {
+                let r = if *d < 0.0 { -v / d } else { f64::INFINITY };
+                a.min(r)
+            })
+        };
+        bound(&self.t, &self.dt).min(bound(&self.lam, &self.dlam))
+    }
+
+    fn interior_point(&mut self) -> QpResult {
+        let (m, nl, nd, ls, ns) = (self.m, self.nl, self.nd, self.ls, self.ns);
+        self.u.iter_mut().for_each(|v| *v = Vector3::zeros());
+        self.x.iter_mut().for_each(|v| *v = Vector6::zeros());
+        self.nu.iter_mut().for_each(|v| *v = Vector6::zeros());
+        self.s.iter_mut().for_each(|v| *v = 0.0);
+        for r in 0..self.t.len() {
+            self.t[r] = self.h[r].max(1.0);
+            self.lam[r] = 1.0;
+        }
+        // The rows of each slack start with multipliers that split its price, so that
+        // the slacks' dual residual starts at zero: from λ = 1 against prices of
+        // 10²–10⁷ the first Newton steps head for huge slacks.
+        for i in 1..=m {
+            let r = self.state_row(i);
+            let sb = (i - 1) * ns;
+            let wb = r + 2 + nl + nd;
+            if ls == 1 {
+                let share = self.g_s[sb] / (nl + 1) as f64;
+                for l in 0..nl {
+                    self.lam[r + 2 + l] = share;
+                }
+                self.lam[wb] = share;
+            }
+            for d in 0..nd {
+                let share = 0.5 * self.g_s[sb + ls + d];
+                self.lam[r + 2 + nl + d] = share;
+                self.lam[wb + ls + d] = share;
+            }
+        }
+        // The slack prices (up to 10⁷) are far larger than the gradients of the controls
+        // and states, whose Hessian is as small as 2R = 2e-3 on S5: each block's dual
+        // residual is measured against its own data, or a residual that is small next to
+        // the prices would leave the control step inaccurate.
+        let scale_p = 1.0 + self.h.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        let scale_d = 1.0
+            + self
+                .g_u
+                .iter()
+                .map(|v| v.amax())
+                .chain(self.g_x[1..].iter().map(|v| v.amax()))
+                .fold(0.0f64, f64::max);
+        let scale_s = 1.0 + self.g_s.iter().fold(0.0f64, |a, v| a.max(*v));
+        let converged = |r: &Residuals, obj: f64, tol: f64, tol_gap: f64| {
+            r.primal <= tol * scale_p
+                && r.dual <= tol * scale_d
+                && r.dual_slack <= tol * scale_s
+                && (r.gap <= tol_gap || r.gap <= TOL_GAP_REL * obj.abs())
+        };
+        let n_rows = self.t.len() as f64;
+        let trace = std::env::var_os("THAUS_IPM_TRACE").is_some();
+        let mut iterations = 0;
+        let mut stalled = false;
+        let solved;
+        // The KKT system is linear, so a step of length α along the Newton direction
+        // scales every residual (primal, dynamics, dual) by exactly 1 − α: they are
+        // updated, not recomputed, and recomputed from scratch once at the end.
+        let mut res = self.residuals();
+        loop {
+            let obj = self.objective();
+            if trace {
+                eprintln!("ipm {iterations} {res:?} obj {obj:.6e}");
+            }
+            if converged(&res, obj, TOL_RES, TOL_GAP) {
+                solved = true;
+                break;
+            }
+            let finite = res.primal.is_finite()
+                && res.dual.is_finite()
+                && res.dual_slack.is_finite()
+                && res.gap.is_finite();
+            if iterations >= MAX_ITER || stalled || !finite || !self.factor() {
+                solved = finite && converged(&res, obj, TOL_ALMOST, TOL_ALMOST * (1.0 + obj.abs()));
+                break;
+            }
+            iterations += 1;
+            let mu = res.gap / n_rows;
+            // Predictor (affine scaling): r_c = t∘λ.
+            for r in 0..self.rc.len() {
+                self.rc[r] = self.t[r] * self.lam[r];
+            }
+            self.newton();
+            let a_aff = self.max_step();
+            let mut mu_aff = 0.0;
+            for r in 0..self.t.len() {
+                mu_aff += (self.t[r] + a_aff * self.dt[r]) * (self.lam[r] + a_aff * self.dlam[r]);
+            }
+            mu_aff /= n_rows;
+            let sigma = (mu_aff / mu).powi(3).clamp(0.0, 1.0);
+            self.dt_aff.copy_from_slice(&self.dt);
+            self.dlam_aff.copy_from_slice(&self.dlam);
+            // Corrector: r_c = t∘λ + Δt_aff∘Δλ_aff − σμ.
+            for r in 0..self.rc.len() {
+                self.rc[r] =
+                    self.t[r] * self.lam[r] + self.dt_aff[r] * self.dlam_aff[r] - sigma * mu;
+            }
+            self.newton();
+            let alpha = (STEP_FRACTION * self.max_step()).min(1.0);
+            if trace {
+                eprintln!("   a_aff {a_aff:.3} sigma {sigma:.2e} alpha {alpha:.3}");
+            }
+            if alpha < MIN_STEP {
+                // Stalled (rounding): the iterate is judged by the looser test on exit.
+                stalled = true;
+            }
+            for j in 0..m {
+                self.u[j] += alpha * self.du[j];
+            }
+            for i in 1..=m {
+                self.x[i] += alpha * self.dx[i];
+                self.nu[i] += alpha * self.dnu[i];
+            }
+            for k in 0..self.s.len() {
+                self.s[k] += alpha * self.ds[k];
+            }
+            for r in 0..self.t.len() {
+                self.t[r] += alpha * self.dt[r];
+                self.lam[r] += alpha * self.dlam[r];
+            }
+            let f = 1.0 - alpha;
+            self.rd_u.iter_mut().for_each(|v| *v *= f);
+            self.rd_x.iter_mut().for_each(|v| *v *= f);
+            self.rd_s.iter_mut().for_each(|v| *v *= f);
+            self.re.iter_mut().for_each(|v| *v *= f);
+            self.rp.iter_mut().for_each(|v| *v *= f);
+            res.primal *= f;
+            res.dual *= f;
+            res.dual_slack *= f;
+            res.gap = self
+                .t
+                .iter()
+                .zip(&self.lam)
+                .map(|(t, l)| t * l)
+                .sum::<f64>();
+        }
+        if !solved {
+            return QpResult::failed();
+        }
+        let res = self.residuals();
+        // Rounding makes the updated residuals drift from the true ones: judge the
+        // returned point by the recomputed residuals.
+        if !converged(
+            &res,
+            self.objective(),
+            TOL_ALMOST,
+            TOL_ALMOST * (1.0 + self.objective().abs()),
+        ) {
+            return QpResult::failed();
+        }
+        self.step.copy_from_slice(&self.u);
+        let max_slack = self.s.iter().fold(0.0f64, |a, v| a.max(*v));
+        // In units of ρ: a collision row's multiplier is priced at ρ·COLLISION_PRIORITY.
+        let mut max_chance_dual = 0.0f64;
+        for i in 1..=m {
+            let r = self.state_row(i) + 2;
+            for l in 0..nl {
+                max_chance_dual = max_chance_dual.max(self.lam[r + l].abs());
+            }
+            for d in 0..nd {
+                max_chance_dual =
+                    max_chance_dual.max(self.lam[r + nl + d].abs() / slack_price(1.0, false));
+            }
+        }
+        QpResult {
+            solved: true,
+            objective: self.objective(),
+            max_chance_dual,
+            max_slack,
+            kkt_residual: res
+                .primal
+                .max(res.dual)
+                .max(res.dual_slack)
+                .max(res.gap.abs()),
+            iterations,
+        }
+    }
+
+    /// ½zᵀHz + gᵀz at the iterate.
+    fn objective(&self) -> f64 {
+        let mut f = 0.0;
+        for j in 0..self.m {
+            f += 0.5 * self.u[j].dot(&(self.r2 * self.u[j])) + self.g_u[j].dot(&self.u[j]);
+        }
+        for i in 1..=self.m {
+            let p = self.x[i].fixed_rows::<2>(0);
+            f += 0.5 * p.dot(&(self.q2[i] * p)) + self.g_x[i].dot(&self.x[i]);
+        }
+        f + self
+            .g_s
+            .iter()
+            .zip(&self.s)
+            .map(|(g, s)| g * s)
+            .sum::<f64>()
+    }
+}
+
+/// The Cholesky factor L of a symmetric positive definite 3×3 matrix (H = LLᵀ), with the
+/// reciprocals of its diagonal. Written out because nalgebra's generic factorisation and
+/// triangular solves cost more than the rest of a stage's Riccati step at this size.
+#[derive(Debug, Clone, Copy, Default)]
+struct Chol3 {
+    l10: f64,
+    l20: f64,
+    l21: f64,
+    /// 1/l00, 1/l11, 1/l22.
+    inv: [f64; 3],
+}
+
+impl Chol3 {
+    /// The factor, or None if `h` is not (numerically) positive definite.
+    #[inline]
+    fn new(h: &Matrix3<f64>) -> Option<Self> {
+        let d0 = h[(0, 0)];
+        if d0.is_nan() || d0 <= 0.0 {
+            return None;
+        }
+        let l00 = d0.sqrt();
+        let l10 = h[(1, 0)] / l00;
+        let l20 = h[(2, 0)] / l00;
+        let d1 = h[(1, 1)] - l10 * l10;
+        if d1.is_nan() || d1 <= 0.0 {
+            return None;
+        }
+        let l11 = d1.sqrt();
+        let l21 = (h[(2, 1)] - l20 * l10) / l11;
+        let d2 = h[(2, 2)] - l20 * l20 - l21 * l21;
+        if d2.is_nan() || d2 <= 0.0 {
+            return None;
+        }
+        let l22 = d2.sqrt();
+        Some(Self {
+            l10,
+            l20,
+            l21,
+            inv: [1.0 / l00, 1.0 / l11, 1.0 / l22],
+        })
+    }
+
+    /// H⁻¹b by forward and back substitution.
+    #[inline]
+    fn solve(&self, b: &Vector3<f64>) -> Vector3<f64> {
+        let [i0, i1, i2] = self.inv;
+        let y0 = b[0] * i0;
+        let y1 = (b[1] - self.l10 * y0) * i1;
+        let y2 = (b[2] - self.l20 * y0 - self.l21 * y1) * i2;
+        let x2 = y2 * i2;
+        let x1 = (y1 - self.l21 * x2) * i1;
+        let x0 = (y0 - self.l10 * x1 - self.l20 * x2) * i0;
+        Vector3::new(x0, x1, x2)
+    }
+
+    /// H⁻¹B, column by column.
+    #[inline]
+    fn solve_mat(&self, b: &Matrix3x6<f64>) -> Matrix3x6<f64> {
+        let mut x = Matrix3x6::zeros();
+        for c in 0..6 {
+            let col = self.solve(&Vector3::new(b[(0, c)], b[(1, c)], b[(2, c)]));
+            x[(0, c)] = col[0];
+            x[(1, c)] = col[1];
+            x[(2, c)] = col[2];
+        }
+        x
+    }
+}
