@@ -46,7 +46,9 @@
 // Index loops over parallel per-stage arrays read closer to the recursion than zips.
 #![allow(clippy::needless_range_loop)]
 
-use nalgebra::{Matrix2, Matrix3, Matrix3x6, Matrix6, Matrix6x3, Vector2, Vector3, Vector6};
+use nalgebra::{
+    Matrix2, Matrix3, Matrix3x6, Matrix6, Matrix6x3, SMatrix, SVector, Vector2, Vector3, Vector6,
+};
 
 use crate::eval::{Evaluation, stage_q};
 use crate::problem::Problem;
@@ -55,9 +57,9 @@ use crate::qp::{QpResult, YAW_TRUST, control_box, qp_margin, slack_price};
 /// Largest number of interior-point iterations.
 const MAX_ITER: u32 = 60;
 /// Relative tolerance of the primal and dual residuals.
-const TOL_RES: f64 = 1e-10;
+const TOL_RES: f64 = 1e-7;
 /// Absolute tolerance of the complementarity gap tᵀλ.
-const TOL_GAP: f64 = 1e-9;
+const TOL_GAP: f64 = 1e-7;
 /// Relative tolerance of the gap against the objective.
 const TOL_GAP_REL: f64 = 1e-10;
 /// Looser tolerances accepted when the iteration limit is reached ("almost solved").
@@ -87,6 +89,11 @@ pub(crate) struct RiccatiQp {
     /// State rows per stage.
     nsr: usize,
     alpha: Vec<Vector6<f64>>,
+    /// α_lα_lᵀ, and (l, l', (α_l − α_l')(α_l − α_l')ᵀ) for l < l' (constant).
+    outer: Vec<Matrix6<f64>>,
+    pairs: Vec<(usize, usize, Matrix6<f64>)>,
+    /// The state components some α_l touches.
+    support: Vec<usize>,
     // Data of the current subproblem.
     a: Vec<Matrix6<f64>>,
     b: Vec<Matrix6x3<f64>>,
@@ -112,6 +119,8 @@ pub(crate) struct RiccatiQp {
     rp: Vec<f64>,
     // Newton system.
     w: Vec<f64>,
+    /// 1/t, computed once per iteration (divisions dominated the Newton solves).
+    inv_t: Vec<f64>,
     rc: Vec<f64>,
     gz: Vec<f64>,
     n_u: Vec<Vector3<f64>>,
@@ -123,8 +132,6 @@ pub(crate) struct RiccatiQp {
     dnu: Vec<Vector6<f64>>,
     dt: Vec<f64>,
     dlam: Vec<f64>,
-    dt_aff: Vec<f64>,
-    dlam_aff: Vec<f64>,
     // Factorisation.
     ru: Vec<Matrix3<f64>>,
     qx: Vec<Matrix6<f64>>,
@@ -175,6 +182,18 @@ impl RiccatiQp {
         let v3 = vec![Vector3::zeros(); m];
         let v6 = vec![Vector6::zeros(); m + 1];
         let f = |n: usize| vec![0.0; n];
+        let alpha: Vec<Vector6<f64>> = problem.linear.iter().map(|h| h.alpha).collect();
+        let outer = alpha.iter().map(|a| a * a.transpose()).collect();
+        let mut pairs = Vec::new();
+        for l in 0..nl {
+            for l2 in l + 1..nl {
+                let d = alpha[l] - alpha[l2];
+                pairs.push((l, l2, d * d.transpose()));
+            }
+        }
+        let support = (0..6)
+            .filter(|&c| alpha.iter().any(|a| a[c] != 0.0))
+            .collect();
         Self {
             m,
             nl,
@@ -182,7 +201,10 @@ impl RiccatiQp {
             ls,
             ns,
             nsr,
-            alpha: problem.linear.iter().map(|h| h.alpha).collect(),
+            alpha,
+            outer,
+            pairs,
+            support,
             a: vec![Matrix6::zeros(); m],
             b: vec![Matrix6x3::zeros(); m],
             r2: 2.0 * problem.cost.r,
@@ -204,6 +226,7 @@ impl RiccatiQp {
             re: vec![Vector6::zeros(); m],
             rp: f(nr),
             w: f(nr),
+            inv_t: f(nr),
             rc: f(nr),
             gz: f(nr),
             n_u: v3.clone(),
@@ -215,8 +238,6 @@ impl RiccatiQp {
             dnu: v6.clone(),
             dt: f(nr),
             dlam: f(nr),
-            dt_aff: f(nr),
-            dlam_aff: f(nr),
             ru: vec![Matrix3::zeros(); m],
             qx: vec![Matrix6::zeros(); m + 1],
             ss: f(nsl),
@@ -384,8 +405,7 @@ impl RiccatiQp {
     fn residuals(&mut self) -> Residuals {
         let m = self.m;
         for j in 0..m {
-            self.rd_u[j] =
-                self.r2 * self.u[j] + self.g_u[j] - self.b[j].transpose() * self.nu[j + 1];
+            self.rd_u[j] = self.r2 * self.u[j] + self.g_u[j] - mtv(&self.b[j], &self.nu[j + 1]);
         }
         for i in 1..=m {
             let mut r = self.g_x[i] + self.nu[i];
@@ -393,7 +413,7 @@ impl RiccatiQp {
             r[0] += qp[0];
             r[1] += qp[1];
             if i < m {
-                r -= self.a[i].transpose() * self.nu[i + 1];
+                r -= mtv(&self.a[i], &self.nu[i + 1]);
             }
             self.rd_x[i] = r;
         }
@@ -412,9 +432,9 @@ impl RiccatiQp {
             pres = pres.max(self.rp[r].abs());
         }
         for i in 0..m {
-            let mut e = self.x[i + 1] - self.b[i] * self.u[i];
+            let mut e = self.x[i + 1] - mv(&self.b[i], &self.u[i]);
             if i > 0 {
-                e -= self.a[i] * self.x[i];
+                e -= mv(&self.a[i], &self.x[i]);
             }
             self.re[i] = e;
             pres = pres.max(e.amax());
@@ -442,10 +462,17 @@ impl RiccatiQp {
 
     /// Forms H + GᵀWG, eliminates the slacks and runs the backward Riccati recursion.
     /// Returns false if a stage Hessian is not positive definite.
+    #[inline(never)]
     fn factor(&mut self) -> bool {
         let (m, nl, nd, ls, ns) = (self.m, self.nl, self.nd, self.ls, self.ns);
-        for (w, (l, t)) in self.w.iter_mut().zip(self.lam.iter().zip(&self.t)) {
-            *w = l / t;
+        for ((it, w), (t, l)) in self
+            .inv_t
+            .iter_mut()
+            .zip(&mut self.w)
+            .zip(self.t.iter().zip(&self.lam))
+        {
+            *it = 1.0 / t;
+            *w = l * *it;
         }
         for j in 0..m {
             let mut ru = self.r2;
@@ -469,21 +496,26 @@ impl RiccatiQp {
             // (w_l ≫ w₀), where the plain difference would lose every digit.
             if ls == 1 {
                 let w0 = self.w[wb];
+                let wl = &self.w[r + 2..r + 2 + nl];
                 let mut s_tot = w0;
                 let mut v = Vector6::zeros();
-                let mut num = Matrix6::zeros();
                 for l in 0..nl {
-                    let wl = self.w[r + 2 + l];
-                    let al = self.alpha[l];
-                    s_tot += wl;
-                    v += wl * al;
-                    num += (w0 * wl) * al * al.transpose();
-                    for l2 in l + 1..nl {
-                        let d = al - self.alpha[l2];
-                        num += (wl * self.w[r + 2 + l2]) * d * d.transpose();
+                    s_tot += wl[l];
+                    v += wl[l] * self.alpha[l];
+                }
+                // Only the entries on the normals' support can be non-zero.
+                for &a in &self.support {
+                    for &b in &self.support {
+                        let mut e = 0.0;
+                        for l in 0..nl {
+                            e += w0 * wl[l] * self.outer[l][(a, b)];
+                        }
+                        for &(l, l2, ref d) in &self.pairs {
+                            e += wl[l] * wl[l2] * d[(a, b)];
+                        }
+                        q[(a, b)] += e / s_tot;
                     }
                 }
-                q += num / s_tot;
                 self.ss[sb] = s_tot;
                 self.sv[sb] = v;
             }
@@ -505,16 +537,16 @@ impl RiccatiQp {
         // Backward recursion.
         self.p[m] = self.qx[m];
         for i in (0..m).rev() {
-            let pb = self.p[i + 1] * self.b[i];
-            let huu = self.ru[i] + self.b[i].transpose() * pb;
+            let pb = mm(&self.p[i + 1], &self.b[i]);
+            let huu = self.ru[i] + mtm(&self.b[i], &pb);
             let Some(ch) = Chol3::new(&huu) else {
                 return false;
             };
             if i >= 1 {
-                let hux = pb.transpose() * self.a[i];
+                let hux = mtm(&pb, &self.a[i]);
                 let k = -ch.solve_mat(&hux);
-                let pa = self.p[i + 1] * self.a[i];
-                let p = self.qx[i] + self.a[i].transpose() * pa + hux.transpose() * k;
+                let pa = mm(&self.p[i + 1], &self.a[i]);
+                let p = self.qx[i] + mtm(&self.a[i], &pa) + mtm(&hux, &k);
                 self.p[i] = 0.5 * (p + p.transpose());
                 self.hux[i] = hux;
                 self.k[i] = k;
@@ -532,8 +564,12 @@ impl RiccatiQp {
         self.n_u.copy_from_slice(&self.rd_u);
         self.n_x.copy_from_slice(&self.rd_x);
         self.n_s.copy_from_slice(&self.rd_s);
-        for r in 0..self.gz.len() {
-            self.gz[r] = (self.lam[r] * self.rp[r] - self.rc[r]) / self.t[r];
+        for (g, (((l, rp), rc), it)) in self
+            .gz
+            .iter_mut()
+            .zip(self.lam.iter().zip(&self.rp).zip(&self.rc).zip(&self.inv_t))
+        {
+            *g = (l * rp - rc) * it;
         }
         let (mut n_u, mut n_x, mut n_s) = (
             std::mem::take(&mut self.n_u),
@@ -551,47 +587,58 @@ impl RiccatiQp {
         // Backward pass on the affine terms; the dynamics residual enters as c_i = −e_i.
         self.pv[m] = self.n_x[m];
         for i in (0..m).rev() {
-            let y = self.pv[i + 1] - self.p[i + 1] * self.re[i];
-            let hu = self.n_u[i] + self.b[i].transpose() * y;
+            let y = self.pv[i + 1] - mv(&self.p[i + 1], &self.re[i]);
+            let hu = self.n_u[i] + mtv(&self.b[i], &y);
             self.kv[i] = -self.chol[i].solve(&hu);
             if i >= 1 {
-                self.pv[i] =
-                    self.n_x[i] + self.a[i].transpose() * y + self.hux[i].transpose() * self.kv[i];
+                self.pv[i] = self.n_x[i] + mtv(&self.a[i], &y) + mtv(&self.hux[i], &self.kv[i]);
             }
         }
         // Forward pass.
         self.du[0] = self.kv[0];
-        self.dx[1] = self.b[0] * self.du[0] - self.re[0];
+        self.dx[1] = mv(&self.b[0], &self.du[0]) - self.re[0];
         for i in 1..m {
-            self.du[i] = self.k[i] * self.dx[i] + self.kv[i];
-            self.dx[i + 1] = self.a[i] * self.dx[i] + self.b[i] * self.du[i] - self.re[i];
+            self.du[i] = mv(&self.k[i], &self.dx[i]) + self.kv[i];
+            self.dx[i + 1] = mv(&self.a[i], &self.dx[i]) + mv(&self.b[i], &self.du[i]) - self.re[i];
         }
         for i in 1..=m {
-            self.dnu[i] = -(self.p[i] * self.dx[i] + self.pv[i]);
+            self.dnu[i] = -(mv(&self.p[i], &self.dx[i]) + self.pv[i]);
         }
         for k in 0..self.ss.len() {
             let i = k / self.ns + 1;
             self.ds[k] = -(self.n_s[k] - self.sv[k].dot(&self.dx[i])) / self.ss[k];
         }
         self.row_products(Point::Direction);
-        for r in 0..self.gz.len() {
-            let gdz = self.gz[r];
-            self.dt[r] = -self.rp[r] - gdz;
-            self.dlam[r] = (self.lam[r] * (gdz + self.rp[r]) - self.rc[r]) / self.t[r];
+        for ((dt, dl), ((((gdz, l), rp), rc), it)) in self.dt.iter_mut().zip(&mut self.dlam).zip(
+            self.gz
+                .iter()
+                .zip(&self.lam)
+                .zip(&self.rp)
+                .zip(&self.rc)
+                .zip(&self.inv_t),
+        ) {
+            *dt = -rp - gdz;
+            *dl = (l * (gdz + rp) - rc) * it;
         }
     }
 
     /// The largest step in (0, 1] that keeps t and λ non-negative.
     fn max_step(&self) -> f64 {
-        // Ratios −t/Δt only where Δt < 0, written without branches so that the loop
-        // vectorises (one division per entry).
-        let bound = |v: &[f64], d: &[f64]| {
-            v.iter().zip(d).fold(1.0f64, |a, (v, d)| {
-                let r = if *d < 0.0 { -v / d } else { f64::INFINITY };
-                a.min(r)
-            })
-        };
-        bound(&self.t, &self.dt).min(bound(&self.lam, &self.dlam))
+        // min over Δv < 0 of v/(−Δv), kept as a fraction num/den and compared by
+        // cross-multiplication (all terms positive): one division instead of one per row.
+        let (mut num, mut den) = (1.0f64, 1.0f64);
+        for (v, d) in self
+            .t
+            .iter()
+            .zip(&self.dt)
+            .chain(self.lam.iter().zip(&self.dlam))
+        {
+            if *d < 0.0 && *v * den < num * -*d {
+                num = *v;
+                den = -*d;
+            }
+        }
+        num / den
     }
 
     fn interior_point(&mut self) -> QpResult {
@@ -672,23 +719,31 @@ impl RiccatiQp {
             iterations += 1;
             let mu = res.gap / n_rows;
             // Predictor (affine scaling): r_c = t∘λ.
-            for r in 0..self.rc.len() {
-                self.rc[r] = self.t[r] * self.lam[r];
+            for (rc, (t, l)) in self.rc.iter_mut().zip(self.t.iter().zip(&self.lam)) {
+                *rc = t * l;
             }
             self.newton();
             let a_aff = self.max_step();
             let mut mu_aff = 0.0;
-            for r in 0..self.t.len() {
-                mu_aff += (self.t[r] + a_aff * self.dt[r]) * (self.lam[r] + a_aff * self.dlam[r]);
+            for ((t, dt), (l, dl)) in self
+                .t
+                .iter()
+                .zip(&self.dt)
+                .zip(self.lam.iter().zip(&self.dlam))
+            {
+                mu_aff += (t + a_aff * dt) * (l + a_aff * dl);
             }
             mu_aff /= n_rows;
             let sigma = (mu_aff / mu).powi(3).clamp(0.0, 1.0);
-            self.dt_aff.copy_from_slice(&self.dt);
-            self.dlam_aff.copy_from_slice(&self.dlam);
             // Corrector: r_c = t∘λ + Δt_aff∘Δλ_aff − σμ.
-            for r in 0..self.rc.len() {
-                self.rc[r] =
-                    self.t[r] * self.lam[r] + self.dt_aff[r] * self.dlam_aff[r] - sigma * mu;
+            let shift = sigma * mu;
+            for (rc, ((t, l), (dt, dl))) in self.rc.iter_mut().zip(
+                self.t
+                    .iter()
+                    .zip(&self.lam)
+                    .zip(self.dt.iter().zip(&self.dlam)),
+            ) {
+                *rc = t * l + dt * dl - shift;
             }
             self.newton();
             let alpha = (STEP_FRACTION * self.max_step()).min(1.0);
@@ -709,9 +764,14 @@ impl RiccatiQp {
             for k in 0..self.s.len() {
                 self.s[k] += alpha * self.ds[k];
             }
-            for r in 0..self.t.len() {
-                self.t[r] += alpha * self.dt[r];
-                self.lam[r] += alpha * self.dlam[r];
+            for ((t, dt), (l, dl)) in self
+                .t
+                .iter_mut()
+                .zip(&self.dt)
+                .zip(self.lam.iter_mut().zip(&self.dlam))
+            {
+                *t += alpha * dt;
+                *l += alpha * dl;
             }
             let f = 1.0 - alpha;
             self.rd_u.iter_mut().for_each(|v| *v *= f);
@@ -856,5 +916,111 @@ impl Chol3 {
             x[(2, c)] = col[2];
         }
         x
+    }
+}
+
+// Fixed-size products written as plain loops over the column-major storage: nalgebra's
+// generic operators compile to out-of-line calls at these sizes, which measured
+// (callgrind) as the larger part of a Newton solve.
+
+/// Ax.
+#[inline(always)]
+fn mv<const R: usize, const C: usize>(
+    a: &SMatrix<f64, R, C>,
+    x: &SVector<f64, C>,
+) -> SVector<f64, R> {
+    let s = a.as_slice();
+    let mut y = [0.0; R];
+    for j in 0..C {
+        let xj = x[j];
+        for i in 0..R {
+            y[i] += s[j * R + i] * xj;
+        }
+    }
+    SVector::from(y)
+}
+
+/// Aᵀx.
+#[inline(always)]
+fn mtv<const R: usize, const C: usize>(
+    a: &SMatrix<f64, R, C>,
+    x: &SVector<f64, R>,
+) -> SVector<f64, C> {
+    let s = a.as_slice();
+    let mut y = [0.0; C];
+    for j in 0..C {
+        let mut acc = 0.0;
+        for i in 0..R {
+            acc += s[j * R + i] * x[i];
+        }
+        y[j] = acc;
+    }
+    SVector::from(y)
+}
+
+/// AB.
+#[inline(always)]
+fn mm<const R: usize, const K: usize, const C: usize>(
+    a: &SMatrix<f64, R, K>,
+    b: &SMatrix<f64, K, C>,
+) -> SMatrix<f64, R, C> {
+    let (sa, sb) = (a.as_slice(), b.as_slice());
+    let mut c = [[0.0; R]; C];
+    for j in 0..C {
+        for k in 0..K {
+            let bkj = sb[j * K + k];
+            for i in 0..R {
+                c[j][i] += sa[k * R + i] * bkj;
+            }
+        }
+    }
+    SMatrix::from(c)
+}
+
+/// AᵀB.
+#[inline(always)]
+fn mtm<const K: usize, const R: usize, const C: usize>(
+    a: &SMatrix<f64, K, R>,
+    b: &SMatrix<f64, K, C>,
+) -> SMatrix<f64, R, C> {
+    let (sa, sb) = (a.as_slice(), b.as_slice());
+    let mut c = [[0.0; R]; C];
+    for j in 0..C {
+        for i in 0..R {
+            let mut acc = 0.0;
+            for k in 0..K {
+                acc += sa[i * K + k] * sb[j * K + k];
+            }
+            c[j][i] = acc;
+        }
+    }
+    SMatrix::from(c)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn hand_written_products_match_nalgebra() {
+        let a = Matrix6::from_fn(|i, j| (i as f64 + 1.0) * 0.3 - (j as f64).sin());
+        let b = Matrix6x3::from_fn(|i, j| (i * 3 + j) as f64 * 0.1 - 0.7);
+        let x = Vector6::from_fn(|i, _| (i as f64).cos());
+        let k = Matrix3x6::from_fn(|i, j| (i as f64) - 0.5 * j as f64);
+        let close = |p: &[f64], q: &[f64]| {
+            assert_eq!(p.len(), q.len());
+            for (u, v) in p.iter().zip(q) {
+                assert!((u - v).abs() <= 1e-12 * (1.0 + v.abs()), "{u} vs {v}");
+            }
+        };
+        close(mv(&a, &x).as_slice(), (a * x).as_slice());
+        close(mv(&k, &x).as_slice(), (k * x).as_slice());
+        close(mtv(&a, &x).as_slice(), (a.transpose() * x).as_slice());
+        close(mtv(&b, &x).as_slice(), (b.transpose() * x).as_slice());
+        close(mm(&a, &b).as_slice(), (a * b).as_slice());
+        close(mm(&a, &a).as_slice(), (a * a).as_slice());
+        close(mtm(&b, &a).as_slice(), (b.transpose() * a).as_slice());
+        close(mtm(&a, &a).as_slice(), (a.transpose() * a).as_slice());
+        close(mtm(&k, &k).as_slice(), (k.transpose() * k).as_slice());
     }
 }

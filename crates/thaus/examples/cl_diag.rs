@@ -14,8 +14,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let sc = thaus::scenario::load(file)?;
     let cl = sc.closed_loop()?.ok_or("no closed loop")?;
     let radius = cl.collision_radius();
-    // [previous outcome][collision at next row]
-    let mut table = std::collections::BTreeMap::<String, [u64; 2]>::new();
+    // [previous outcome] -> [steps without, with a collision at the next row, SCP iterations]
+    let mut table = std::collections::BTreeMap::<String, [u64; 3]>::new();
     let mut iters = Vec::new();
     for k in 0..runs {
         let mut w = cl.world.clone();
@@ -27,9 +27,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             let d = t.divers[0][i + 1].state.xy();
             let sep = ((r[0] - d[0]).powi(2) + (r[1] - d[1]).powi(2)).sqrt();
             let col = usize::from(sep < radius);
+            let mut its = 0;
             let key = match t.planner[i] {
                 Some(p) => {
                     iters.push(p.iterations);
+                    its = p.iterations as u64;
                     let kind = if p.collision_violation > 1e-6 {
                         "+col"
                     } else if p.linear_violation > 1e-6 {
@@ -41,7 +43,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 }
                 None => "none".into(),
             };
-            table.entry(key).or_default()[col] += 1;
+            let e = table.entry(key).or_default();
+            e[col] += 1;
+            e[2] += its;
             if col == 1 && std::env::var_os("VERBOSE").is_some() {
                 eprintln!("ep {k} row {i}: {:?} sep {sep:.3}", t.planner[i]);
             }
@@ -53,13 +57,16 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         "steps {total} collisions {cols} rate {:.4}",
         cols as f64 / total as f64
     );
+    let all_its: u64 = table.values().map(|v| v[2]).sum();
     for (k, v) in &table {
         let n = v[0] + v[1];
         println!(
-            "{k:>20}: {n:6} steps ({:5.1}%), {:4} collisions, rate {:.4}",
+            "{k:>20}: {n:6} steps ({:5.1}%), {:4} collisions, rate {:.4}, {:5.1} SCP iterations per step ({:4.1}% of all)",
             100.0 * n as f64 / total as f64,
             v[1],
-            v[1] as f64 / n as f64
+            v[1] as f64 / n as f64,
+            v[2] as f64 / n as f64,
+            100.0 * v[2] as f64 / all_its.max(1) as f64
         );
     }
     iters.sort();
