@@ -64,8 +64,8 @@
 //! iterative refinement is off (it doubled the solve time and the KKT residual of
 //! converged subproblems stays below 1e-9 without it). Measured in one run of
 //! `cargo xtask bench --b1-only` (B1, S5 PCL, median of 25): the warm receding-horizon
-//! step at m = 20 took 475 µs (Riccati), 1160 µs (banded) and 4062 µs (condensed); the
-//! cold solve 3.6, 10.4 and 52.8 ms; at m = 80 warm 1.9 vs 5.5 ms. A profile of the
+//! step at m = 20 took 281 µs (Riccati), 1173 µs (banded) and 4244 µs (condensed); the
+//! cold solve 2.1, 10.4 and 37.4 ms; at m = 80 warm 1.2 vs 5.6 ms. A profile of the
 //! banded layout (callgrind) put 87 % of the instructions in Clarabel, 55 % of those in
 //! QDLDL; the Riccati method spends about 20 µs per interior-point iteration at m = 20,
 //! 12–18 iterations per subproblem. Tests check that all three agree: the two Clarabel
@@ -113,13 +113,16 @@
 //! the spec's S5 constraints 0.0175 (40 episodes); `Predicted` with the weights 0.0118
 //! (200 episodes, Wilson 95 % 0.0100–0.0139); and with `open_loop_stages = 4` (the S5-CL
 //! file) 0.0017 (100 episodes, 0.0009–0.0031), tracking error median 2.59 m against
-//! OLRHC's 3.47 m. Every collision left follows an infeasible step whose plan already
-//! violated the collision constraint at its first stages (the beliefs moved inside the
-//! κ-ellipse); none follows a feasible step.
+//! OLRHC's 3.47 m; with the Riccati solver and the file's 1 % SCP reduction tolerance,
+//! 0.0014 (1000 episodes, 0.0011–0.0017), tracking 2.54 m. Every collision left follows
+//! an infeasible step whose plan already violated the collision constraint at its first
+//! stages (the beliefs moved inside the κ-ellipse); none follows a feasible step.
 //!
 //! For tuning, `THAUS_SCP_TRACE=1` in the environment prints one line per SCP iteration
-//! on standard error (trust radius, penalty, merit, predicted and actual reduction,
-//! Clarabel's iteration count and wall time). It changes no result.
+//! on standard error (trust radius, penalty, merit, predicted and actual reduction, the
+//! QP solver's iteration count and wall time, penalty raises, failed subproblems), and
+//! `THAUS_IPM_TRACE=1` one line per interior-point iteration of the Riccati solver. They
+//! change no result.
 //!
 //! # Receding horizon
 //!

@@ -194,6 +194,9 @@ impl Scp {
             );
             stats.qp_iterations += res.iterations;
             if !res.solved {
+                if trace {
+                    eprintln!("qp-failed it {}", stats.iterations);
+                }
                 trust *= 0.25;
                 if trust < settings.trust_min {
                     stats.end = ScpEnd::Stalled;
@@ -211,6 +214,9 @@ impl Scp {
             {
                 rho = (2.0 * res.max_chance_dual).min(MAX_PENALTY);
                 stats.rho = rho;
+                if trace {
+                    eprintln!("rho-raise it {} rho {rho:.1}", stats.iterations);
+                }
                 // The subproblem was priced with the old ρ: solve again.
                 continue;
             }
