@@ -13,11 +13,12 @@ use thaus::sim::{Campaign, Controller, SimError, run_campaign, summarize_campaig
 use super::Repro;
 use crate::plot::{Chart, Series};
 
-/// Episodes per controller: enough for percentiles and a first look at the rates, small
-/// enough to keep `cargo xtask repro` within its 5-minute budget (100 took 255 s, and the
-/// whole repro 435 s); larger campaigns run from the CLI (`thaus campaign --runs 1000`),
-/// and docs/campaigns.md gives the 100- and 200-episode figures.
-const RUNS: u64 = 40;
+/// Episodes per controller of the comparison table. With the Riccati solver the three
+/// controllers take about 35 s of wall time for 100 episodes on this 2-core machine.
+const RUNS: u64 = 100;
+/// Episodes of the PCLRHC throughput campaign, run on its own so that its wall time is
+/// the issue's measure (1000 episodes ≤ 60 s on 2 cores) rather than an extrapolation.
+const THROUGHPUT_RUNS: u64 = 1000;
 /// The campaign seed.
 const SEED: u64 = 2025;
 
@@ -77,7 +78,28 @@ pub fn run(r: &mut Repro) -> Result<()> {
         &cdf_chart(&campaign, true, settings.collision_radius),
     )?;
     r.figure("campaign_tracking_cdf", &cdf_chart(&campaign, false, 0.0))?;
-    r.section(report(&campaign, &summaries, settings.collision_radius));
+    let pcl = ["pclrhc".to_owned()];
+    let throughput = if names.contains(&pcl[0]) {
+        let big = run_with_progress(
+            r,
+            &cl,
+            &pcl,
+            THROUGHPUT_RUNS,
+            SEED,
+            "S5-CL PCLRHC throughput",
+            |n| cl.controller(Some(n)),
+        )?;
+        let summary = summarize_campaign(&big).pop();
+        summary.map(|s| (big.wall_time.as_secs_f64(), s))
+    } else {
+        None
+    };
+    r.section(report(
+        &campaign,
+        &summaries,
+        settings.collision_radius,
+        throughput.as_ref(),
+    ));
     Ok(())
 }
 
@@ -137,7 +159,12 @@ fn interval(p: (f64, f64)) -> String {
     format!("[{:.4}, {:.4}]", p.0, p.1)
 }
 
-fn report(c: &Campaign, s: &[ControllerSummary], radius: f64) -> String {
+fn report(
+    c: &Campaign,
+    s: &[ControllerSummary],
+    radius: f64,
+    throughput: Option<&(f64, ControllerSummary)>,
+) -> String {
     let steps = s.first().map_or(0, |x| x.steps / x.episodes.max(1));
     let mut md =
         String::from("## S5-CL campaign: potential field vs OLRHC vs PCLRHC (issue 7)\n\n");
@@ -232,22 +259,25 @@ fn report(c: &Campaign, s: &[ControllerSummary], radius: f64) -> String {
                 "NO"
             }
         ));
-        let i = c.controllers.iter().position(|n| n == "pclrhc");
-        let busy: f64 = c
-            .episodes
-            .iter()
-            .filter(|e| Some(e.controller) == i)
-            .map(|e| e.wall_time.as_secs_f64())
-            .sum();
-        let cores = std::thread::available_parallelism().map_or(1, |n| n.get()) as f64;
-        md.push_str(&format!(
-            "- 1000 PCL episodes of {steps} steps ≤ 60 s on 2 cores: the {RUNS} PCL episodes \
-             took {busy:.1} s of worker time here, {:.3} s each; extrapolated to 1000 episodes \
-             on {cores} cores: **{:.0} s** (an extrapolation of this run; the other \
-             controllers ran at the same time).\n",
-            busy / RUNS as f64,
-            busy / RUNS as f64 * 1000.0 / cores,
-        ));
+        let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+        if let Some((wall, big)) = throughput {
+            md.push_str(&format!(
+                "- {THROUGHPUT_RUNS} PCL episodes of {steps} steps ≤ 60 s on 2 cores: a campaign \
+                 of {THROUGHPUT_RUNS} PCLRHC episodes alone (same seed, {cores} worker \
+                 threads) took **{wall:.1} s** of wall time: **{}**. Its collision step rate: \
+                 {:.4} ({} of {} steps; Wilson 95 % {}, episode-level {}), {} of {} episodes \
+                 with a collision, tracking error median {:.3} m.\n",
+                if *wall <= 60.0 { "met" } else { "NOT met" },
+                big.collision_step_rate,
+                big.collision_steps,
+                big.steps,
+                interval(big.collision_step_rate_wilson),
+                interval(big.collision_step_rate_cluster),
+                big.episodes_with_collision,
+                big.episodes,
+                big.tracking_median,
+            ));
+        }
     }
     md.push_str(
         "\nFigures: `campaign_min_separation_cdf` (per-episode minimum separation) and \

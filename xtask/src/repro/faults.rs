@@ -20,9 +20,9 @@ use toml::{Table, Value};
 use super::Repro;
 
 /// Episodes per fault and controller; sized so that the whole section stays within
-/// about 90 s on the 2-core reference machine (see the report's timing line): 20 took
-/// 179 s once the planner's safety settings made PCLRHC episodes slower.
-const RUNS: u64 = 8;
+/// about a minute on the 2-core reference machine (see the report's timing line): with
+/// the Riccati solver 8 episodes took about 1 s of wall time per row.
+const RUNS: u64 = 40;
 /// The campaign seed of every fault (the same paired episodes in every row).
 const SEED: u64 = 7;
 /// The controllers of every row, as named in the scenario file. OLRHC is left out to
