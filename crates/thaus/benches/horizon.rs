@@ -1,14 +1,17 @@
 //! Benchmark B1 (spec §5) in criterion: S5 receding-horizon solves across horizons, cold
 //! (zero initial plan) and warm (a receding-horizon step right after a cold solve, at
-//! the beliefs it predicted for stage 1, so the planner starts from its plan shifted). Inputs come from `data/scenarios/s5_rendezvous.toml`, the file
-//! the tests and `cargo xtask bench` read.
+//! the beliefs it predicted for stage 1, so the planner starts from its plan shifted).
+//! Inputs come from `data/scenarios/s5_rendezvous.toml`, the file the tests and `cargo
+//! xtask bench` read. The default solver (Riccati interior point) at every horizon, and
+//! Clarabel on the banded layout at m = 20 as the baseline of the same run
+//! (`b1/pcl_warm_banded/20` against `b1/pcl_warm/20`, likewise cold).
 
 use std::hint::black_box;
 use std::time::Duration;
 
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use nalgebra::Vector3;
-use thaus::rhc::{Mode, Planner};
+use thaus::rhc::{Formulation, Mode, Planner, ScpSettings};
 
 fn b1(c: &mut Criterion) {
     let path = concat!(
@@ -23,19 +26,29 @@ fn b1(c: &mut Criterion) {
     group
         .sample_size(10)
         .measurement_time(Duration::from_secs(3));
+    let banded = ScpSettings {
+        formulation: Formulation::Banded,
+        ..settings
+    };
     let cases = [
-        ("pcl", Mode::PartiallyClosedLoop, 10),
-        ("pcl", Mode::PartiallyClosedLoop, 20),
-        ("pcl", Mode::PartiallyClosedLoop, 40),
-        ("pcl", Mode::PartiallyClosedLoop, 80),
-        ("pcl", Mode::PartiallyClosedLoop, 160),
-        ("ol", Mode::OpenLoop, 10),
-        ("ol", Mode::OpenLoop, 20),
+        ("pcl", Mode::PartiallyClosedLoop, 10, settings),
+        ("pcl", Mode::PartiallyClosedLoop, 20, settings),
+        ("pcl", Mode::PartiallyClosedLoop, 40, settings),
+        ("pcl", Mode::PartiallyClosedLoop, 80, settings),
+        ("pcl", Mode::PartiallyClosedLoop, 160, settings),
+        ("ol", Mode::OpenLoop, 10, settings),
+        ("ol", Mode::OpenLoop, 20, settings),
+        ("pcl", Mode::PartiallyClosedLoop, 20, banded),
     ];
-    for (name, mode, m) in cases {
+    for (name, mode, m, settings) in cases {
         let mut problem = spec.problem("planning").expect("S5 problem");
         problem.mode = mode;
         problem.horizon = m;
+        let suffix = if settings.formulation == Formulation::Banded {
+            "_banded"
+        } else {
+            ""
+        };
         let mut planner = Planner::new(problem, settings).expect("planner");
         let zeros = vec![Vector3::zeros(); m];
         let first = planner
@@ -43,7 +56,7 @@ fn b1(c: &mut Criterion) {
             .expect("cold solve")
             .clone();
         let (robot1, divers1, _) = first.predicted_start(&divers0);
-        group.bench_function(BenchmarkId::new(format!("{name}_cold"), m), |b| {
+        group.bench_function(BenchmarkId::new(format!("{name}_cold{suffix}"), m), |b| {
             b.iter(|| {
                 black_box(
                     planner
@@ -54,7 +67,7 @@ fn b1(c: &mut Criterion) {
         });
         // Warm: each timed receding-horizon step follows an untimed cold solve, so it
         // starts from that plan shifted, as in a closed loop.
-        group.bench_function(BenchmarkId::new(format!("{name}_warm"), m), |b| {
+        group.bench_function(BenchmarkId::new(format!("{name}_warm{suffix}"), m), |b| {
             b.iter_custom(|iters| {
                 let mut total = Duration::ZERO;
                 for _ in 0..iters {
