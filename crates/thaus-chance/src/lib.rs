@@ -33,58 +33,89 @@
 //!   u, v ≤ 800 (‖d‖/σ, R/σ ≤ 40: at most a few hundred terms; beyond, the series needs
 //!   O(√u) terms and its log-weights lose ~1e-16·u ln u to cancellation). Otherwise the
 //!   quadrature below with s₁ = s₂ ([`disc::probability_isotropic`]).
-//! * General: fixed Gauss–Legendre panels, no adaptivity (about 30 integrand
-//!   evaluations on average, 54–92 in the planner's benchmark cases).
-//!   - *Truncation* (rigorous): only |x₂ − m₂| ≤ 7s₂ and the chords √(R² − x₂²) ≥ m₁ − 7s₁
+//! * General: fixed Gauss–Legendre pieces, no adaptivity; each piece's rule, 2 to 14
+//!   points, is chosen from a bound of its integral (48 integrand evaluations on average
+//!   over random cases, 24–58 in the planner's benchmark cases).
+//!   - *Coordinates*: every node is the standardised z = (x₂ − m₂)/s₂ (or the u or t of
+//!     the edge map below), never an absolute x₂. The Gaussian factor φ(z) is then exact
+//!     however large m₂/s₂ is, and R ∓ x₂ = (R ∓ m₂) ∓ s₂z keeps the digits of s₂z
+//!     (R − m₂ is exact by Sterbenz's lemma where it is small). Absolute nodes lose
+//!     1.1e-16·m₂ in units of s₂, which cost 7e-10 at σ_min/σ_max = 1e-8.
+//!   - *Truncation* (rigorous): only |z| ≤ 7.5 and the chords √(R² − x₂²) ≥ m₁ − 7.5s₁
 //!     are kept. G ≤ 1 and the Gaussian factor integrates to ≤ 1, so the dropped mass is
-//!     ≤ 2Φ(−7) + Φ(−7) < 4e-12.
-//!   - *Panels*: break points every 3s₂ around m₂ (the Gaussian factor) and where the chord
-//!     is m₁ + 3k·s₁, k = −2…2 (G's rise), so that no panel spans more than three
-//!     standard deviations of either factor. A panel further than three of its
-//!     half-widths from the disc's edge is integrated in x₂ with the 10-point rule: the
-//!     chord's branch points ±R then lie outside the Bernstein ellipse ρ = 3 + √8 ≈ 5.8 of
-//!     the panel. A panel nearer the edge is integrated in t, x₂ = R·t(3 − t²)/2, which
-//!     removes the square-root singularity (chord R(1 − t²)√(4 − t²)/2, Jacobian
-//!     3R(1 − t²)/2, branch points at t = ±2), with the 16-point rule on pieces of at most
-//!     unit length in t (the Gaussian factor's exponent turns quartic next to the edge).
-//!   - *Error bound* (argued a priori, verified): by the Bernstein-ellipse theorem
-//!     (Trefethen, SIAM Rev. 50, 2008, Thm 4.5) the n-point rule's error on a panel is
-//!     ≤ 64M/(15(ϱ²−1)ϱ^{2n}) for an integrand analytic and bounded by M in the ellipse ϱ.
-//!     On a panel of three standard deviations the Gaussian factor grows by at most
-//!     e^{b²/2} on the ellipse of semi-minor axis b = 1.5(ϱ − 1/ϱ)/2, and G of a complex
-//!     chord whose imaginary part is ≤ b·s₁ is bounded by 2(1 + b e^{b²/2}/√(2π)); the
-//!     bound relative to the panel's mass is minimised near ϱ = 6 and is ~5e-13 for the
-//!     Gaussian factor alone with n = 10. Panels whose integral is bounded by 1e-9 (the
-//!     largest Gaussian density on the panel × its width × the largest G, cheap to
-//!     evaluate because G grows with the chord) take the 6-point rule, whose relative
-//!     error on such panels is < 3e-3, so < 3e-12 absolute; panels bounded by 1e-13 are
-//!     skipped (≤ 16 of them, < 1.6e-12). Terms of G below erfc(6)/2 = 1.1e-17 are not
-//!     evaluated. The documented bound is therefore truncation 4e-12 + skipped 1.6e-12 +
-//!     low-order panels 3e-12·16 + high-order panels (≤ 32 × 5e-13 of their mass, whose
-//!     sum is ≤ 1) ≈ 6e-11 < 1e-10. Measured: against the adaptive Gauss–Kronrod
-//!     quadrature at tolerance 1e-15 (kept as [`disc::quadrature_diagnostics`]) over
-//!     random cases with axis ratios to 10⁻³ and R/σ_max from 0.02 to 100 (test
-//!     `panels_match_the_adaptive_quadrature`): largest difference 4.5e-12; against the
-//!     independent reference values of `data/chance/reference.csv` (polar trapezoidal rule,
-//!     `cargo xtask chance-reference`; they carry statrs' erfc error, up to 5e-11):
-//!     largest difference 1.5e-11 (`matches_reference_values_to_1e_10`).
+//!     ≤ 3Φ(−7.5) < 1e-13.
+//!   - *Panels*: break points at z = 3k, k = −2…2 (the Gaussian factor), and where the
+//!     chord is m₁ + k·s₁, k ∈ {−6, −3, 0, 3, 6, 9} (G's rise). A break point is dropped
+//!     where the two panels it separates together span ≤ 3 in z and ≤ 3s₁ in chord length,
+//!     or lie wholly above m₁ + 8.5s₁, where the computed G is exactly 1 (both erfc
+//!     arguments are past ±6, where the table returns 2 and 0). A panel closer to the
+//!     disc's edge x₂ = ±R than three of its half-widths is integrated in the map
+//!     x₂ = R·t(3 − t²)/2, which removes the chord's square-root branch point: in
+//!     u = 1 − |t| on each side (R ∓ x₂ = R·u²(3 − u)/2, chord R·u(2 − u)√((1 + u)(3 − u))/2,
+//!     |dz/du| = (R/s₂)·3u(2 − u)/2, no cancellation next to the edge), and in t itself
+//!     for a panel across x₂ = 0 (which happens only where R/s₂ < 7.5); pieces are at
+//!     most 1 long in u and ½ in t. An edge panel's ends are mapped to u by a series and
+//!     two Newton steps, and their z re-derived from u, so that the pieces meet exactly.
+//!   - *Rule choice*: a piece's mass bound B — the largest Gaussian density on it × its
+//!     width in z × the largest G on it (G grows with the chord, so at the point nearest
+//!     x₂ = 0) — bounds its integral. A piece with B ≤ 1e-13 is skipped (at most 36 of
+//!     them: < 3.6e-12). Otherwise its rule is the first entry of its class's table
+//!     (`RULES_Z`, `RULES_U`, `RULES_T` in module `disc`) whose limit exceeds B, from
+//!     2 points for B < 3e-12 (any rule with positive weights errs by at most B) to 12 (z,
+//!     t) or 14 (u) points.
+//!   - *Error bound* (a priori per piece, rigorous): for an integrand f analytic inside
+//!     the ellipse E_ϱ with foci at the ends of a piece of half-width h, the n-point
+//!     rule's error is Eₙ(f) = (1/2πi)∮_{∂E_ϱ} Kₙ(w)f(w) dw with the kernel
+//!     Kₙ = 2Qₙ/Pₙ (Legendre functions of the second and first kind; Gautschi & Varga,
+//!     SIAM J. Numer. Anal. 20, 1983), so |Eₙ| ≤ (h/2π)∮|Kₙ||f||dw| for every ϱ short of
+//!     the integrand's singular points. Those are the chord's branch points only (x₂ = ±R
+//!     in z, u = −1 and 3, t = ±2; φ and G are entire). On the contour
+//!     |φ(x + iy)| = φ(x)e^{y²/2} and, since |Φ(a + ib) − Φ(a)| = |∫₀^b φ(a + iβ) dβ|
+//!     ≤ φ(a)|b|e^{b²/2}, |G(c)| ≤ |G(Re c)| + (φ(a₁) + φ(a₂))·|b|e^{b²/2} with
+//!     a₁,₂ = (±Re c − m₁)/s₁ and b = Im c/s₁; where the computed G is exactly 1 the
+//!     integrand is φ alone and is bounded as such. The bound (test module `disc::bounds`:
+//!     the kernel by Miller's backward recurrence, the contour integral by the periodic
+//!     trapezoidal rule, ϱ from 1.02 to 2000) is 1–10× the measured error. The tables
+//!     were derived from it on 8000 random cases (the test
+//!     `rule_tables_stay_below_their_derived_limits` checks them on the first 1500 and,
+//!     with `THAUS_DERIVE_RULES=1`, reruns all 8000 and prints the limits): for each class
+//!     and rule, the limit is the smallest B of a piece whose bound exceeds
+//!     2.5e-13 + 5e-12·B, rounded down. On 1500 other cases (axis ratios 1 to 1e-9,
+//!     R/σ_max 0.02 to 200 with offsets near the disc and a tenth on each axis, and far
+//!     from the disc's scale up to R/σ_max = 1e8) the test
+//!     `slow_every_case_meets_the_quadrature_error_bound` checks that every B bounds its
+//!     piece's integral, that every piece's measured error is within its bound, and that
+//!     each case's bounds sum to ≤ 5e-11 (largest: 7.9e-13). That the tables keep every
+//!     case of the whole input range within 5e-11 rests on these samples, not on a
+//!     proof; the bound of each piece is rigorous (up to the trapezoidal sum of the
+//!     contour integral).
+//!   - *Error budget*: quadrature ≤ 5e-11 + truncation 1e-13 + skipped pieces 3.6e-12 +
+//!     G's table erfc ≤ 2e-15 (module `erf`; the Gaussian factor integrates to ≤ 1) +
+//!     erfc terms below erfc(6)/2 not evaluated ≤ 2.2e-17: < 6e-11 < 1e-10. Measured:
+//!     against the independent reference values of `data/chance/reference.csv` (whitened
+//!     polar integral, `cargo xtask chance-reference`): largest difference 1.6e-13
+//!     (`matches_reference_values_to_1e_10`); against the adaptive Gauss–Kronrod
+//!     quadrature at tolerance 1e-15 in the same coordinates (kept as
+//!     [`disc::quadrature_diagnostics`]) over random cases with axis ratios to 10⁻³ and
+//!     R/σ_max from 0.02 to 100 (`panels_match_the_adaptive_quadrature`): 2.2e-13.
+//!   - *Thin ellipses*: against the line limit to second order in s₂, P = L(m₂) +
+//!     (s₂²/2)L″(m₂) + O(s₂⁴) with L(x) = G(√(R² − x²)), for axis ratios 1e-6 to 1e-9 and
+//!     m₂/s₂ up to 9e8 (`thin_ellipses_match_the_second_order_line_limit`): within 4e-14;
+//!     at the disc's edge (m₂ = R − k·s₂, k from −3 to 6) against the adaptive quadrature
+//!     and, for axis ratios ≤ 1e-8, the edge limit P → 2φ(m₁/s₁)·√(2Rs₂)/s₁·∫_{z<k}φ(z)√(k − z)dz
+//!     (`thin_ellipses_at_the_disc_edge_match_the_edge_limit_and_the_adaptive_quadrature`).
+//!     Where the window m₂ ± 7.5s₂ is below the resolution of m₂ altogether (s₂ ≲ 1e-17·m₂)
+//!     or s₂ = 0, the limit s₂ → 0, P = G(√(R² − m₂²)), is returned.
 //!   - *Far from the disc's scale* (R > 10⁴σ_max) the chord's rounding, ≈ 2e-16·R, would
 //!     exceed 2e-12σ_max, so m₁ − chord is formed as (m₁ − R) + x₂²/(R + chord) where
-//!     the chord is ≥ R/2, and R − (m₁ − 7s₁) as 7s₁ − (m₁ − R); square roots of products
-//!     are taken as products of square roots where the product could over- or underflow,
-//!     and the lengths are rescaled by a power of two (P is scale invariant). Measured
-//!     against the curvature expansion Φ(t) − φ(t)(E δ + t·E δ²/2), δ = x₂²/2R, for
-//!     R/σ_max from 10⁴ to 10²⁵⁰ (`far_from_the_disc_scale_matches_the_curvature_expansion`):
-//!     within 1e-10.
-//!   - *Resolution limit* (not covered by the bound): the quadrature nodes are absolute
-//!     x₂ coordinates, so where m₂/s₂ ≳ 1e5 (a mean far along the minor axis relative to
-//!     σ_min: very thin ellipses) their rounding, 1.1e-16·m₂, is no longer small in units
-//!     of s₂ (measured: σ_min/σ_max = 1e-8, m₂ = R/2 = σ_max/2: error 7e-10; 1e-12: 4e-6).
-//!     Where the window m₂ ± 7s₂ is below the resolution of m₂ altogether (or s₂ = 0),
-//!     the limit s₂ → 0, P = G(√(R² − m₂²)), is returned. Every case gives a value in
-//!     [0, 1] after a bounded number of evaluations (≤ 2000; tests
-//!     `extreme_magnitudes_*`, magnitudes 1e-300 to 1e300). G uses the crate's own erfc (fdlibm's rational
-//!     approximations, absolute error < 1e-15, module `erf`).
+//!     the chord is ≥ R/2, and R − (m₁ − 7.5s₁) as 7.5s₁ − (m₁ − R); square roots of
+//!     products are taken as products of square roots where the product could over- or
+//!     underflow, and the lengths are rescaled by a power of two (P is scale invariant).
+//!     Measured against the curvature expansion Φ(t) − φ(t)(E δ + t·E δ²/2), δ = x₂²/2R,
+//!     for R/σ_max from 10⁴ to 10²⁵⁰
+//!     (`far_from_the_disc_scale_matches_the_curvature_expansion`): within 1e-10.
+//!   - Every case gives a value in [0, 1] after a bounded number of evaluations (≤ 2000;
+//!     tests `extreme_magnitudes_*`, magnitudes 1e-300 to 1e300).
 //!
 //! # Small-object κ and the half-plane bound — [`small_object_kappa`], [`half_plane_kappa`]
 //! κ_small = −2 ln(δ·√det(2πΣ_C)/(πR²)) approximates the density as constant over the disc;

@@ -69,9 +69,10 @@
 //! banded layout (callgrind) put 87 % of the instructions in Clarabel, 55 % of those in
 //! QDLDL; the Riccati method spends about 20 µs per interior-point iteration at m = 20,
 //! 12–18 iterations per subproblem. Tests check that all three agree: the two Clarabel
-//! layouts iteration for iteration, the Riccati method against Clarabel on single
-//! subproblems (objective, step and slacks; it converges to tighter residuals than
-//! Clarabel's defaults) and on whole solves (outcome and cost). See `docs/performance.md`.
+//! layouts on cost and controls (within an SCP iteration), the Riccati method against
+//! Clarabel on single subproblems (objective, step and slacks; it converges to tighter
+//! residuals than Clarabel's defaults) and on whole solves (outcome and cost). See
+//! `docs/performance.md`.
 //!
 //! ## Open loop on S5 is conservative
 //!
