@@ -67,8 +67,8 @@
 //! step at m = 20 took 281 µs (Riccati), 1173 µs (banded) and 4244 µs (condensed); the
 //! cold solve 2.1, 10.4 and 37.4 ms; at m = 80 warm 1.2 vs 5.6 ms. A profile of the
 //! banded layout (callgrind) put 87 % of the instructions in Clarabel, 55 % of those in
-//! QDLDL; the Riccati method spends about 20 µs per interior-point iteration at m = 20,
-//! 12–18 iterations per subproblem. Tests check that all three agree: the two Clarabel
+//! QDLDL; the Riccati method spends about 11 µs per interior-point iteration at m = 20
+//! (100 µs at m = 160), 12–18 iterations per subproblem. Tests check that all three agree: the two Clarabel
 //! layouts on cost and controls (within an SCP iteration), the Riccati method against
 //! Clarabel on single subproblems (objective, step and slacks; it converges to tighter
 //! residuals than Clarabel's defaults) and on whole solves (outcome and cost). See

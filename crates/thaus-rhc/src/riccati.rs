@@ -37,6 +37,13 @@
 //!
 //! Every buffer is allocated in [`RiccatiQp::new`]; a solve allocates nothing.
 //!
+//! The coupled model's state Jacobians have the form A = [e₀ | e₁ | (p₀, p₁, 1, 0, 0, 0)ᵀ |
+//! three general columns] (the kinetics do not depend on the pose): a stage whose A_i
+//! has it exactly takes products that skip the known zeros and ones and form the
+//! symmetric P_i, H_uu,i by one triangle; any other A_i takes the dense products. The
+//! dynamics residuals e_i are exactly zero from the start (z = 0 meets the dynamics,
+//! and so does every step), and their terms are then skipped.
+//!
 //! Written here rather than taken from a crate: the Rust QP solvers that are kept up
 //! (Clarabel, OSQP) take a general sparse matrix and factorise it as such; none exploits
 //! the stage structure of an optimal-control QP (as HPIPM does in C). Clarabel stays
@@ -89,13 +96,23 @@ pub(crate) struct RiccatiQp {
     /// State rows per stage.
     nsr: usize,
     alpha: Vec<Vector6<f64>>,
-    /// α_lα_lᵀ, and (l, l', (α_l − α_l')(α_l − α_l')ᵀ) for l < l' (constant).
-    outer: Vec<Matrix6<f64>>,
-    pairs: Vec<(usize, usize, Matrix6<f64>)>,
-    /// The state components some α_l touches.
-    support: Vec<usize>,
+    /// The non-zero entries (l, component, value) of the α_l, by l: wall normals touch
+    /// one or two components, and the row products run over them only.
+    alpha_nz: Vec<(usize, usize, f64)>,
+    /// The linear slack's Schur complement, entry by entry: for each (a, b) with a ≤ b on
+    /// the normals' support, the range of `elim_terms` that holds its non-zero
+    /// coefficients (weight index, coefficient): α_l[a]α_l[b] for weight w₀w_l (index
+    /// l), (α_l − α_l')[a](α_l − α_l')[b] for weight w_l w_l' (index nl + pair).
+    elim_entries: Vec<(usize, usize, usize, usize)>,
+    elim_terms: Vec<(usize, f64)>,
+    /// The pairs (l, l'), l < l', in the order of the weights below.
+    pairs: Vec<(usize, usize)>,
+    /// The weights of one stage (w₀w_l, then w_l w_l'), a scratch buffer.
+    elim_w: Vec<f64>,
     // Data of the current subproblem.
     a: Vec<Matrix6<f64>>,
+    /// Whether A_i has the coupled model's pose structure ([`pose_structured`]).
+    pose: Vec<bool>,
     b: Vec<Matrix6x3<f64>>,
     r2: Matrix3<f64>,
     q2: Vec<Matrix2<f64>>,
@@ -116,11 +133,15 @@ pub(crate) struct RiccatiQp {
     rd_x: Vec<Vector6<f64>>,
     rd_s: Vec<f64>,
     re: Vec<Vector6<f64>>,
+    /// Whether every e_i is exactly zero: z = 0 meets the dynamics and so does every
+    /// step, so the Newton solves can skip the terms in e.
+    re_zero: bool,
     rp: Vec<f64>,
     // Newton system.
     w: Vec<f64>,
-    /// 1/t, computed once per iteration (divisions dominated the Newton solves).
+    /// 1/t and 1/λ, computed once per iteration (divisions dominated the Newton solves).
     inv_t: Vec<f64>,
+    inv_lam: Vec<f64>,
     rc: Vec<f64>,
     gz: Vec<f64>,
     n_u: Vec<Vector3<f64>>,
@@ -183,17 +204,29 @@ impl RiccatiQp {
         let v6 = vec![Vector6::zeros(); m + 1];
         let f = |n: usize| vec![0.0; n];
         let alpha: Vec<Vector6<f64>> = problem.linear.iter().map(|h| h.alpha).collect();
-        let outer = alpha.iter().map(|a| a * a.transpose()).collect();
+        let outer: Vec<Matrix6<f64>> = alpha.iter().map(|a| a * a.transpose()).collect();
         let mut pairs = Vec::new();
+        let mut diffs = Vec::new();
         for l in 0..nl {
             for l2 in l + 1..nl {
                 let d = alpha[l] - alpha[l2];
-                pairs.push((l, l2, d * d.transpose()));
+                pairs.push((l, l2));
+                diffs.push(d * d.transpose());
             }
         }
-        let support = (0..6)
+        let support: Vec<usize> = (0..6)
             .filter(|&c| alpha.iter().any(|a| a[c] != 0.0))
             .collect();
+        let mut elim_entries = Vec::new();
+        let mut elim_terms = Vec::new();
+        for (ia, &a) in support.iter().enumerate() {
+            for &b in &support[ia..] {
+                let start = elim_terms.len();
+                let coefs = outer.iter().chain(&diffs).map(|o| o[(a, b)]);
+                elim_terms.extend(coefs.enumerate().filter(|(_, c)| *c != 0.0));
+                elim_entries.push((a, b, start, elim_terms.len()));
+            }
+        }
         Self {
             m,
             nl,
@@ -201,11 +234,18 @@ impl RiccatiQp {
             ls,
             ns,
             nsr,
+            alpha_nz: alpha
+                .iter()
+                .enumerate()
+                .flat_map(|(l, a)| (0..6).filter(|&c| a[c] != 0.0).map(move |c| (l, c, a[c])))
+                .collect(),
             alpha,
-            outer,
+            elim_w: f(nl + pairs.len()),
             pairs,
-            support,
+            elim_entries,
+            elim_terms,
             a: vec![Matrix6::zeros(); m],
+            pose: vec![false; m],
             b: vec![Matrix6x3::zeros(); m],
             r2: 2.0 * problem.cost.r,
             q2: vec![Matrix2::zeros(); m + 1],
@@ -224,9 +264,11 @@ impl RiccatiQp {
             rd_x: v6.clone(),
             rd_s: f(nsl),
             re: vec![Vector6::zeros(); m],
+            re_zero: true,
             rp: f(nr),
             w: f(nr),
             inv_t: f(nr),
+            inv_lam: f(nr),
             rc: f(nr),
             gz: f(nr),
             n_u: v3.clone(),
@@ -292,6 +334,7 @@ impl RiccatiQp {
         let tau_max = problem.model.tau_max();
         for j in 0..m {
             self.a[j] = ajac[j];
+            self.pose[j] = pose_structured(&ajac[j]);
             self.b[j] = bjac[j];
             self.g_u[j] = self.r2 * controls[j] + e.grad_cov_tau[j];
             for c in 0..3 {
@@ -337,34 +380,40 @@ impl RiccatiQp {
             Point::Iterate => (&self.u, &self.x, &self.s),
             Point::Direction => (&self.du, &self.dx, &self.ds),
         };
-        let (nl, nd, ls, ns) = (self.nl, self.nd, self.ls, self.ns);
-        for j in 0..self.m {
+        let (m, nl, nd, ls, ns, nsr) = (self.m, self.nl, self.nd, self.ls, self.ns, self.nsr);
+        // Stage by stage over equal-length blocks, so that the indexing is checked once
+        // per block rather than per row.
+        let (gz_u, gz_x) = self.gz.split_at_mut(6 * m);
+        for (g, u) in gz_u.chunks_exact_mut(6).zip(u) {
             for c in 0..3 {
-                self.gz[6 * j + 2 * c] = u[j][c];
-                self.gz[6 * j + 2 * c + 1] = -u[j][c];
+                g[2 * c] = u[c];
+                g[2 * c + 1] = -u[c];
             }
         }
-        for i in 1..=self.m {
-            let r = 6 * self.m + (i - 1) * self.nsr;
-            let sb = (i - 1) * ns;
-            let xi = &x[i];
-            self.gz[r] = xi[2];
-            self.gz[r + 1] = -xi[2];
-            for l in 0..nl {
-                self.gz[r + 2 + l] = self.alpha[l].dot(xi) - s[sb];
+        for (k, (g, xi)) in gz_x.chunks_exact_mut(nsr).zip(&x[1..]).enumerate() {
+            let s = &s[k * ns..(k + 1) * ns];
+            let normal = &self.normal[k * nd..(k + 1) * nd];
+            g[0] = xi[2];
+            g[1] = -xi[2];
+            let (lin, rest) = g[2..].split_at_mut(nl);
+            let (col, bound) = rest.split_at_mut(nd);
+            lin.fill(0.0);
+            for &(l, c, v) in &self.alpha_nz {
+                lin[l] += v * xi[c];
             }
-            for d in 0..nd {
-                let n = &self.normal[(i - 1) * nd + d];
-                self.gz[r + 2 + nl + d] = n[0] * xi[0] + n[1] * xi[1] - s[sb + ls + d];
+            for gl in lin.iter_mut() {
+                *gl -= s[0];
             }
-            for q in 0..ns {
-                self.gz[r + 2 + nl + nd + q] = -s[sb + q];
+            for ((gc, n), sc) in col.iter_mut().zip(normal).zip(&s[ls..]) {
+                *gc = n[0] * xi[0] + n[1] * xi[1] - sc;
+            }
+            for (gb, sq) in bound.iter_mut().zip(s) {
+                *gb = -sq;
             }
         }
     }
 
     /// (gu, gx, gs) += Gᵀv.
-    #[allow(clippy::too_many_arguments)]
     fn add_transpose(
         &self,
         v: &[f64],
@@ -372,32 +421,35 @@ impl RiccatiQp {
         gx: &mut [Vector6<f64>],
         gs: &mut [f64],
     ) {
-        let (nl, nd, ls, ns) = (self.nl, self.nd, self.ls, self.ns);
-        for j in 0..self.m {
+        let (m, nl, nd, ls, ns, nsr) = (self.m, self.nl, self.nd, self.ls, self.ns, self.nsr);
+        let (v_u, v_x) = v.split_at(6 * m);
+        for (g, v) in gu.iter_mut().zip(v_u.chunks_exact(6)) {
             for c in 0..3 {
-                gu[j][c] += v[6 * j + 2 * c] - v[6 * j + 2 * c + 1];
+                g[c] += v[2 * c] - v[2 * c + 1];
             }
         }
-        for i in 1..=self.m {
-            let r = self.state_row(i);
-            let sb = (i - 1) * ns;
-            let mut g = gx[i];
-            g[2] += v[r] - v[r + 1];
-            for l in 0..nl {
-                g += v[r + 2 + l] * self.alpha[l];
-                gs[sb] -= v[r + 2 + l];
+        for (k, (v, gxi)) in v_x.chunks_exact(nsr).zip(&mut gx[1..]).enumerate() {
+            let gs = &mut gs[k * ns..(k + 1) * ns];
+            let normal = &self.normal[k * nd..(k + 1) * nd];
+            let mut g = *gxi;
+            g[2] += v[0] - v[1];
+            let (lin, rest) = v[2..].split_at(nl);
+            let (col, bound) = rest.split_at(nd);
+            for &(l, c, ac) in &self.alpha_nz {
+                g[c] += lin[l] * ac;
             }
-            for d in 0..nd {
-                let n = &self.normal[(i - 1) * nd + d];
-                let vd = v[r + 2 + nl + d];
+            for vl in lin {
+                gs[0] -= vl;
+            }
+            for ((&vd, n), gsd) in col.iter().zip(normal).zip(&mut gs[ls..]) {
                 g[0] += vd * n[0];
                 g[1] += vd * n[1];
-                gs[sb + ls + d] -= vd;
+                *gsd -= vd;
             }
-            for q in 0..ns {
-                gs[sb + q] -= v[r + 2 + nl + nd + q];
+            for (gsq, vq) in gs.iter_mut().zip(bound) {
+                *gsq -= vq;
             }
-            gx[i] = g;
+            *gxi = g;
         }
     }
 
@@ -413,7 +465,11 @@ impl RiccatiQp {
             r[0] += qp[0];
             r[1] += qp[1];
             if i < m {
-                r -= mtv(&self.a[i], &self.nu[i + 1]);
+                r -= if self.pose[i] {
+                    pose_mtv(&self.a[i], &self.nu[i + 1])
+                } else {
+                    mtv(&self.a[i], &self.nu[i + 1])
+                };
             }
             self.rd_x[i] = r;
         }
@@ -434,11 +490,16 @@ impl RiccatiQp {
         for i in 0..m {
             let mut e = self.x[i + 1] - mv(&self.b[i], &self.u[i]);
             if i > 0 {
-                e -= mv(&self.a[i], &self.x[i]);
+                e -= if self.pose[i] {
+                    pose_mv(&self.a[i], &self.x[i])
+                } else {
+                    mv(&self.a[i], &self.x[i])
+                };
             }
             self.re[i] = e;
             pres = pres.max(e.amax());
         }
+        self.re_zero = self.re.iter().all(|e| e.iter().all(|&v| v == 0.0));
         let dres = self
             .rd_u
             .iter()
@@ -465,13 +526,15 @@ impl RiccatiQp {
     #[inline(never)]
     fn factor(&mut self) -> bool {
         let (m, nl, nd, ls, ns) = (self.m, self.nl, self.nd, self.ls, self.ns);
-        for ((it, w), (t, l)) in self
+        for (((it, il), w), (t, l)) in self
             .inv_t
             .iter_mut()
+            .zip(&mut self.inv_lam)
             .zip(&mut self.w)
             .zip(self.t.iter().zip(&self.lam))
         {
             *it = 1.0 / t;
+            *il = 1.0 / l;
             *w = l * *it;
         }
         for j in 0..m {
@@ -485,7 +548,9 @@ impl RiccatiQp {
             let r = self.state_row(i);
             let sb = (i - 1) * ns;
             let wb = r + 2 + nl + nd;
-            let mut q = Matrix6::zeros();
+            // Built in place: a 6×6 temporary costs a memcpy per stage.
+            let q = &mut self.qx[i];
+            *q = Matrix6::zeros();
             q.fixed_view_mut::<2, 2>(0, 0).copy_from(&self.q2[i]);
             q[(2, 2)] += self.w[r] + self.w[r + 1];
             // Each slack is eliminated by a Schur complement on its (diagonal) block. For
@@ -503,17 +568,23 @@ impl RiccatiQp {
                     s_tot += wl[l];
                     v += wl[l] * self.alpha[l];
                 }
-                // Only the entries on the normals' support can be non-zero.
-                for &a in &self.support {
-                    for &b in &self.support {
-                        let mut e = 0.0;
-                        for l in 0..nl {
-                            e += w0 * wl[l] * self.outer[l][(a, b)];
-                        }
-                        for &(l, l2, ref d) in &self.pairs {
-                            e += wl[l] * wl[l2] * d[(a, b)];
-                        }
-                        q[(a, b)] += e / s_tot;
+                for l in 0..nl {
+                    self.elim_w[l] = w0 * wl[l];
+                }
+                for (ew, &(l, l2)) in self.elim_w[nl..].iter_mut().zip(&self.pairs) {
+                    *ew = wl[l] * wl[l2];
+                }
+                // Only the entries on the normals' support can be non-zero; the
+                // complement is symmetric.
+                for &(a, b, start, end) in &self.elim_entries {
+                    let mut e = 0.0;
+                    for &(k, c) in &self.elim_terms[start..end] {
+                        e += self.elim_w[k] * c;
+                    }
+                    let e = e / s_tot;
+                    q[(a, b)] += e;
+                    if a != b {
+                        q[(b, a)] += e;
                     }
                 }
                 self.ss[sb] = s_tot;
@@ -532,11 +603,31 @@ impl RiccatiQp {
                 self.ss[sb + ls + d] = s_tot;
                 self.sv[sb + ls + d] = Vector6::new(wc * n[0], wc * n[1], 0.0, 0.0, 0.0, 0.0);
             }
-            self.qx[i] = q;
         }
         // Backward recursion.
         self.p[m] = self.qx[m];
         for i in (0..m).rev() {
+            if self.pose[i] {
+                // The results are written in place (temporaries cost a memcpy each).
+                let (p_lo, p_hi) = self.p.split_at_mut(i + 1);
+                let p_next = &p_hi[0];
+                let pb = mm(p_next, &self.b[i]);
+                let huu = self.ru[i] + sym_mtm(&self.b[i], &pb);
+                let Some(ch) = Chol3::new(&huu) else {
+                    return false;
+                };
+                if i >= 1 {
+                    let a = &self.a[i];
+                    let hux = &mut self.hux[i];
+                    *hux = pose_mtm(&pb, a);
+                    let k = &mut self.k[i];
+                    ch.neg_solve_into(hux, k);
+                    let pa = pose_mm(p_next, a);
+                    pose_riccati_into(&mut p_lo[i], &self.qx[i], a, &pa, hux, k);
+                }
+                self.chol[i] = ch;
+                continue;
+            }
             let pb = mm(&self.p[i + 1], &self.b[i]);
             let huu = self.ru[i] + mtm(&self.b[i], &pb);
             let Some(ch) = Chol3::new(&huu) else {
@@ -556,9 +647,11 @@ impl RiccatiQp {
         true
     }
 
-    /// Solves the Newton system for the complementarity residual in `rc`, with the
-    /// factorisation of the current W; fills du, dx, ds, dnu, dt, dlam.
-    fn newton(&mut self) {
+    /// Solves the Newton system for the complementarity residual `rc − shift`, with the
+    /// factorisation of the current W; fills du, dx, ds, dt, dlam (and dnu if
+    /// `corrector`), and returns the largest step in (0, 1] that keeps t and λ
+    /// non-negative.
+    fn newton(&mut self, shift: f64, corrector: bool) -> f64 {
         let m = self.m;
         // Reduced gradient r̃ = r_d + Gᵀ((λ∘r_p − r_c)/t).
         self.n_u.copy_from_slice(&self.rd_u);
@@ -569,7 +662,7 @@ impl RiccatiQp {
             .iter_mut()
             .zip(self.lam.iter().zip(&self.rp).zip(&self.rc).zip(&self.inv_t))
         {
-            *g = (l * rp - rc) * it;
+            *g = (l * rp - (rc - shift)) * it;
         }
         let (mut n_u, mut n_x, mut n_s) = (
             std::mem::take(&mut self.n_u),
@@ -579,66 +672,89 @@ impl RiccatiQp {
         self.add_transpose(&self.gz, &mut n_u, &mut n_x, &mut n_s);
         (self.n_u, self.n_x, self.n_s) = (n_u, n_x, n_s);
         // Slack elimination: g_x ← g_x + v g_s / S.
-        for k in 0..self.ss.len() {
-            let i = k / self.ns + 1;
-            let f = self.n_s[k] / self.ss[k];
-            self.n_x[i] += f * self.sv[k];
+        // Stage by stage (an integer division per slack to find its stage cost more
+        // than the update).
+        let (ns, nsl) = (self.ns, self.ss.len());
+        let (n_s, ss, sv) = (&self.n_s[..nsl], &self.ss[..nsl], &self.sv[..nsl]);
+        for i in 1..=m {
+            let mut g = self.n_x[i];
+            for k in (i - 1) * ns..i * ns {
+                g += (n_s[k] / ss[k]) * sv[k];
+            }
+            self.n_x[i] = g;
         }
         // Backward pass on the affine terms; the dynamics residual enters as c_i = −e_i.
         self.pv[m] = self.n_x[m];
         for i in (0..m).rev() {
-            let y = self.pv[i + 1] - mv(&self.p[i + 1], &self.re[i]);
+            let y = if self.re_zero {
+                self.pv[i + 1]
+            } else {
+                self.pv[i + 1] - mv(&self.p[i + 1], &self.re[i])
+            };
             let hu = self.n_u[i] + mtv(&self.b[i], &y);
             self.kv[i] = -self.chol[i].solve(&hu);
             if i >= 1 {
-                self.pv[i] = self.n_x[i] + mtv(&self.a[i], &y) + mtv(&self.hux[i], &self.kv[i]);
+                let ay = if self.pose[i] {
+                    pose_mtv(&self.a[i], &y)
+                } else {
+                    mtv(&self.a[i], &y)
+                };
+                self.pv[i] = self.n_x[i] + ay + mtv(&self.hux[i], &self.kv[i]);
             }
         }
         // Forward pass.
         self.du[0] = self.kv[0];
-        self.dx[1] = mv(&self.b[0], &self.du[0]) - self.re[0];
+        self.dx[1] = mv(&self.b[0], &self.du[0]);
+        if !self.re_zero {
+            self.dx[1] -= self.re[0];
+        }
         for i in 1..m {
             self.du[i] = mv(&self.k[i], &self.dx[i]) + self.kv[i];
-            self.dx[i + 1] = mv(&self.a[i], &self.dx[i]) + mv(&self.b[i], &self.du[i]) - self.re[i];
-        }
-        for i in 1..=m {
-            self.dnu[i] = -(mv(&self.p[i], &self.dx[i]) + self.pv[i]);
-        }
-        for k in 0..self.ss.len() {
-            let i = k / self.ns + 1;
-            self.ds[k] = -(self.n_s[k] - self.sv[k].dot(&self.dx[i])) / self.ss[k];
-        }
-        self.row_products(Point::Direction);
-        for ((dt, dl), ((((gdz, l), rp), rc), it)) in self.dt.iter_mut().zip(&mut self.dlam).zip(
-            self.gz
-                .iter()
-                .zip(&self.lam)
-                .zip(&self.rp)
-                .zip(&self.rc)
-                .zip(&self.inv_t),
-        ) {
-            *dt = -rp - gdz;
-            *dl = (l * (gdz + rp) - rc) * it;
-        }
-    }
-
-    /// The largest step in (0, 1] that keeps t and λ non-negative.
-    fn max_step(&self) -> f64 {
-        // min over Δv < 0 of v/(−Δv), kept as a fraction num/den and compared by
-        // cross-multiplication (all terms positive): one division instead of one per row.
-        let (mut num, mut den) = (1.0f64, 1.0f64);
-        for (v, d) in self
-            .t
-            .iter()
-            .zip(&self.dt)
-            .chain(self.lam.iter().zip(&self.dlam))
-        {
-            if *d < 0.0 && *v * den < num * -*d {
-                num = *v;
-                den = -*d;
+            let ax = if self.pose[i] {
+                pose_mv(&self.a[i], &self.dx[i])
+            } else {
+                mv(&self.a[i], &self.dx[i])
+            };
+            self.dx[i + 1] = ax + mv(&self.b[i], &self.du[i]);
+            if !self.re_zero {
+                self.dx[i + 1] -= self.re[i];
             }
         }
-        num / den
+        // The multipliers' step is only taken along the corrector's direction.
+        if corrector {
+            for i in 1..=m {
+                self.dnu[i] = -(mv(&self.p[i], &self.dx[i]) + self.pv[i]);
+            }
+        }
+        let (n_s, ss, sv) = (&self.n_s[..nsl], &self.ss[..nsl], &self.sv[..nsl]);
+        let ds = &mut self.ds[..nsl];
+        for i in 1..=m {
+            let dx = &self.dx[i];
+            for k in (i - 1) * ns..i * ns {
+                ds[k] = -(n_s[k] - sv[k].dot(dx)) / ss[k];
+            }
+        }
+        self.row_products(Point::Direction);
+        // The step to the boundary, in the same pass: min(1, min over Δv < 0 of
+        // v/(−Δv)) = 1/max(1, max of −Δv·(1/v)), with the reciprocals of the
+        // factorisation: no division and no branch per row.
+        let mut worst = 1.0f64;
+        let n = self.t.len();
+        let (dt, dlam) = (&mut self.dt[..n], &mut self.dlam[..n]);
+        let (lam, gz, rp) = (&self.lam[..n], &self.gz[..n], &self.rp[..n]);
+        let (rc, inv_t, inv_l) = (&self.rc[..n], &self.inv_t[..n], &self.inv_lam[..n]);
+        // Two passes: the first vectorises, the running maximum of the second does not.
+        for r in 0..n {
+            let (gdz, rp) = (gz[r], rp[r]);
+            dt[r] = -rp - gdz;
+            dlam[r] = (lam[r] * (gdz + rp) - (rc[r] - shift)) * inv_t[r];
+        }
+        for r in 0..n {
+            let (ct, cl) = (-dt[r] * inv_t[r], -dlam[r] * inv_l[r]);
+            worst = if ct > worst { ct } else { worst };
+            worst = if cl > worst { cl } else { worst };
+        }
+        1.0 / worst
     }
 
     fn interior_point(&mut self) -> QpResult {
@@ -684,11 +800,12 @@ impl RiccatiQp {
                 .chain(self.g_x[1..].iter().map(|v| v.amax()))
                 .fold(0.0f64, f64::max);
         let scale_s = 1.0 + self.g_s.iter().fold(0.0f64, |a, v| a.max(*v));
-        let converged = |r: &Residuals, obj: f64, tol: f64, tol_gap: f64| {
+        // The objective is only needed for the relative gap test: evaluated on demand.
+        let converged = |r: &Residuals, obj: &dyn Fn() -> f64, tol: f64, tol_gap: f64| {
             r.primal <= tol * scale_p
                 && r.dual <= tol * scale_d
                 && r.dual_slack <= tol * scale_s
-                && (r.gap <= tol_gap || r.gap <= TOL_GAP_REL * obj.abs())
+                && (r.gap <= tol_gap || r.gap <= TOL_GAP_REL * obj().abs())
         };
         let n_rows = self.t.len() as f64;
         let trace = std::env::var_os("THAUS_IPM_TRACE").is_some();
@@ -699,12 +816,14 @@ impl RiccatiQp {
         // scales every residual (primal, dynamics, dual) by exactly 1 − α: they are
         // updated, not recomputed, and recomputed from scratch once at the end.
         let mut res = self.residuals();
+        for (rc, (t, l)) in self.rc.iter_mut().zip(self.t.iter().zip(&self.lam)) {
+            *rc = t * l;
+        }
         loop {
-            let obj = self.objective();
             if trace {
-                eprintln!("ipm {iterations} {res:?} obj {obj:.6e}");
+                eprintln!("ipm {iterations} {res:?} obj {:.6e}", self.objective());
             }
-            if converged(&res, obj, TOL_RES, TOL_GAP) {
+            if converged(&res, &|| self.objective(), TOL_RES, TOL_GAP) {
                 solved = true;
                 break;
             }
@@ -713,17 +832,17 @@ impl RiccatiQp {
                 && res.dual_slack.is_finite()
                 && res.gap.is_finite();
             if iterations >= MAX_ITER || stalled || !finite || !self.factor() {
-                solved = finite && converged(&res, obj, TOL_ALMOST, TOL_ALMOST * (1.0 + obj.abs()));
+                let obj = self.objective();
+                solved =
+                    finite && converged(&res, &|| obj, TOL_ALMOST, TOL_ALMOST * (1.0 + obj.abs()));
                 break;
             }
             iterations += 1;
             let mu = res.gap / n_rows;
-            // Predictor (affine scaling): r_c = t∘λ.
-            for (rc, (t, l)) in self.rc.iter_mut().zip(self.t.iter().zip(&self.lam)) {
-                *rc = t * l;
-            }
-            self.newton();
-            let a_aff = self.max_step();
+            // Predictor (affine scaling): r_c = t∘λ (formed with the gap).
+            let a_aff = self.newton(0.0, false);
+            // The corrector's r_c = t∘λ + Δt_aff∘Δλ_aff − σμ is formed in the same pass,
+            // σμ subtracted in the Newton solve.
             let mut mu_aff = 0.0;
             for ((t, dt), (l, dl)) in self
                 .t
@@ -733,20 +852,19 @@ impl RiccatiQp {
             {
                 mu_aff += (t + a_aff * dt) * (l + a_aff * dl);
             }
+            // A pass of its own, which vectorises (the sum above does not).
+            for ((rc, (t, l)), (dt, dl)) in self
+                .rc
+                .iter_mut()
+                .zip(self.t.iter().zip(&self.lam))
+                .zip(self.dt.iter().zip(&self.dlam))
+            {
+                *rc = t * l + dt * dl;
+            }
             mu_aff /= n_rows;
             let sigma = (mu_aff / mu).powi(3).clamp(0.0, 1.0);
-            // Corrector: r_c = t∘λ + Δt_aff∘Δλ_aff − σμ.
             let shift = sigma * mu;
-            for (rc, ((t, l), (dt, dl))) in self.rc.iter_mut().zip(
-                self.t
-                    .iter()
-                    .zip(&self.lam)
-                    .zip(self.dt.iter().zip(&self.dlam)),
-            ) {
-                *rc = t * l + dt * dl - shift;
-            }
-            self.newton();
-            let alpha = (STEP_FRACTION * self.max_step()).min(1.0);
+            let alpha = (STEP_FRACTION * self.newton(shift, true)).min(1.0);
             if trace {
                 eprintln!("   a_aff {a_aff:.3} sigma {sigma:.2e} alpha {alpha:.3}");
             }
@@ -764,30 +882,29 @@ impl RiccatiQp {
             for k in 0..self.s.len() {
                 self.s[k] += alpha * self.ds[k];
             }
-            for ((t, dt), (l, dl)) in self
+            let f = 1.0 - alpha;
+            // The next predictor's r_c = t∘λ in the same pass, and the gap from it.
+            for (((t, dt), (l, dl)), (rc, rp)) in self
                 .t
                 .iter_mut()
                 .zip(&self.dt)
                 .zip(self.lam.iter_mut().zip(&self.dlam))
+                .zip(self.rc.iter_mut().zip(&mut self.rp))
             {
                 *t += alpha * dt;
                 *l += alpha * dl;
+                *rc = *t * *l;
+                *rp *= f;
             }
-            let f = 1.0 - alpha;
+            let gap = self.rc.iter().sum::<f64>();
             self.rd_u.iter_mut().for_each(|v| *v *= f);
             self.rd_x.iter_mut().for_each(|v| *v *= f);
             self.rd_s.iter_mut().for_each(|v| *v *= f);
             self.re.iter_mut().for_each(|v| *v *= f);
-            self.rp.iter_mut().for_each(|v| *v *= f);
             res.primal *= f;
             res.dual *= f;
             res.dual_slack *= f;
-            res.gap = self
-                .t
-                .iter()
-                .zip(&self.lam)
-                .map(|(t, l)| t * l)
-                .sum::<f64>();
+            res.gap = gap;
         }
         if !solved {
             return QpResult::failed();
@@ -795,12 +912,8 @@ impl RiccatiQp {
         let res = self.residuals();
         // Rounding makes the updated residuals drift from the true ones: judge the
         // returned point by the recomputed residuals.
-        if !converged(
-            &res,
-            self.objective(),
-            TOL_ALMOST,
-            TOL_ALMOST * (1.0 + self.objective().abs()),
-        ) {
+        let obj = self.objective();
+        if !converged(&res, &|| obj, TOL_ALMOST, TOL_ALMOST * (1.0 + obj.abs())) {
             return QpResult::failed();
         }
         self.step.copy_from_slice(&self.u);
@@ -819,7 +932,7 @@ impl RiccatiQp {
         }
         QpResult {
             solved: true,
-            objective: self.objective(),
+            objective: obj,
             max_chance_dual,
             max_slack,
             kkt_residual: res
@@ -905,6 +1018,17 @@ impl Chol3 {
         Vector3::new(x0, x1, x2)
     }
 
+    /// out ← −H⁻¹B, column by column.
+    #[inline(always)]
+    fn neg_solve_into(&self, b: &Matrix3x6<f64>, out: &mut Matrix3x6<f64>) {
+        for c in 0..6 {
+            let col = self.solve(&Vector3::new(b[(0, c)], b[(1, c)], b[(2, c)]));
+            out[(0, c)] = -col[0];
+            out[(1, c)] = -col[1];
+            out[(2, c)] = -col[2];
+        }
+    }
+
     /// H⁻¹B, column by column.
     #[inline]
     fn solve_mat(&self, b: &Matrix3x6<f64>) -> Matrix3x6<f64> {
@@ -917,6 +1041,188 @@ impl Chol3 {
         }
         x
     }
+}
+
+// The coupled model's state Jacobian A = ∂f_d/∂x in (x, y, ψ, u, v, r): the kinematics
+// make x and y enter only their own rows, with coefficient 1, and ψ only the position
+// rows and its own (coefficient 1), while the kinetics (u, v, r rows) do not depend on
+// the pose at all:
+//
+//   A = [e₀ | e₁ | (p₀, p₁, 1, 0, 0, 0)ᵀ | three general columns].
+//
+// With A in that form the products of the Riccati recursion skip half of their work.
+// Each structured product below sums its terms in the same order as the dense one, so
+// it returns the same bits on such an A (the skipped terms are exact zeros and ones);
+// the symmetric ones form one triangle and mirror it.
+
+/// Whether `a` has the pose structure above (exactly: the Jacobians are formed so).
+#[inline]
+fn pose_structured(a: &Matrix6<f64>) -> bool {
+    const HEAD: [f64; 12] = [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0];
+    let s = a.as_slice();
+    s[..12] == HEAD && s[14..18] == [1.0, 0.0, 0.0, 0.0]
+}
+
+/// PA for a pose-structured A.
+#[inline(always)]
+fn pose_mm(p: &Matrix6<f64>, a: &Matrix6<f64>) -> Matrix6<f64> {
+    let (sp, sa) = (p.as_slice(), a.as_slice());
+    let (p0, p1) = (sa[12], sa[13]);
+    let mut c = [[0.0; 6]; 6];
+    for i in 0..6 {
+        c[0][i] = sp[i];
+        c[1][i] = sp[6 + i];
+        c[2][i] = sp[i] * p0 + sp[6 + i] * p1 + sp[12 + i];
+    }
+    for j in 3..6 {
+        for k in 0..6 {
+            let akj = sa[6 * j + k];
+            for i in 0..6 {
+                c[j][i] += sp[6 * k + i] * akj;
+            }
+        }
+    }
+    Matrix6::from(c)
+}
+
+/// XᵀA for a pose-structured A.
+#[inline(always)]
+fn pose_mtm(x: &Matrix6x3<f64>, a: &Matrix6<f64>) -> Matrix3x6<f64> {
+    let (sx, sa) = (x.as_slice(), a.as_slice());
+    let (p0, p1) = (sa[12], sa[13]);
+    let mut c = [[0.0; 3]; 6];
+    for r in 0..3 {
+        let xr = &sx[6 * r..6 * r + 6];
+        c[0][r] = xr[0];
+        c[1][r] = xr[1];
+        c[2][r] = xr[0] * p0 + xr[1] * p1 + xr[2];
+        for j in 3..6 {
+            let aj = &sa[6 * j..6 * j + 6];
+            let mut acc = 0.0;
+            for k in 0..6 {
+                acc += xr[k] * aj[k];
+            }
+            c[j][r] = acc;
+        }
+    }
+    Matrix3x6::from(c)
+}
+
+/// Aᵀy for a pose-structured A.
+#[inline(always)]
+fn pose_mtv(a: &Matrix6<f64>, y: &Vector6<f64>) -> Vector6<f64> {
+    let sa = a.as_slice();
+    let mut z = [
+        y[0],
+        y[1],
+        sa[12] * y[0] + sa[13] * y[1] + y[2],
+        0.0,
+        0.0,
+        0.0,
+    ];
+    for j in 3..6 {
+        let mut acc = 0.0;
+        for k in 0..6 {
+            acc += sa[6 * j + k] * y[k];
+        }
+        z[j] = acc;
+    }
+    Vector6::from(z)
+}
+
+/// Ax for a pose-structured A.
+#[inline(always)]
+fn pose_mv(a: &Matrix6<f64>, x: &Vector6<f64>) -> Vector6<f64> {
+    let sa = a.as_slice();
+    let mut y = [
+        x[0] + sa[12] * x[2],
+        x[1] + sa[13] * x[2],
+        x[2],
+        0.0,
+        0.0,
+        0.0,
+    ];
+    for j in 3..6 {
+        let xj = x[j];
+        for i in 0..6 {
+            y[i] += sa[6 * j + i] * xj;
+        }
+    }
+    Vector6::from(y)
+}
+
+/// AᵀB for a product known to be symmetric (BᵀPB with `b` = PB).
+#[inline(always)]
+fn sym_mtm<const K: usize, const C: usize>(
+    a: &SMatrix<f64, K, C>,
+    b: &SMatrix<f64, K, C>,
+) -> SMatrix<f64, C, C> {
+    let (sa, sb) = (a.as_slice(), b.as_slice());
+    let mut c = [[0.0; C]; C];
+    for j in 0..C {
+        for i in 0..=j {
+            let mut acc = 0.0;
+            for k in 0..K {
+                acc += sa[i * K + k] * sb[j * K + k];
+            }
+            c[j][i] = acc;
+            c[i][j] = acc;
+        }
+    }
+    SMatrix::from(c)
+}
+
+/// out ← Q + AᵀX + HᵀK for a pose-structured A, X = PA and the symmetric
+/// HᵀK = −HᵀH_uu⁻¹H: the upper triangle, mirrored.
+#[inline(always)]
+fn pose_riccati_into(
+    out: &mut Matrix6<f64>,
+    q: &Matrix6<f64>,
+    a: &Matrix6<f64>,
+    x: &Matrix6<f64>,
+    h: &Matrix3x6<f64>,
+    k: &Matrix3x6<f64>,
+) {
+    // One column at a time with the column index a constant, so that the triangle's
+    // row loop and the choice of the structured row are resolved at compile time.
+    #[inline(always)]
+    fn column<const J: usize>(
+        out: &mut [f64],
+        q: &[f64],
+        sa: &[f64],
+        sx: &[f64],
+        sh: &[f64],
+        sk: &[f64],
+    ) {
+        let xj: &[f64; 6] = sx[6 * J..6 * J + 6].try_into().unwrap();
+        let kj: &[f64; 3] = sk[3 * J..3 * J + 3].try_into().unwrap();
+        for i in 0..=J {
+            let atx = match i {
+                0 => xj[0],
+                1 => xj[1],
+                2 => sa[12] * xj[0] + sa[13] * xj[1] + xj[2],
+                _ => {
+                    let mut acc = 0.0;
+                    for r in 0..6 {
+                        acc += sa[6 * i + r] * xj[r];
+                    }
+                    acc
+                }
+            };
+            let hk = sh[3 * i] * kj[0] + sh[3 * i + 1] * kj[1] + sh[3 * i + 2] * kj[2];
+            let v = q[6 * J + i] + atx + hk;
+            out[6 * J + i] = v;
+            out[6 * i + J] = v;
+        }
+    }
+    let (sa, sx, sh, sk) = (a.as_slice(), x.as_slice(), h.as_slice(), k.as_slice());
+    let (o, q) = (out.as_mut_slice(), q.as_slice());
+    column::<0>(o, q, sa, sx, sh, sk);
+    column::<1>(o, q, sa, sx, sh, sk);
+    column::<2>(o, q, sa, sx, sh, sk);
+    column::<3>(o, q, sa, sx, sh, sk);
+    column::<4>(o, q, sa, sx, sh, sk);
+    column::<5>(o, q, sa, sx, sh, sk);
 }
 
 // Fixed-size products written as plain loops over the column-major storage: nalgebra's
@@ -1022,5 +1328,127 @@ mod tests {
         close(mtm(&b, &a).as_slice(), (b.transpose() * a).as_slice());
         close(mtm(&a, &a).as_slice(), (a.transpose() * a).as_slice());
         close(mtm(&k, &k).as_slice(), (k.transpose() * k).as_slice());
+    }
+
+    /// A pose-structured A with general entries where the structure allows them.
+    fn structured_a() -> Matrix6<f64> {
+        Matrix6::from_fn(|i, j| match j {
+            0 | 1 => f64::from(u8::from(i == j)),
+            2 => [0.3, -0.7, 1.0, 0.0, 0.0, 0.0][i],
+            _ => ((i * 6 + j) as f64 * 0.37).sin(),
+        })
+    }
+
+    #[test]
+    fn structured_products_give_the_dense_products_bits() {
+        let a = structured_a();
+        assert!(pose_structured(&a));
+        let m = Matrix6::from_fn(|i, j| ((i + 2 * j) as f64).cos());
+        let p = m * m.transpose();
+        let b = Matrix6x3::from_fn(|i, j| (i * 3 + j) as f64 * 0.1 - 0.7);
+        let x = Vector6::from_fn(|i, _| (i as f64).cos() - 0.2);
+        let pb = mm(&p, &b);
+        let same = |u: &[f64], v: &[f64]| assert_eq!(u, v);
+        same(pose_mm(&p, &a).as_slice(), mm(&p, &a).as_slice());
+        same(pose_mtm(&pb, &a).as_slice(), mtm(&pb, &a).as_slice());
+        same(pose_mtv(&a, &x).as_slice(), mtv(&a, &x).as_slice());
+        same(pose_mv(&a, &x).as_slice(), mv(&a, &x).as_slice());
+        // The symmetric ones: the dense upper triangle, mirrored.
+        let upper = |s: &[f64], d: &[f64], n: usize| {
+            for j in 0..n {
+                for i in 0..=j {
+                    assert_eq!(s[j * n + i], d[j * n + i], "({i}, {j})");
+                    assert_eq!(s[i * n + j], d[j * n + i], "({j}, {i})");
+                }
+            }
+        };
+        upper(sym_mtm(&b, &pb).as_slice(), mtm(&b, &pb).as_slice(), 3);
+        let huu = Matrix3::identity() + mtm(&b, &pb);
+        let ch = Chol3::new(&huu).unwrap();
+        let hux = mtm(&pb, &a);
+        let mut k = Matrix3x6::zeros();
+        ch.neg_solve_into(&hux, &mut k);
+        same(k.as_slice(), (-ch.solve_mat(&hux)).as_slice());
+        let q = Matrix6::from_diagonal(&Vector6::new(2.0, 3.0, 0.5, 0.0, 0.0, 0.0));
+        let pa = mm(&p, &a);
+        let mut out = Matrix6::zeros();
+        pose_riccati_into(&mut out, &q, &a, &pa, &hux, &k);
+        let dense = q + mtm(&a, &pa) + mtm(&hux, &k);
+        upper(out.as_slice(), dense.as_slice(), 6);
+    }
+
+    #[test]
+    fn coupled_model_jacobians_have_the_pose_structure() {
+        let problem = Problem::s5(crate::Mode::PartiallyClosedLoop);
+        let mut x = Vector6::new(0.5, -0.2, 0.8, 0.3, -0.1, 0.05);
+        for j in 0..8 {
+            let tau = Vector3::new(3.0, -2.0 + j as f64, 0.5);
+            let (next, a, _) = problem.model.step_with_jacobians(&x, &tau);
+            assert!(pose_structured(&a), "{a}");
+            // Not structured: any coupling of the kinetics to the pose.
+            let mut c = a;
+            c[(3 + j % 3, j % 3)] = 1e-12;
+            assert!(!pose_structured(&c));
+            x = next;
+        }
+        assert!(!pose_structured(&(Matrix6::<f64>::identity() * 0.5)));
+    }
+
+    /// Fills the solver with a subproblem of S5 shape (walls, one diver) built from the
+    /// model's Jacobians along a turning trajectory; some rows are violated at z = 0.
+    fn s5_like(qp: &mut RiccatiQp, problem: &Problem) {
+        let (m, nl, nd, ls, ns) = (qp.m, qp.nl, qp.nd, qp.ls, qp.ns);
+        let tau_max = problem.model.tau_max();
+        let mut x = Vector6::new(0.0, 0.0, 0.3, 0.2, 0.0, 0.0);
+        for j in 0..m {
+            let tau = Vector3::new(0.4, 0.2 * (j as f64).sin(), 0.1).component_mul(&tau_max);
+            let (next, a, b) = problem.model.step_with_jacobians(&x, &tau);
+            (qp.a[j], qp.b[j], qp.pose[j]) = (a, b, pose_structured(&a));
+            qp.g_u[j] = Vector3::new(0.1, -0.05, 0.02) * (j as f64 * 0.3).cos();
+            for c in 0..3 {
+                qp.h[6 * j + 2 * c] = 0.5 * tau_max[c];
+                qp.h[6 * j + 2 * c + 1] = 0.3 * tau_max[c];
+            }
+            x = next;
+        }
+        for i in 1..=m {
+            qp.q2[i] = 2.0 * stage_q(problem, i);
+            qp.g_x[i] = Vector6::new(-1.0, 0.5, 0.01, 0.0, 0.0, 0.0) * (i as f64 / m as f64);
+            let r = qp.state_row(i);
+            qp.h[r] = 0.4;
+            qp.h[r + 1] = 0.4;
+            for l in 0..nl {
+                qp.h[r + 2 + l] = 0.5 - 0.1 * ((i + l) % 7) as f64;
+            }
+            for d in 0..nd {
+                let k = (i - 1) * nd + d;
+                let phi = 0.2 * i as f64;
+                qp.normal[k] = Vector2::new(phi.cos(), phi.sin());
+                qp.h[r + 2 + nl + d] = 0.2 - 0.03 * i as f64;
+            }
+            for q in 0..ns {
+                qp.h[r + 2 + nl + nd + q] = 0.0;
+                qp.g_s[(i - 1) * ns + q] = slack_price(100.0, q < ls);
+            }
+        }
+    }
+
+    #[test]
+    fn structured_and_dense_recursions_reach_the_same_solution() {
+        let problem = Problem::s5(crate::Mode::PartiallyClosedLoop);
+        let mut qp = RiccatiQp::new(&problem);
+        s5_like(&mut qp, &problem);
+        assert!(qp.pose.iter().all(|&p| p), "the fast path is exercised");
+        let fast = qp.interior_point();
+        let fast_step = qp.u.clone();
+        qp.pose.iter_mut().for_each(|p| *p = false);
+        let dense = qp.interior_point();
+        assert!(fast.solved && dense.solved, "{fast:?} {dense:?}");
+        assert!(fast.max_slack > 1e-3, "some rows are violated: {fast:?}");
+        let scale = 1.0 + dense.objective.abs();
+        assert!((fast.objective - dense.objective).abs() <= 1e-9 * scale);
+        for (f, d) in fast_step.iter().zip(&qp.u) {
+            assert!((f - d).amax() <= 1e-6 * (1.0 + d.amax()), "{f} vs {d}");
+        }
     }
 }
