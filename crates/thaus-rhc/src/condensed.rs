@@ -269,19 +269,10 @@ impl Condensed {
         // q: ∂J/∂τ through the states, plus 2Rτ and the covariance gradient.
         let gx = &mut self.gx;
         for i in 1..=m {
-            let err = e.prop.means()[i].fixed_rows::<2>(0) - goals[i];
-            let g2 = stage_q(problem, i) * err * 2.0;
-            let mut g = if i < m {
-                e.grad_cov_mu[i]
-            } else {
-                Vector6::zeros()
-            };
-            g[0] += g2[0];
-            g[1] += g2[1];
-            gx[i] = g;
+            gx[i] = e.state_gradient(problem, goals, i);
         }
         for j in 0..m {
-            let mut g = 2.0 * problem.cost.r * controls[j] + e.grad_cov_tau[j];
+            let mut g = e.control_gradient(problem, controls, j);
             for i in j + 1..=m {
                 g += self.phi[phi_index(i, j)].transpose() * gx[i];
             }

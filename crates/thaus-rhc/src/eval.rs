@@ -128,6 +128,38 @@ pub(crate) struct Evaluation {
 }
 
 impl Evaluation {
+    /// The gradient of the exact cost in τ_j with the states held fixed: 2Rτ_j plus the
+    /// partial ∂J_Σ/∂τ_j of the covariance term. The linear term of every subproblem
+    /// layout.
+    pub fn control_gradient(
+        &self,
+        problem: &Problem,
+        controls: &[Input],
+        j: usize,
+    ) -> Vector3<f64> {
+        2.0 * problem.cost.r * controls[j] + self.grad_cov_tau[j]
+    }
+
+    /// The gradient of the exact cost in μ̂_i (i ∈ 1..=m): 2Q_i(p̂_i − g_i) on the position
+    /// plus ∂J_Σ/∂μ̂_i through A_i, which exists for i ≤ m − 1 (A_m is never formed).
+    pub fn state_gradient(
+        &self,
+        problem: &Problem,
+        goals: &[Vector2<f64>],
+        i: usize,
+    ) -> Vector6<f64> {
+        let err = self.prop.means()[i].fixed_rows::<2>(0) - goals[i];
+        let g2 = 2.0 * stage_q(problem, i) * err;
+        let mut g = if i < problem.horizon {
+            self.grad_cov_mu[i]
+        } else {
+            Vector6::zeros()
+        };
+        g[0] += g2[0];
+        g[1] += g2[1];
+        g
+    }
+
     pub fn new(problem: &Problem) -> Self {
         let m = problem.horizon;
         let nl = problem.linear.len() * m;

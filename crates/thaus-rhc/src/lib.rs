@@ -122,8 +122,8 @@
 //! For tuning, `THAUS_SCP_TRACE=1` in the environment prints one line per SCP iteration
 //! on standard error (trust radius, penalty, merit, predicted and actual reduction, the
 //! QP solver's iteration count and wall time, penalty raises, failed subproblems), and
-//! `THAUS_IPM_TRACE=1` one line per interior-point iteration of the Riccati solver. They
-//! change no result.
+//! `THAUS_IPM_TRACE=1` one line per interior-point iteration of the Riccati solver (both
+//! read once, when the planner is built). They change no result.
 //!
 //! # Receding horizon
 //!

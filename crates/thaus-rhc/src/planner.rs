@@ -265,6 +265,7 @@ impl Planner {
             trial_controls: vec![Input::zeros(); m],
             best_controls: vec![Input::zeros(); m],
             last_trust: settings.trust_initial,
+            trace: std::env::var_os("THAUS_SCP_TRACE").is_some(),
         };
         Ok(Self {
             diver_prop,

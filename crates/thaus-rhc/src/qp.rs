@@ -463,26 +463,17 @@ impl Subproblem {
             }
         });
         // q: 2Rτ + ∂J_Σ/∂τ on controls; 2Q_i(p_i − g_i) + ∂J_Σ/∂μ on states; ρ on slacks.
-        let r = problem.cost.r;
         let tau_max = problem.model.tau_max();
         for j in 0..m {
-            let g = 2.0 * r * controls[j] + e.grad_cov_tau[j];
+            let g = e.control_gradient(problem, controls, j);
             for c in 0..3 {
                 self.qp.q[lay.tau(j, c)] = g[c];
             }
         }
         for i in 1..=m {
-            let err = e.prop.means()[i].fixed_rows::<2>(0) - goals[i];
-            let g2 = 2.0 * stage_q(problem, i) * err;
-            // ∂J_Σ/∂μ̂_i through A_i exists for i ≤ m − 1 (A_m is never formed).
-            let gmu = if i < m {
-                e.grad_cov_mu[i]
-            } else {
-                nalgebra::Vector6::zeros()
-            };
+            let g = e.state_gradient(problem, goals, i);
             for s in 0..6 {
-                let extra = if s < 2 { g2[s] } else { 0.0 };
-                self.qp.q[lay.x(i, s)] = extra + gmu[s];
+                self.qp.q[lay.x(i, s)] = g[s];
             }
         }
         for kk in 0..lay.n_slack() {

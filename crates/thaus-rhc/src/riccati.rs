@@ -168,6 +168,8 @@ pub(crate) struct RiccatiQp {
     pub step: Vec<Vector3<f64>>,
     /// Wall time of the last solve (µs), for tracing.
     pub last_solve_us: f64,
+    /// `THAUS_IPM_TRACE` was set when the solver was built (read once, not per solve).
+    trace: bool,
 }
 
 /// The residuals of the KKT conditions at an iterate (∞-norms; the gap is tᵀλ).
@@ -292,6 +294,7 @@ impl RiccatiQp {
             chol: vec![Chol3::default(); m],
             step: v3,
             last_solve_us: 0.0,
+            trace: std::env::var_os("THAUS_IPM_TRACE").is_some(),
         }
     }
 
@@ -336,7 +339,7 @@ impl RiccatiQp {
             self.a[j] = ajac[j];
             self.pose[j] = pose_structured(&ajac[j]);
             self.b[j] = bjac[j];
-            self.g_u[j] = self.r2 * controls[j] + e.grad_cov_tau[j];
+            self.g_u[j] = e.control_gradient(problem, controls, j);
             for c in 0..3 {
                 let (ub, neg_lb) = control_box(tau_max[c], controls[j][c], trust);
                 self.h[6 * j + 2 * c] = ub;
@@ -345,17 +348,7 @@ impl RiccatiQp {
         }
         for i in 1..=m {
             self.q2[i] = 2.0 * stage_q(problem, i);
-            let err = e.prop.means()[i].fixed_rows::<2>(0) - goals[i];
-            let g2 = self.q2[i] * err;
-            // ∂J_Σ/∂μ̂_i through A_i exists for i ≤ m − 1 (A_m is never formed).
-            let mut g = if i < m {
-                e.grad_cov_mu[i]
-            } else {
-                Vector6::zeros()
-            };
-            g[0] += g2[0];
-            g[1] += g2[1];
-            self.g_x[i] = g;
+            self.g_x[i] = e.state_gradient(problem, goals, i);
             let r = self.state_row(i);
             self.h[r] = trust * YAW_TRUST;
             self.h[r + 1] = trust * YAW_TRUST;
@@ -808,7 +801,7 @@ impl RiccatiQp {
                 && (r.gap <= tol_gap || r.gap <= TOL_GAP_REL * obj().abs())
         };
         let n_rows = self.t.len() as f64;
-        let trace = std::env::var_os("THAUS_IPM_TRACE").is_some();
+        let trace = self.trace;
         let mut iterations = 0;
         let mut stalled = false;
         let solved;

@@ -135,6 +135,8 @@ pub(crate) struct Scp {
     /// shifted plan is close to the optimum and the first full-size step would mostly be
     /// rejected.
     pub last_trust: f64,
+    /// `THAUS_SCP_TRACE` was set when the planner was built (read once, not per solve).
+    pub trace: bool,
 }
 
 impl Scp {
@@ -150,7 +152,7 @@ impl Scp {
     ) -> Result<(ScpStats, bool), RhcError> {
         let problem = ev.problem;
         let tol = settings.violation_tolerance;
-        let trace = std::env::var_os("THAUS_SCP_TRACE").is_some();
+        let trace = self.trace;
         ev.evaluate(controls, &mut self.current)
             .map_err(|e| RhcError::Propagation(e.to_string()))?;
         let mut best_found = false;
