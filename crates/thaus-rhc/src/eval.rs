@@ -341,8 +341,13 @@ impl Evaluator<'_> {
     /// update has the differential dΣ_i = L_i dP_i L_iᵀ, L_i = I − K_iC (OL: L_i = I).
     /// Backwards from Λ_m = Q̃_m: Γ_i = L_iᵀΛ_iL_i, ∂J/∂A_{i−1} = 2Γ_iA_{i−1}Σ_{i−1},
     /// Λ_{i−1} = Q̃_{i−1} + A_{i−1}ᵀΓ_iA_{i−1}. The partials of A_{i−1} with respect to
-    /// (μ̂_{i−1}, τ_{i−1}) are central differences of the exact Jacobian (second
-    /// derivatives of the RK4 map; step 1e-6, truncation error O(1e-12)).
+    /// (μ̂_{i−1}, τ_{i−1}) follow from the symmetry of the coupled model (module docs of
+    /// `thaus_dynamics::coupled`): nothing depends on (x, y), so ∂A/∂x = ∂A/∂y = 0; the
+    /// kinetics do not depend on the pose and the position increment of a step is
+    /// R(ψ₀)·d(ν₀, τ), so ∂A/∂ψ is S·A on the position rows (S the 90° rotation, the
+    /// identity columns excepted) and zero elsewhere. The six others (ν₀, τ) are central
+    /// differences of the exact Jacobian (second derivatives of the RK4 map; step 1e-6,
+    /// truncation error O(1e-12)): 12 evaluations of the Jacobians per stage instead of 18.
     fn covariance_cost_gradient(&self, controls: &[Input], e: &mut Evaluation) {
         let p = self.problem;
         let m = p.horizon;
@@ -370,7 +375,11 @@ impl Evaluator<'_> {
             let mut g_tau = Vector3::zeros();
             // The mean at stage 0 is the current belief: its gradient is not needed.
             if i > 1 {
-                for k in 0..6 {
+                // ∂A/∂ψ: rows 0 and 1 are S·A = (−A₁ⱼ, A₀ⱼ) on the columns j ≥ 2.
+                g_mu[2] = (2..6)
+                    .map(|j| -d_a[(0, j)] * a[(1, j)] + d_a[(1, j)] * a[(0, j)])
+                    .sum();
+                for k in 3..6 {
                     let mut xp = x;
                     let mut xm = x;
                     xp[k] += H;

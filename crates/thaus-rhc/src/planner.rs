@@ -58,7 +58,8 @@ pub struct Plan {
     pub fallback: Option<Fallback>,
     /// SCP iterations (convex subproblems solved).
     pub iterations: usize,
-    /// Interior-point iterations of Clarabel, summed over the subproblems.
+    /// Interior-point iterations (Clarabel's or the Riccati method's), summed over the
+    /// subproblems.
     pub qp_iterations: u32,
     /// KKT residual of the last convex subproblem (max of the primal and dual residual
     /// ∞-norms and the complementarity gap, on the unscaled data).
@@ -669,6 +670,77 @@ mod tests {
             heading: 0.0,
         };
         (robot, diver)
+    }
+
+    /// The adjoint gradient of J_Σ = Σ tr(Q̃_iΣ_i) (with ∂A/∂(x, y, ψ) from the model's
+    /// symmetry) against a central difference of the exact J_Σ along directions in the
+    /// controls: the chain rule through the linearised means must give the same slope.
+    #[test]
+    fn covariance_cost_gradient_matches_the_slope_of_the_exact_cost() {
+        let (robot, diver) = beliefs();
+        let mut checked = 0;
+        for mode in [Mode::PartiallyClosedLoop, Mode::OpenLoop] {
+            let problem = Problem::s5(mode);
+            let m = problem.horizon;
+            let mut planner = Planner::new(problem.clone(), ScpSettings::default()).unwrap();
+            let solved = planner.step(&robot, &[diver]).unwrap().controls.clone();
+            let ev = planner.fixed.evaluator(&planner.prediction, &robot, true);
+            let mut e = Evaluation::new(&problem);
+            let mut probe = Evaluation::new(&problem);
+            // A plan that turns the vehicle through several radians, so that the ψ
+            // derivative is exercised away from ψ = 0.
+            let turning: Vec<Input> = (0..m)
+                .map(|j| {
+                    let j = j as f64;
+                    Input::new(
+                        10.0 * (0.7 * j).sin(),
+                        8.0 * (0.3 * j).cos(),
+                        2.5 * (0.5 * j).sin(),
+                    )
+                })
+                .collect();
+            for controls in [solved, turning] {
+                ev.evaluate(&controls, &mut e).unwrap();
+                ev.ensure_gradient(&controls, &mut e);
+                let (ajac, bjac) = (e.prop.state_jacobians(), e.prop.input_jacobians());
+                for k in 0..4 {
+                    let dir: Vec<Input> = (0..m)
+                        .map(|j| {
+                            let t = (j * 7 + k * 13) as f64;
+                            Input::new(t.sin(), (1.3 * t).cos(), 0.1 * (0.7 * t).sin())
+                        })
+                        .collect();
+                    let mut predicted = 0.0;
+                    let mut dmu = Vector6::zeros();
+                    for j in 0..m {
+                        predicted += e.grad_cov_tau[j].dot(&dir[j]);
+                        if j > 0 {
+                            predicted += e.grad_cov_mu[j].dot(&dmu);
+                        }
+                        dmu = ajac[j] * dmu + bjac[j] * dir[j];
+                    }
+                    let h = 1e-4;
+                    let mut at = |sign: f64| {
+                        let c: Vec<Input> = controls
+                            .iter()
+                            .zip(&dir)
+                            .map(|(c, d)| c + d * (sign * h))
+                            .collect();
+                        ev.evaluate(&c, &mut probe).unwrap();
+                        probe.cost_cov
+                    };
+                    let slope = (at(1.0) - at(-1.0)) / (2.0 * h);
+                    // Measured: relative differences 6e-10 … 2.3e-6 (the central
+                    // differences inside the adjoint and here); leaving out ∂A/∂ψ gives 19 %.
+                    assert!(
+                        (slope - predicted).abs() <= 1e-5 * slope.abs() + 1e-10,
+                        "{mode:?} direction {k}: slope {slope} against {predicted}"
+                    );
+                    checked += 1;
+                }
+            }
+        }
+        assert_eq!(checked, 16);
     }
 
     /// Same subproblems, both solvers: at zero controls (constraints violated, the elastic

@@ -91,6 +91,10 @@ pub struct PlannerRecord {
     pub fallback: Option<FallbackKind>,
     /// SCP iterations (0 for `Failed`).
     pub iterations: usize,
+    /// Interior-point iterations over all the step's convex subproblems (0 for
+    /// `Failed`): with `iterations`, the planner's effort in numbers that do not depend
+    /// on the machine.
+    pub qp_iterations: u32,
     /// Wall time of the planning step (machine dependent; not part of any hash).
     pub solve_time: Duration,
     /// Exact expected cost of the applied plan (NaN for `Failed`).
@@ -301,6 +305,7 @@ impl Controller for RhcController {
                         outcome,
                         fallback,
                         iterations: plan.iterations,
+                        qp_iterations: plan.qp_iterations,
                         solve_time: plan.solve_time,
                         cost: plan.cost,
                         max_violation: plan.max_violation,
@@ -324,6 +329,7 @@ impl Controller for RhcController {
                         outcome: PlanOutcome::Failed,
                         fallback: Some(FallbackKind::Brake),
                         iterations: 0,
+                        qp_iterations: 0,
                         solve_time: Duration::ZERO,
                         cost: f64::NAN,
                         max_violation: f64::NAN,

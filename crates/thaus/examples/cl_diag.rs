@@ -17,6 +17,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     // [previous outcome] -> [steps without, with a collision at the next row, SCP iterations]
     let mut table = std::collections::BTreeMap::<String, [u64; 3]>::new();
     let mut iters = Vec::new();
+    let mut qp_iters = 0u64;
     for k in 0..runs {
         let mut w = cl.world.clone();
         w.seed = episode_seed(2025, k);
@@ -31,6 +32,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             let key = match t.planner[i] {
                 Some(p) => {
                     iters.push(p.iterations);
+                    qp_iters += u64::from(p.qp_iterations);
                     its = p.iterations as u64;
                     let kind = if p.collision_violation > 1e-6 {
                         "+col"
@@ -71,10 +73,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     }
     iters.sort();
     println!(
-        "iterations median {} p90 {} mean {:.2}",
+        "iterations median {} p90 {} mean {:.2}; interior-point iterations {} ({:.1} per SCP iteration)",
         iters[iters.len() / 2],
         iters[iters.len() * 9 / 10],
-        iters.iter().sum::<usize>() as f64 / iters.len() as f64
+        iters.iter().sum::<usize>() as f64 / iters.len() as f64,
+        qp_iters,
+        qp_iters as f64 / iters.iter().sum::<usize>().max(1) as f64
     );
     Ok(())
 }
