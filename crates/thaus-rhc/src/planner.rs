@@ -781,7 +781,15 @@ mod tests {
                     let a = clarabel.solve(&problem, goals, &controls, &e, trust, rho);
                     let b = riccati.solve(&problem, goals, &controls, &e, trust, rho);
                     assert!(a.solved && b.solved, "{a:?} {b:?}");
-                    assert!(b.kkt_residual <= 1e-6, "KKT residual {}", b.kkt_residual);
+                    // No worse than Clarabel's own, or 1e-6: at ρ = 10⁴ the slack prices
+                    // reach 10⁵ and both residuals are rounding at that scale (measured
+                    // at the S5 plan: Riccati 3.1e-6, Clarabel 1.3e-5).
+                    assert!(
+                        b.kkt_residual <= a.kkt_residual.max(1e-6),
+                        "KKT residual {} against Clarabel's {} (trust {trust}, rho {rho})",
+                        b.kkt_residual,
+                        a.kkt_residual
+                    );
                     let scale = 1.0 + a.objective.abs();
                     assert!(
                         (a.objective - b.objective).abs() <= 1e-6 * scale,

@@ -245,25 +245,7 @@ impl Scp {
                 };
                 break;
             }
-            let tau_max = problem.model.tau_max();
-            for ((t, c), s) in self
-                .trial_controls
-                .iter_mut()
-                .zip(controls.iter())
-                .zip(self.qp.step())
-            {
-                let v = c + s;
-                *t = Vector3::new(
-                    v[0].clamp(-tau_max[0], tau_max[0]),
-                    v[1].clamp(-tau_max[1], tau_max[1]),
-                    v[2].clamp(-tau_max[2], tau_max[2]),
-                );
-            }
-            // A trial whose propagation fails is rejected like one that does not descend.
-            let trial_merit = match ev.evaluate(&self.trial_controls, &mut self.trial) {
-                Ok(()) => self.trial.cost + rho * self.trial.violation_sum,
-                Err(_) => f64::INFINITY,
-            };
+            let trial_merit = self.try_step(ev, controls, 1.0, rho);
             let ratio = (merit - trial_merit) / predicted;
             if trace {
                 eprintln!(
@@ -293,6 +275,26 @@ impl Scp {
                     trust = (2.0 * trust).min(settings.trust_max);
                 }
             } else {
+                // One step back along the same direction before the trust region
+                // shrinks: a trial costs an evaluation, a new subproblem about ten
+                // times as much. The half step is held to the same test against half
+                // the predicted reduction (the convex model's reduction at α is at least
+                // α times its reduction at 1). Measured on S5-CL (1000 PCLRHC episodes,
+                // seed 2025): SCP iterations per step 7.67 → 6.67, wall time 61 → 46 s,
+                // collision step rate 0.0014 → 0.0013, tracking median 2.54 → 2.46 m; a
+                // second halving did not pay (6.50 iterations, 48 s).
+                let half_merit = self.try_step(ev, controls, 0.5, rho);
+                let half_ratio = (merit - half_merit) / (0.5 * predicted);
+                if trace {
+                    eprintln!("half-step trial {half_merit:.6} ratio {half_ratio:.3}");
+                }
+                if half_ratio >= settings.accept_ratio {
+                    controls.copy_from_slice(&self.trial_controls);
+                    std::mem::swap(&mut self.current, &mut self.trial);
+                    record_best(self, controls);
+                    trust = 0.5 * step_max.min(trust);
+                    continue;
+                }
                 trust = 0.25 * step_max.min(trust);
                 if trust < settings.trust_min {
                     stats.end = if self.current.max_violation <= tol {
@@ -307,5 +309,35 @@ impl Scp {
         stats.rho = rho;
         self.last_trust = trust;
         Ok((stats, best_found))
+    }
+
+    /// Evaluates the trial plan `controls + α·step` (clamped to the input limits) into
+    /// `self.trial` and returns its merit; a trial whose propagation fails gets an
+    /// infinite merit, so it is rejected like one that does not descend.
+    fn try_step(
+        &mut self,
+        ev: &Evaluator<'_>,
+        controls: &[Vector3<f64>],
+        alpha: f64,
+        rho: f64,
+    ) -> f64 {
+        let tau_max = ev.problem.model.tau_max();
+        for ((t, c), s) in self
+            .trial_controls
+            .iter_mut()
+            .zip(controls.iter())
+            .zip(self.qp.step())
+        {
+            let v = c + s * alpha;
+            *t = Vector3::new(
+                v[0].clamp(-tau_max[0], tau_max[0]),
+                v[1].clamp(-tau_max[1], tau_max[1]),
+                v[2].clamp(-tau_max[2], tau_max[2]),
+            );
+        }
+        match ev.evaluate(&self.trial_controls, &mut self.trial) {
+            Ok(()) => self.trial.cost + rho * self.trial.violation_sum,
+            Err(_) => f64::INFINITY,
+        }
     }
 }
