@@ -23,6 +23,19 @@ pub(crate) const UNUSABLE: f64 = 1e6;
 /// constraint.
 pub(crate) const COLLISION_PRIORITY: f64 = 10.0;
 
+/// The back-off of every chance constraint in the SCP (metres for the linear
+/// constraints, Mahalanobis distance for collisions): the subproblems ask for a margin of
+/// at least this, and the ℓ₁ merit charges what is missing to it, while feasibility is
+/// judged on the margin itself. A subproblem holds the covariances, κ and the tightening
+/// fixed at the plan it is built at, so an SCP that aims at margin 0 ends a few 1e-4 short
+/// of it on some problems (S5 OLRHC, the long horizons of B1) and returns no feasible
+/// plan; aimed at 1e-2, it ends feasible. Measured: S5 OLRHC from S5's beliefs, κ table,
+/// infeasible (violation 2.7e-4 at the last iterate) → converged at cost 211.7;
+/// S5-CL PCLRHC (100 episodes, seed 2025) 6.67 → 5.31 SCP iterations per step, converged
+/// steps 47 % → 62 %. 1e-2 of a Mahalanobis distance of √κ ≈ 3 moves the plan by about
+/// 0.3 % of the required separation.
+pub(crate) const BACKOFF: f64 = 1e-2;
+
 /// How much a constraint with this margin (feasible when ≥ 0) is violated. A NaN margin
 /// — a degenerate covariance, a diverged rollout — counts as [`UNUSABLE`], never as
 /// satisfied (`f64::max` would silently drop it).
@@ -111,8 +124,9 @@ pub(crate) struct Evaluation {
     pub kappa: Vec<f64>,
     /// Whether each κ came from outside the table's grid (a conservative bound).
     pub kappa_outside_grid: Vec<bool>,
-    /// The ℓ₁ violation of the merit: Σ over stages of the largest linear violation,
-    /// plus [`COLLISION_PRIORITY`]·Σ max(0, −margin) over the collision constraints.
+    /// The ℓ₁ violation of the merit, against the margins less [`BACKOFF`]: Σ over
+    /// stages of the largest linear violation, plus [`COLLISION_PRIORITY`]·Σ
+    /// max(0, BACKOFF − margin) over the collision constraints.
     pub violation_sum: f64,
     /// max(0, −margin) over every constraint.
     pub max_violation: f64,
@@ -274,13 +288,15 @@ impl Evaluator<'_> {
             // The linear constraints of a stage share one slack in the subproblem, so
             // the merit charges the stage's largest linear violation.
             let mut stage_lin: f64 = 0.0;
+            let mut stage_lin_merit: f64 = 0.0;
             for (l, h) in p.linear.iter().enumerate() {
                 let var = (h.alpha.transpose() * s * h.alpha)[0].max(0.0);
                 let margin = h.chi - self.z_beta * var.sqrt() - h.alpha.dot(&means[i]);
                 e.lin_margin[(i - 1) * nl + l] = margin;
                 stage_lin = stage_lin.max(violation(margin));
+                stage_lin_merit = stage_lin_merit.max(violation(margin - BACKOFF));
             }
-            vsum += stage_lin;
+            vsum += stage_lin_merit;
             vmax = vmax.max(stage_lin);
             let pp = pos_block6(s);
             for d in 0..nd {
@@ -299,7 +315,7 @@ impl Evaluator<'_> {
                 // one shared slack per stage raised the S5-CL collision steps, PCL 136 →
                 // 147 and OL 5 → 16 of 6000, seed 2025).
                 let viol = violation(g);
-                vsum += COLLISION_PRIORITY * viol;
+                vsum += COLLISION_PRIORITY * violation(g - BACKOFF);
                 vmax = vmax.max(viol);
                 cmax = cmax.max(viol);
             }

@@ -28,11 +28,18 @@
 //! current plan, replaces each collision constraint by the half-plane tangent to the
 //! κ-ellipse at the current relative mean — √(rᵀΣ_C⁻¹r) is a norm, so its linearisation
 //! is a lower bound and the half-plane lies outside the ellipse — and solves the
-//! resulting QP with Clarabel (see `qp.rs` for the layout). Globalisation: a trust region
-//! on the control step and an exact ℓ₁ merit J + ρ·Σ violation, with elastic slacks so
-//! that every subproblem is feasible; steps are accepted on the ratio of actual to
-//! predicted merit reduction. Then the plan's means and covariances are evaluated again
-//! from the controls alone, exactly, and the exact cost and largest violation reported.
+//! resulting QP (see `qp.rs` for the layout). Globalisation: a trust region on the
+//! control step and an exact ℓ₁ merit J + ρ·Σ violation, with elastic slacks so that
+//! every subproblem is feasible; steps are accepted on the ratio of actual to predicted
+//! merit reduction. A rejected step is tried once more at half its length (an
+//! evaluation, not a new subproblem) before the trust region shrinks. ρ is raised above
+//! the constraint multipliers when a subproblem's solution has no slack, without solving
+//! it again (the same solution is optimal for the larger ρ). The subproblems and the
+//! merit aim at a margin of 1e-2 (metres, or Mahalanobis distance) on every chance
+//! constraint, while feasibility is judged on the margin itself: with the covariances
+//! lagged (below), an SCP aimed at 0 can end a few 1e-4 short of it. Then the plan's
+//! means and covariances are evaluated again from the controls alone, exactly, and the
+//! exact cost and largest violation reported.
 //!
 //! ## Covariances inside the subproblem
 //!
@@ -83,8 +90,9 @@
 //! κ sources, `thaus plan data/scenarios/s5_rendezvous.toml --mode ol`), the paper's "OL
 //! is conservative". PCL converges to a plan that ends within 0.1 m of the goal. (Before
 //! collisions were weighted above walls in the merit, see below, the SCP stalled on OL at
-//! an infeasible point; it is still budget-limited there: 30 iterations, best feasible
-//! plan returned as [`PlanStatus::BudgetExceeded`].)
+//! an infeasible point; before the 1e-2 back-off of the constraints it was
+//! budget-limited or, with the half step, ended 2.7e-4 short of feasible. It now
+//! converges: 14 iterations, cost 214.6, κ table.)
 //!
 //! ## Safety choices beyond the paper
 //!

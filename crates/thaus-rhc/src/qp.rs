@@ -153,14 +153,14 @@ pub(crate) struct ClarabelQp {
     pub last_solve_us: f64,
 }
 
-/// A margin as the subproblem's right-hand side: a NaN margin (see
-/// [`crate::eval::violation`]) becomes a large violation, so that Clarabel sees finite data
-/// and the elastic slack absorbs it.
+/// A margin as the subproblem's right-hand side, less the [`crate::eval::BACKOFF`] the
+/// subproblem aims at: a NaN margin (see [`crate::eval::violation`]) becomes a large
+/// violation, so that the solver sees finite data and the elastic slack absorbs it.
 pub(crate) fn qp_margin(margin: f64) -> f64 {
     if margin.is_nan() {
         -crate::eval::UNUSABLE
     } else {
-        margin.max(-crate::eval::UNUSABLE)
+        margin.max(-crate::eval::UNUSABLE) - crate::eval::BACKOFF
     }
 }
 
