@@ -327,12 +327,16 @@ impl Planner {
             self.controls.iter_mut().for_each(|c| *c = Input::zeros());
         }
         let s = &self.fixed.settings;
-        // Warm: resume the trust radius of the last solve, within [10⁻², 1]× the
-        // initial one (a collapsed radius would stall the next solve).
+        // Warm: resume the trust radius of the last solve, within [¼, 1]× the initial
+        // one: a radius that collapsed on the last problem costs a doubling per SCP
+        // iteration to recover on this one. Measured on S5-CL (1000 PCLRHC episodes,
+        // seed 2025, `cl_diag 1000`): floor 10⁻² → ¼: 6.37 → 6.01 SCP iterations per
+        // step, interior-point iterations −6.5 %, collision steps 87 → 82; with no
+        // floor below 1× (always the initial radius) −12.6 % but 104 collision steps.
         let trust = if self.has_previous {
             self.scp
                 .last_trust
-                .clamp(1e-2 * s.trust_initial, s.trust_initial)
+                .clamp(0.25 * s.trust_initial, s.trust_initial)
         } else {
             s.trust_initial
         };
