@@ -70,9 +70,10 @@
 //! of A, q and b (and P for the condensed layout) through its `update_*` functions;
 //! iterative refinement is off (it doubled the solve time and the KKT residual of
 //! converged subproblems stays below 1e-9 without it). Measured in one run of
-//! `cargo xtask bench --b1-only` (B1, S5 PCL, median of 25): the warm receding-horizon
-//! step at m = 20 took 281 µs (Riccati), 1173 µs (banded) and 4244 µs (condensed); the
-//! cold solve 2.1, 10.4 and 37.4 ms; at m = 80 warm 1.2 vs 5.6 ms. A profile of the
+//! `cargo xtask bench --b1-only` (B1, S5 PCL, median of 25, a noisy machine: read the
+//! ratios): the warm receding-horizon step at m = 20 took 917 µs (Riccati), 2397 µs
+//! (banded) and 7732 µs (condensed); the cold solve 2.7, 10.7 and 28.9 ms; at m = 80 warm
+//! 0.89 vs 4.7 ms. A profile of the
 //! banded layout (callgrind) put 87 % of the instructions in Clarabel, 55 % of those in
 //! QDLDL; the Riccati method spends about 11 µs per interior-point iteration at m = 20
 //! (100 µs at m = 160), 12–18 iterations per subproblem. Tests check that all three agree: the two Clarabel
@@ -123,9 +124,13 @@
 //! (200 episodes, Wilson 95 % 0.0100–0.0139); and with `open_loop_stages = 4` (the S5-CL
 //! file) 0.0017 (100 episodes, 0.0009–0.0031), tracking error median 2.59 m against
 //! OLRHC's 3.47 m; with the Riccati solver and the file's 1 % SCP reduction tolerance,
-//! 0.0014 (1000 episodes, 0.0011–0.0017), tracking 2.54 m. Every collision left follows
-//! an infeasible step whose plan already violated the collision constraint at its first
-//! stages (the beliefs moved inside the κ-ellipse); none follows a feasible step.
+//! 0.0014 (1000 episodes, 0.0011–0.0017), tracking 2.54 m; with the half step, the
+//! back-off and the warm trust floor, 0.0014 (1000 episodes, 0.0011–0.0017), tracking
+//! 2.37 m, in 42–47 s for the 1000 episodes on two cores. Of the 82 collision steps left
+//! (`cl_diag 1000`), 77 follow an infeasible step whose plan already violated the
+//! collision constraint at its first stages (the beliefs moved inside the κ-ellipse),
+//! 1 an infeasible step that gave up a wall, and 4 a converged step (4 in 39,888: the
+//! plan's constraint holds with probability 1 − δ, not with certainty).
 //!
 //! For tuning, `THAUS_SCP_TRACE=1` in the environment prints one line per SCP iteration
 //! on standard error (trust radius, penalty, merit, predicted and actual reduction, the
