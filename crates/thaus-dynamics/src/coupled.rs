@@ -641,6 +641,52 @@ mod tests {
         assert_eq!(m.tau_max(), Input::new(30.0, 30.0, 3.0));
     }
 
+    /// The symmetry the planner's covariance gradient relies on (`thaus-rhc`, eval.rs):
+    /// nothing depends on (x, y), and turning ψ₀ by θ turns the position rows of A (the
+    /// ψ and velocity columns) and of B by R(θ), leaving every other entry — for any
+    /// number of substeps.
+    #[test]
+    fn jacobians_are_invariant_to_translation_and_turn_with_the_heading() {
+        for substeps in [1, 3] {
+            let m = CoupledModel::new(VehicleParams::table_iv(), 0.25, substeps).unwrap();
+            let x = State::new(0.3, -0.2, 2.1, 0.4, -0.7, 1.3);
+            let tau = Input::new(13.0, -20.0, 1.5);
+            let (_, a, b) = m.step_with_jacobians(&x, &tau);
+            let mut moved = x;
+            moved[0] += 4.0;
+            moved[1] -= 7.0;
+            let (_, am, bm) = m.step_with_jacobians(&moved, &tau);
+            assert_eq!((a, b), (am, bm), "translation changed the Jacobians");
+            for theta in [0.4, -2.5, 3.0] {
+                let mut turned = x;
+                turned[2] = angle::wrap(x[2] + theta);
+                let (_, at, bt) = m.step_with_jacobians(&turned, &tau);
+                let (c, s) = (theta.cos(), theta.sin());
+                let rot = |v0: f64, v1: f64| (c * v0 - s * v1, s * v0 + c * v1);
+                for j in 0..6 {
+                    let (r0, r1) = if j < 2 {
+                        (a[(0, j)], a[(1, j)])
+                    } else {
+                        rot(a[(0, j)], a[(1, j)])
+                    };
+                    assert_close(r0, at[(0, j)], 1e-12, 1e-12);
+                    assert_close(r1, at[(1, j)], 1e-12, 1e-12);
+                    for i in 2..6 {
+                        assert_close(a[(i, j)], at[(i, j)], 1e-12, 1e-12);
+                    }
+                }
+                for j in 0..3 {
+                    let (r0, r1) = rot(b[(0, j)], b[(1, j)]);
+                    assert_close(r0, bt[(0, j)], 1e-12, 1e-12);
+                    assert_close(r1, bt[(1, j)], 1e-12, 1e-12);
+                    for i in 2..6 {
+                        assert_close(b[(i, j)], bt[(i, j)], 1e-12, 1e-12);
+                    }
+                }
+            }
+        }
+    }
+
     #[test]
     fn sparse_stage_jacobian_matches_dense_jacobian() {
         let m = CoupledModel::reference();

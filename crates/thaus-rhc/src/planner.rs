@@ -657,7 +657,7 @@ mod tests {
     //! The Riccati interior-point method against Clarabel on the same banded QP.
 
     use super::*;
-    use crate::qp::Subproblem;
+    use crate::qp::{Subproblem, slack_price};
     use crate::riccati::RiccatiQp;
     use nalgebra::{Vector4, Vector6};
 
@@ -785,12 +785,13 @@ mod tests {
                     let a = clarabel.solve(&problem, goals, &controls, &e, trust, rho);
                     let b = riccati.solve(&problem, goals, &controls, &e, trust, rho);
                     assert!(a.solved && b.solved, "{a:?} {b:?}");
-                    // No worse than Clarabel's own, or 1e-6: at ρ = 10⁴ the slack prices
-                    // reach 10⁵ and both residuals are rounding at that scale (measured
-                    // at the S5 plan: Riccati 3.1e-6, Clarabel 1.3e-5).
+                    // 1e-6, or 1e-10 of the largest slack price: at ρ = 10⁴ the collision
+                    // slacks are priced 10⁵ and the residuals are rounding at that scale
+                    // (measured at the S5 plan: Riccati 3.1e-6, Clarabel 1.3e-5).
+                    let bound = 1e-6f64.max(1e-10 * slack_price(rho, false));
                     assert!(
-                        b.kkt_residual <= a.kkt_residual.max(1e-6),
-                        "KKT residual {} against Clarabel's {} (trust {trust}, rho {rho})",
+                        b.kkt_residual <= bound,
+                        "KKT residual {} above {bound} (Clarabel's {}; trust {trust}, rho {rho})",
                         b.kkt_residual,
                         a.kkt_residual
                     );

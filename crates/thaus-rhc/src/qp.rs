@@ -9,8 +9,9 @@
 //! minimise ½ zᵀPz + qᵀz  subject to  Az + s = b, s ∈ {0}^{6m} × ℝ₊^{6m + 2m(L+D)}:
 //! * dynamics (zero cone): δx_i − A_{i−1}δx_{i−1} − B_{i−1}δτ_{i−1} = 0;
 //! * controls (box): lb ≤ δτ ≤ ub, the input limits and the trust region together;
-//! * linear chance constraints: αᵀδx_i − s ≤ h_i (h the exact margin at the plan);
-//! * collision: −∇gᵀδp_i − s ≤ g_i, the half-plane tangent to the κ-ellipse;
+//! * linear chance constraints: αᵀδx_i − s ≤ h_i − b (h the exact margin at the plan,
+//!   b = 10⁻² the back-off of `eval::BACKOFF`);
+//! * collision: −∇gᵀδp_i − s ≤ g_i − b, the half-plane tangent to the κ-ellipse;
 //! * slacks: s ≥ 0, priced at ρ in q (an exact ℓ₁ penalty: the subproblem is always feasible).
 //!
 //! The sparsity pattern depends only on (m, L, D) and the constant normals α, so the
@@ -160,7 +161,7 @@ pub(crate) fn qp_margin(margin: f64) -> f64 {
     if margin.is_nan() {
         -crate::eval::UNUSABLE
     } else {
-        margin.max(-crate::eval::UNUSABLE) - crate::eval::BACKOFF
+        (margin - crate::eval::BACKOFF).max(-crate::eval::UNUSABLE)
     }
 }
 

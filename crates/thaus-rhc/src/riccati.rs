@@ -9,7 +9,8 @@
 //!
 //! where the rows of G are the control box (input limits and trust region), the yaw
 //! trust region, the linear chance constraints αᵀδx_i − s ≤ h, the tangent half-planes
-//! of the collision constraints −∇gᵀδp_i − s ≤ g, and s ≥ 0.
+//! of the collision constraints −∇gᵀδp_i − s ≤ g (h and g the margins less the back-off,
+//! as in `qp.rs`), and s ≥ 0.
 //!
 //! # Method
 //!

@@ -213,7 +213,8 @@ impl Scp {
             // subproblem is not solved again: its solution has no slack (≤ the
             // violation tolerance) and multipliers ≤ ρ, so it meets the optimality
             // conditions of the subproblem priced with any larger ρ as well (up to the
-            // slack's ρ·s, below 1e-6·ρ per row). Solving again returned the same step
+            // slack's price·s, below 1e-6·ρ per linear row and 1e-5·ρ per collision
+            // row, whose price is 10ρ). Solving again returned the same step
             // and, with multipliers a rounding error above the new ρ/2, raised ρ again
             // (measured: 6 % of all subproblems on S5-CL).
             if res.max_slack <= settings.violation_tolerance
@@ -277,9 +278,10 @@ impl Scp {
             } else {
                 // One step back along the same direction before the trust region
                 // shrinks: a trial costs an evaluation, a new subproblem about ten
-                // times as much. The half step is held to the same test against half
-                // the predicted reduction (the convex model's reduction at α is at least
-                // α times its reduction at 1). Measured on S5-CL (1000 PCLRHC episodes,
+                // times as much. The half step is held to an Armijo-type test: the same
+                // ratio against half the predicted reduction, which the convex model's
+                // reduction at α = ½ is at least (so the test is weaker than the model's
+                // own prediction at ½ would be). Measured on S5-CL (1000 PCLRHC episodes,
                 // seed 2025): SCP iterations per step 7.67 → 6.67, wall time 61 → 46 s,
                 // collision step rate 0.0014 → 0.0013, tracking median 2.54 → 2.46 m; a
                 // second halving did not pay (6.50 iterations, 48 s).
@@ -321,19 +323,14 @@ impl Scp {
         alpha: f64,
         rho: f64,
     ) -> f64 {
-        let tau_max = ev.problem.model.tau_max();
+        let model = &ev.problem.model;
         for ((t, c), s) in self
             .trial_controls
             .iter_mut()
             .zip(controls.iter())
             .zip(self.qp.step())
         {
-            let v = c + s * alpha;
-            *t = Vector3::new(
-                v[0].clamp(-tau_max[0], tau_max[0]),
-                v[1].clamp(-tau_max[1], tau_max[1]),
-                v[2].clamp(-tau_max[2], tau_max[2]),
-            );
+            *t = model.saturate(&(c + s * alpha));
         }
         match ev.evaluate(&self.trial_controls, &mut self.trial) {
             Ok(()) => self.trial.cost + rho * self.trial.violation_sum,

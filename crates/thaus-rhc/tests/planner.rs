@@ -105,7 +105,10 @@ fn no_feasible_descent_direction_at_the_solution() {
     let mut checked = 0;
     let mut worst: f64 = f64::INFINITY;
     // Random directions until 30 feasible ones are checked: at this solution several
-    // chance constraints are active and most random directions leave the feasible set.
+    // controls sit just inside their input limits, and most random directions leave the
+    // input box (measured: 30 feasible of 921 tried). No chance constraint is near active
+    // there (smallest margins 3.5 in Mahalanobis distance and 1.7 m), so the 1e-2
+    // back-off of the SCP's constraints does not move this fixed point.
     for _ in 0..4000 {
         if checked >= 30 {
             break;
@@ -160,7 +163,8 @@ fn no_feasible_descent_direction_at_the_solution() {
         worst = worst.min((j1 - j0) / h).min((jm - j0) / h);
     }
     assert!(checked >= 20, "only {checked} feasible directions");
-    // Measured (seed 11, 30 feasible directions): the worst slope is −2.9e-5 per N.
+    // Measured (seed 11, 30 feasible directions): the worst slope is −1.0e-5 per N
+    // (−2.9e-5 before the fourth session's SCP changes).
     // Without the adjoint gradient of tr(QΣ) (`covariance_gradient: false`) the SCP stops
     // at a point whose worst slope is −1.8e-4. What is left with it is the dependence of
     // κ and of the tightening on the plan's covariances, which a subproblem holds fixed

@@ -72,13 +72,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         );
     }
     iters.sort();
+    let scp_iters = iters.iter().sum::<usize>();
     println!(
         "iterations median {} p90 {} mean {:.2}; interior-point iterations {} ({:.1} per SCP iteration)",
         iters[iters.len() / 2],
         iters[iters.len() * 9 / 10],
-        iters.iter().sum::<usize>() as f64 / iters.len() as f64,
+        scp_iters as f64 / iters.len() as f64,
         qp_iters,
-        qp_iters as f64 / iters.iter().sum::<usize>().max(1) as f64
+        qp_iters as f64 / scp_iters.max(1) as f64
     );
     Ok(())
 }
