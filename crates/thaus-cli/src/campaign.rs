@@ -8,7 +8,9 @@
 //! * `DIR/episodes.csv` — one row per (episode, controller), by episode then controller
 //!   in file order: `episode,seed,controller,steps,collision_steps,min_separation,
 //!   tracking_median,tracking_p95,converged,budget,infeasible,failed,fallback_steps,
-//!   no_estimate_steps,error`. A function of (scenario, S, k) alone: bit-for-bit the same
+//!   no_estimate_steps,scp_iterations,qp_iterations,error` (the last two: the planner's
+//!   SCP and interior-point iterations over the episode, its effort in numbers that do
+//!   not depend on the machine). A function of (scenario, S, k) alone: bit-for-bit the same
 //!   for any `--threads`, and the rows of the K shards `--shard 0/K` … `--shard K-1/K`
 //!   together, sorted by episode, are the unsharded file's rows.
 //! * `DIR/timing.csv` — the machine-dependent numbers: `episode,controller,wall_time_us,
@@ -19,8 +21,9 @@
 //!   and `collision_step_rate_ci95_episode` (cluster-robust over episodes),
 //!   `episodes_with_collision` with `episodes_with_collision_ci95` (Clopper–Pearson),
 //!   `min_separation` {`p1`, `p5`, `p50`}, `tracking_error` {`median`, `p95`}, and
-//!   `planner` (outcome counts and `solve_time_us` {`median`, `p99`, `max`}, null for
-//!   a controller that does not plan).
+//!   `planner` (outcome counts, `scp_iterations` and `qp_iterations` summed over the
+//!   planned steps, and `solve_time_us` {`median`, `p99`, `max`}; null for a controller
+//!   that does not plan).
 //!
 //! Progress and an estimated time to completion go to standard error (hidden when it
 //! is not a terminal). Bad arguments or a bad file print one line and exit 2 with

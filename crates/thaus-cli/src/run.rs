@@ -256,6 +256,8 @@ pub fn planner_json(o: &OutcomeCounts, solve_time_us: Option<[f64; 3]>) -> serde
         "failed": o.failed,
         "fallback_steps": o.fallback,
         "no_estimate_steps": o.no_estimate,
+        "scp_iterations": o.scp_iterations,
+        "qp_iterations": o.qp_iterations,
         "solve_time_us": solve_time_us.map(|[median, p99, max]| json!({
             "median": median, "p99": p99, "max": max,
         })),

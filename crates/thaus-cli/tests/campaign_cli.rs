@@ -59,7 +59,7 @@ fn campaign_writes_its_files_identically_for_any_thread_count() {
     let eb = std::fs::read_to_string(b.join("episodes.csv")).unwrap();
     assert_eq!(ea, eb);
     assert!(ea.starts_with(
-        "episode,seed,controller,steps,collision_steps,min_separation,tracking_median,tracking_p95,converged,budget,infeasible,failed,fallback_steps,no_estimate_steps,error\n"
+        "episode,seed,controller,steps,collision_steps,min_separation,tracking_median,tracking_p95,converged,budget,infeasible,failed,fallback_steps,no_estimate_steps,scp_iterations,qp_iterations,error\n"
     ));
     // Three episodes × three controllers, each 8 steps.
     assert_eq!(rows(&ea).len(), 9);

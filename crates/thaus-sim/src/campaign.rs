@@ -166,6 +166,11 @@ pub struct OutcomeCounts {
     pub fallback: u64,
     /// Steps without beliefs yet ([`ControlStatus::NoEstimate`]).
     pub no_estimate: u64,
+    /// SCP iterations over the planned steps: the planner's effort in a number that does
+    /// not depend on the machine.
+    pub scp_iterations: u64,
+    /// Interior-point iterations over the planned steps (all their subproblems).
+    pub qp_iterations: u64,
 }
 
 impl OutcomeCounts {
@@ -176,6 +181,8 @@ impl OutcomeCounts {
         self.failed += o.failed;
         self.fallback += o.fallback;
         self.no_estimate += o.no_estimate;
+        self.scp_iterations += o.scp_iterations;
+        self.qp_iterations += o.qp_iterations;
     }
 
     /// The count of planner outcome `o`.
@@ -278,6 +285,8 @@ pub fn episode_metrics(
                 PlanOutcome::Infeasible => outcomes.infeasible += 1,
                 _ => outcomes.failed += 1,
             }
+            outcomes.scp_iterations += p.iterations as u64;
+            outcomes.qp_iterations += u64::from(p.qp_iterations);
             solve_times_us.push(p.solve_time.as_secs_f64() * 1e6);
         }
     }
@@ -380,7 +389,7 @@ pub fn episode_count(runs: u64, shard: Shard) -> u64 {
 }
 
 /// The header of [`Campaign::episodes_csv`].
-pub const EPISODES_CSV_HEADER: &str = "episode,seed,controller,steps,collision_steps,min_separation,tracking_median,tracking_p95,converged,budget,infeasible,failed,fallback_steps,no_estimate_steps,error";
+pub const EPISODES_CSV_HEADER: &str = "episode,seed,controller,steps,collision_steps,min_separation,tracking_median,tracking_p95,converged,budget,infeasible,failed,fallback_steps,no_estimate_steps,scp_iterations,qp_iterations,error";
 
 /// The header of [`Campaign::timing_csv`].
 pub const TIMING_CSV_HEADER: &str = "episode,controller,wall_time_us,planned_steps,solve_time_median_us,solve_time_p99_us,solve_time_max_us";
@@ -403,7 +412,7 @@ impl Campaign {
                     let o = &m.outcomes;
                     let _ = writeln!(
                         s,
-                        "{},{},{},{},{},{},{},{},{},{},{},",
+                        "{},{},{},{},{},{},{},{},{},{},{},{},{},",
                         m.steps,
                         m.collision_steps,
                         m.min_separation,
@@ -414,11 +423,13 @@ impl Campaign {
                         o.infeasible,
                         o.failed,
                         o.fallback,
-                        o.no_estimate
+                        o.no_estimate,
+                        o.scp_iterations,
+                        o.qp_iterations
                     );
                 }
                 Err(msg) => {
-                    let _ = writeln!(s, ",,,,,,,,,,,{}", csv_text(msg));
+                    let _ = writeln!(s, ",,,,,,,,,,,,,{}", csv_text(msg));
                 }
             }
         }

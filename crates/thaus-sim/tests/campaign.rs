@@ -156,12 +156,23 @@ fn campaign_is_bit_identical_for_one_and_two_threads() {
     let csv = a.episodes_csv();
     assert_eq!(csv.lines().next(), Some(EPISODES_CSV_HEADER));
     assert_eq!(csv.lines().count(), 1 + 3 * 2);
+    let fields = EPISODES_CSV_HEADER.split(',').count();
+    assert!(csv.lines().all(|l| l.split(',').count() == fields), "{csv}");
     // Every job ran; the episodes are in order and carry their derived seeds.
     for (j, e) in a.episodes.iter().enumerate() {
         assert_eq!(e.episode, j as u64 / 2);
         assert_eq!(e.controller, j % 2);
         assert_eq!(e.seed, episode_seed(42, e.episode));
-        assert!(e.metrics.is_ok(), "{:?}", e.metrics);
+        let o = e.metrics.as_ref().map(|m| m.outcomes).unwrap();
+        // The planner's effort is counted for the receding-horizon controller only:
+        // at least one SCP iteration, and one interior-point iteration, per planned step.
+        let planned = o.converged + o.budget + o.infeasible + o.failed;
+        if e.controller == 1 {
+            assert!(planned > 0 && o.scp_iterations >= planned, "{o:?}");
+            assert!(o.qp_iterations >= o.scp_iterations, "{o:?}");
+        } else {
+            assert_eq!((planned, o.scp_iterations, o.qp_iterations), (0, 0, 0));
+        }
     }
     // Different seeds give different episodes.
     let m = |k: usize| a.episodes[k].metrics.as_ref().unwrap().min_separation;

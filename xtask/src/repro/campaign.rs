@@ -261,12 +261,20 @@ fn report(
         ));
         let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
         if let Some((wall, big)) = throughput {
+            let o = &big.outcomes;
+            let planned = o.converged + o.budget + o.infeasible + o.failed;
+            let effort = (
+                o.scp_iterations as f64 / planned.max(1) as f64,
+                o.qp_iterations as f64 / o.scp_iterations.max(1) as f64,
+            );
             md.push_str(&format!(
                 "- {THROUGHPUT_RUNS} PCL episodes of {steps} steps ≤ 60 s on 2 cores: a campaign \
                  of {THROUGHPUT_RUNS} PCLRHC episodes alone (same seed, {cores} worker \
                  threads) took **{wall:.1} s** of wall time: **{}**. Its collision step rate: \
                  {:.4} ({} of {} steps; Wilson 95 % {}, episode-level {}), {} of {} episodes \
-                 with a collision, tracking error median {:.3} m.\n",
+                 with a collision, tracking error median {:.3} m. The planner's effort, which \
+                 does not depend on the machine: {:.2} SCP iterations per planned step, {:.1} \
+                 interior-point iterations per SCP iteration.\n",
                 if *wall <= 60.0 { "met" } else { "NOT met" },
                 big.collision_step_rate,
                 big.collision_steps,
@@ -276,6 +284,8 @@ fn report(
                 big.episodes_with_collision,
                 big.episodes,
                 big.tracking_median,
+                effort.0,
+                effort.1,
             ));
         }
     }
