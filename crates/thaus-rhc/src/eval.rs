@@ -32,8 +32,8 @@ pub(crate) const COLLISION_PRIORITY: f64 = 10.0;
 /// plan; aimed at 1e-2, it ends feasible. Measured: S5 OLRHC from S5's beliefs, κ table,
 /// infeasible (violation 2.7e-4 at the last iterate) → converged in 14 iterations at cost
 /// 214.6; S5-CL PCLRHC (1000 episodes, seed 2025, `cl_diag 1000`) 6.55 → 6.37 SCP
-/// iterations per step, converged steps 45 % → 67 %. 1e-2 of a Mahalanobis distance of
-/// √κ ≈ 3 moves the plan by about 0.3 % of the required separation.
+/// iterations per step, converged steps 45 % → 67 %. 1e-2 in Mahalanobis distance is
+/// 1 % of one standard deviation of the separation along the constraint's normal.
 pub(crate) const BACKOFF: f64 = 1e-2;
 
 /// How much a constraint with this margin (feasible when ≥ 0) is violated. A NaN margin
