@@ -25,6 +25,10 @@ pub struct Case {
     pub median_us: f64,
     pub p90_us: f64,
     pub iterations: usize,
+    /// Interior-point iterations of the measured solve, summed over its SCP iterations.
+    pub qp_iterations: u32,
+    /// The plan's exact cost, to check that a refactoring changes no result.
+    pub cost: f64,
     pub status: String,
 }
 
@@ -87,6 +91,8 @@ pub fn run_cases(progress: &dyn Fn(&str)) -> Result<Vec<Case>> {
         for start in ["cold", "warm"] {
             let mut times = Vec::with_capacity(REPS);
             let mut iterations = 0;
+            let mut qp_iterations = 0;
+            let mut cost = f64::NAN;
             let mut status = String::new();
             for _ in 0..REPS {
                 // Cold: from zero controls at the S5 beliefs. Warm: a receding-horizon
@@ -99,10 +105,12 @@ pub fn run_cases(progress: &dyn Fn(&str)) -> Result<Vec<Case>> {
                     let t = Instant::now();
                     let plan = planner.step(&robot1, &divers1)?;
                     elapsed = t.elapsed();
-                    iterations = plan.iterations;
+                    (iterations, qp_iterations, cost) =
+                        (plan.iterations, plan.qp_iterations, plan.cost);
                     status = format!("{:?}", plan.status);
                 } else {
-                    iterations = plan.iterations;
+                    (iterations, qp_iterations, cost) =
+                        (plan.iterations, plan.qp_iterations, plan.cost);
                     status = format!("{:?}", plan.status);
                 }
                 times.push(elapsed.as_secs_f64() * 1e6);
@@ -116,6 +124,8 @@ pub fn run_cases(progress: &dyn Fn(&str)) -> Result<Vec<Case>> {
                 median_us: percentile(&times, 0.5),
                 p90_us: percentile(&times, 0.9),
                 iterations,
+                qp_iterations,
+                cost,
                 status,
             });
         }
@@ -131,7 +141,8 @@ pub fn write(cases: &[Case]) -> Result<Value> {
             json!({
                 "formulation": c.formulation, "mode": c.mode, "m": c.m, "start": c.start,
                 "median_us": c.median_us, "p90_us": c.p90_us,
-                "iterations": c.iterations, "status": c.status,
+                "iterations": c.iterations, "qp_iterations": c.qp_iterations,
+                "cost": c.cost, "status": c.status,
             })
         })
         .collect();
@@ -162,13 +173,21 @@ pub fn write(cases: &[Case]) -> Result<Value> {
         serde_json::to_string_pretty(&summary)?,
     )?;
     println!(
-        "{:<10} {:<5} {:>4} {:<5} {:>12} {:>12} {:>5}  status",
-        "solver", "mode", "m", "start", "median µs", "p90 µs", "iter"
+        "{:<10} {:<5} {:>4} {:<5} {:>12} {:>12} {:>5} {:>6}  status",
+        "solver", "mode", "m", "start", "median µs", "p90 µs", "iter", "ipm"
     );
     for c in cases {
         println!(
-            "{:<10} {:<5} {:>4} {:<5} {:>12.0} {:>12.0} {:>5}  {}",
-            c.formulation, c.mode, c.m, c.start, c.median_us, c.p90_us, c.iterations, c.status
+            "{:<10} {:<5} {:>4} {:<5} {:>12.0} {:>12.0} {:>5} {:>6}  {}",
+            c.formulation,
+            c.mode,
+            c.m,
+            c.start,
+            c.median_us,
+            c.p90_us,
+            c.iterations,
+            c.qp_iterations,
+            c.status
         );
     }
     println!("warm growth per doubling (m = 20 → 160): {growth:.2}");
