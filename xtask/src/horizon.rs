@@ -1,17 +1,14 @@
-//! Benchmark B1 (spec §5): receding-horizon solve times for S5 across horizons.
-//!
-//! PCL for m ∈ {10, 20, 40, 80, 160} and OL for m ∈ {10, 20}, each cold (zero initial
-//! plan, from the S5 beliefs) and warm (a receding-horizon `step` right after the cold
-//! solve, at the beliefs the cold plan predicted for stage 1: the planner starts from
-//! that plan shifted by one stage). The diver keeps
-//! swimming and the walls are S5's. Every case is solved `REPS` times in this process;
-//! the wall time of each solve gives the median and the 90th percentile.
+//! Benchmark B1 (spec §5): receding-horizon solve times for S5 across horizons, for the
+//! cases of [`thaus::b1::CASES`], each cold and warm (see [`thaus::b1`]). Every case is
+//! solved `REPS` times in this process; the wall time of each solve gives the median and
+//! the 90th percentile.
 
 use std::time::Instant;
 
-use anyhow::{Context, Result};
+use anyhow::{Result, anyhow};
 use serde_json::{Value, json};
-use thaus::rhc::{Mode, Planner};
+use thaus::b1::{CASES, Run};
+use thaus::rhc::{Plan, PlanStatus};
 
 /// Solves per case.
 const REPS: usize = 25;
@@ -37,82 +34,45 @@ fn percentile(sorted: &[f64], q: f64) -> f64 {
     sorted[k]
 }
 
+/// The status as the table and `horizon.json` name it.
+fn status_name(plan: &Plan) -> &'static str {
+    match plan.status {
+        PlanStatus::Converged => "Converged",
+        PlanStatus::Stopped(_) => "BudgetExceeded",
+        PlanStatus::Infeasible(_) => "Infeasible",
+    }
+}
+
 /// Runs every B1 case and returns them.
 pub fn run_cases(progress: &dyn Fn(&str)) -> Result<Vec<Case>> {
     let path = crate::root().join("data/scenarios/s5_rendezvous.toml");
-    let scenario = thaus::scenario::load(&path)?;
-    let spec = scenario
-        .planning
-        .as_ref()
-        .context("S5 has no [planning] section")?;
-    let (robot0, divers0) = spec.beliefs("planning")?;
-    let settings = spec.settings("planning")?;
-    use thaus::rhc::Formulation::{Banded, Condensed, Riccati};
-    // B1 proper (the Riccati interior-point method, the default), then the two Clarabel
-    // layouts on the horizons where they could compete, for the comparison the planner's
-    // docs quote. `write` takes the targets from the first case of each (mode, m).
-    let cases: &[(&'static str, Mode, usize, thaus::rhc::Formulation)] = &[
-        ("pcl", Mode::PartiallyClosedLoop, 10, Riccati),
-        ("pcl", Mode::PartiallyClosedLoop, 20, Riccati),
-        ("pcl", Mode::PartiallyClosedLoop, 40, Riccati),
-        ("pcl", Mode::PartiallyClosedLoop, 80, Riccati),
-        ("pcl", Mode::PartiallyClosedLoop, 160, Riccati),
-        ("ol", Mode::OpenLoop, 10, Riccati),
-        ("ol", Mode::OpenLoop, 20, Riccati),
-        ("pcl", Mode::PartiallyClosedLoop, 10, Banded),
-        ("pcl", Mode::PartiallyClosedLoop, 20, Banded),
-        ("pcl", Mode::PartiallyClosedLoop, 40, Banded),
-        ("pcl", Mode::PartiallyClosedLoop, 80, Banded),
-        ("pcl", Mode::PartiallyClosedLoop, 10, Condensed),
-        ("pcl", Mode::PartiallyClosedLoop, 20, Condensed),
-    ];
     let mut out = Vec::new();
-    for &(name, mode, m, formulation) in cases {
-        let fname = match formulation {
-            Banded => "banded",
-            Condensed => "condensed",
-            Riccati => "riccati",
-        };
+    // `write` takes the targets from the first case of each (mode, m): B1 proper.
+    for case in &CASES {
+        let (name, fname, m) = (case.mode_name(), case.solver_name(), case.horizon);
         progress(&format!("B1 {name} m={m} {fname}"));
-        let mut problem = spec.problem("planning")?;
-        problem.mode = mode;
-        problem.horizon = m;
-        let mut planner = Planner::new(
-            problem,
-            thaus::rhc::ScpSettings {
-                formulation,
-                ..settings
-            },
-        )?;
-        let zeros = vec![nalgebra::Vector3::zeros(); m];
-        // The first receding-horizon step, cold; its plan gives the warm case.
-        let first = planner.solve_from(&robot0, &divers0, &zeros)?.clone();
-        let (robot1, divers1, _) = first.predicted_start(&divers0);
+        let mut run = Run::new(&path, case).map_err(|e| anyhow!(e))?;
         for start in ["cold", "warm"] {
             let mut times = Vec::with_capacity(REPS);
             let mut iterations = 0;
             let mut qp_iterations = 0;
             let mut cost = f64::NAN;
-            let mut status = String::new();
+            let mut status = "";
             for _ in 0..REPS {
-                // Cold: from zero controls at the S5 beliefs. Warm: a receding-horizon
-                // step from the beliefs the cold plan predicted for stage 1, which the
-                // planner starts from the cold plan shifted (and its trust radius).
                 let t = Instant::now();
-                let plan = planner.solve_from(&robot0, &divers0, &zeros)?;
+                let mut plan = run.cold()?;
                 let mut elapsed = t.elapsed();
                 if start == "warm" {
                     let t = Instant::now();
-                    let plan = planner.step(&robot1, &divers1)?;
+                    plan = run.warm()?;
                     elapsed = t.elapsed();
-                    (iterations, qp_iterations, cost) =
-                        (plan.iterations, plan.qp_iterations, plan.cost);
-                    status = format!("{:?}", plan.status);
-                } else {
-                    (iterations, qp_iterations, cost) =
-                        (plan.iterations, plan.qp_iterations, plan.cost);
-                    status = format!("{:?}", plan.status);
                 }
+                (iterations, qp_iterations, cost, status) = (
+                    plan.info.scp_iterations,
+                    plan.info.qp_iterations,
+                    plan.trajectory.cost(),
+                    status_name(plan),
+                );
                 times.push(elapsed.as_secs_f64() * 1e6);
             }
             times.sort_by(f64::total_cmp);
@@ -126,7 +86,7 @@ pub fn run_cases(progress: &dyn Fn(&str)) -> Result<Vec<Case>> {
                 iterations,
                 qp_iterations,
                 cost,
-                status,
+                status: status.to_owned(),
             });
         }
     }

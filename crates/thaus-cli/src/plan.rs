@@ -6,9 +6,10 @@
 //! | key | content |
 //! |---|---|
 //! | `mode`, `kappa`, `dt`, `horizon` | the problem solved |
-//! | `status` | `converged`, `budget_exceeded` or `infeasible` |
+//! | `status` | `converged`, `budget_exceeded` (stopped before converging, with a feasible plan) or `infeasible` |
+//! | `stop_reason` | `null`, or for `budget_exceeded` why the SCP stopped: `iteration_budget`, `time_budget` or `stalled` |
 //! | `fallback` | `null`, or for `infeasible` the fallback returned: `previous_tail`, `stop_and_keep_clear` or `last_iterate` |
-//! | `iterations`, `solve_time_us`, `kkt_residual` | SCP iterations, wall time, KKT residual of the last convex subproblem |
+//! | `iterations`, `qp_iterations`, `solve_time_us`, `kkt_residual`, `penalty` | SCP iterations, interior-point iterations over all subproblems, wall time, KKT residual of the last convex subproblem, the final ℓ₁ penalty ρ |
 //! | `cost`, `max_violation` | exact expected cost; largest constraint violation (0 when feasible) |
 //! | `controls` | m rows of [X, Y, N] |
 //! | `means` | m+1 rows of [x, y, psi, u, v, r] |
@@ -23,7 +24,7 @@ use std::path::PathBuf;
 use anyhow::{Context, Result, bail};
 use clap::{Args, ValueEnum};
 use serde_json::{Value, json};
-use thaus::rhc::{Fallback, KappaSource, Mode, Plan, PlanStatus, Planner};
+use thaus::rhc::{Fallback, KappaSource, Plan, PlanStatus, Planner, Propagation, StopReason};
 
 /// Arguments of `thaus plan`.
 #[derive(Debug, Args)]
@@ -67,8 +68,8 @@ pub fn plan(args: &PlanArgs) -> Result<()> {
     let mut problem = spec.problem("planning")?;
     if let Some(m) = args.mode {
         problem.mode = match m {
-            ModeArg::Ol => Mode::OpenLoop,
-            ModeArg::Pcl => Mode::PartiallyClosedLoop,
+            ModeArg::Ol => Propagation::OpenLoop,
+            ModeArg::Pcl => Propagation::PartiallyClosedLoop,
         };
     }
     if let Some(k) = args.kappa {
@@ -103,49 +104,59 @@ pub fn plan_json(planner: &Planner, plan: &Plan) -> Value {
     let m = p.horizon;
     let r = p.combined_radius();
     let rows = |v: &[f64]| Value::from(v.to_vec());
+    let t = &plan.trajectory;
     let mut probability = vec![Vec::with_capacity(m); nd];
     let mut kappa = vec![Vec::with_capacity(m); nd];
     for i in 1..=m {
         for d in 0..nd {
-            let sc = plan.covariances[i].fixed_view::<2, 2>(0, 0).into_owned()
-                + plan.diver_covariances[d][i].fixed_view::<2, 2>(0, 0);
+            let (robot, diver) = (t.robot(i), t.diver(i, d));
+            let sc = robot.cov.fixed_view::<2, 2>(0, 0).into_owned()
+                + diver.cov.fixed_view::<2, 2>(0, 0);
             let off = nalgebra::Vector2::new(
-                plan.means[i][0] - plan.diver_means[d][i][0],
-                plan.means[i][1] - plan.diver_means[d][i][1],
+                robot.mean[0] - diver.mean[0],
+                robot.mean[1] - diver.mean[1],
             );
             let pr = thaus::chance::collision_probability(&off, r, &sc).unwrap_or(f64::NAN);
             probability[d].push(pr);
-            kappa[d].push(plan.kappa[(i - 1) * nd + d]);
+            kappa[d].push(t.kappa(i, d));
         }
     }
     json!({
-        "mode": match p.mode { Mode::OpenLoop => "ol", Mode::PartiallyClosedLoop => "pcl" },
+        "mode": match p.mode { Propagation::OpenLoop => "ol", Propagation::PartiallyClosedLoop => "pcl" },
         "kappa": match p.collision.kappa { KappaSource::Table => "table", KappaSource::SmallObject => "small-object" },
         "dt": p.model.dt(),
         "horizon": m,
         "status": match plan.status {
             PlanStatus::Converged => "converged",
-            PlanStatus::BudgetExceeded => "budget_exceeded",
-            PlanStatus::Infeasible => "infeasible",
+            PlanStatus::Stopped(_) => "budget_exceeded",
+            PlanStatus::Infeasible(_) => "infeasible",
         },
-        "fallback": plan.fallback.map(|f| match f {
+        "stop_reason": plan.status.stop_reason().map(|r| match r {
+            StopReason::IterationBudget => "iteration_budget",
+            StopReason::TimeBudget => "time_budget",
+            StopReason::Stalled => "stalled",
+            _ => "other",
+        }),
+        "fallback": plan.status.fallback().map(|f| match f {
             Fallback::PreviousTail => "previous_tail",
             Fallback::StopAndKeepClear => "stop_and_keep_clear",
             Fallback::LastIterate => "last_iterate",
         }),
-        "iterations": plan.iterations,
-        "solve_time_us": plan.solve_time.as_secs_f64() * 1e6,
-        "kkt_residual": plan.kkt_residual,
-        "cost": plan.cost,
-        "max_violation": plan.max_violation,
-        "controls": plan.controls.iter().map(|c| rows(c.as_slice())).collect::<Vec<_>>(),
-        "means": plan.means.iter().map(|x| rows(x.as_slice())).collect::<Vec<_>>(),
-        "covariances": plan.covariances.iter().map(|c| {
+        "iterations": plan.info.scp_iterations,
+        "qp_iterations": plan.info.qp_iterations,
+        "solve_time_us": plan.info.solve_time.as_secs_f64() * 1e6,
+        "kkt_residual": plan.info.kkt_residual,
+        "penalty": plan.info.penalty,
+        "cost": t.cost(),
+        "max_violation": t.max_violation(),
+        "controls": t.controls().iter().map(|c| rows(c.as_slice())).collect::<Vec<_>>(),
+        "means": t.means().iter().map(|x| rows(x.as_slice())).collect::<Vec<_>>(),
+        "covariances": t.covariances().iter().map(|c| {
             // nalgebra stores column-major; the format is row-major.
             rows(c.transpose().as_slice())
         }).collect::<Vec<_>>(),
-        "diver_means": plan.diver_means.iter().map(|d| d.iter().map(|x| rows(x.as_slice())).collect::<Vec<_>>()).collect::<Vec<_>>(),
-        "goals": plan.goals.iter().map(|g| rows(g.as_slice())).collect::<Vec<_>>(),
+        "diver_means": (0..nd).map(|d| t.diver_means(d).iter().map(|x| rows(x.as_slice())).collect::<Vec<_>>()).collect::<Vec<_>>(),
+        "goals": t.goals().iter().map(|g| rows(g.as_slice())).collect::<Vec<_>>(),
         "kappa_values": kappa,
         "collision_probability": probability,
     })

@@ -4,7 +4,7 @@
 
 use nalgebra::{Matrix4, Matrix6, Vector4, Vector6};
 use thaus_core::Gaussian;
-use thaus_rhc::{DiverBelief, Formulation, Mode, Planner, Problem, ScpSettings};
+use thaus_rhc::{DiverBelief, Formulation, Planner, Problem, Propagation, ScpSettings};
 
 fn main() -> Result<(), thaus_rhc::RhcError> {
     let n: usize = std::env::args()
@@ -20,7 +20,7 @@ fn main() -> Result<(), thaus_rhc::RhcError> {
         Some("riccati") => Formulation::Riccati,
         _ => Formulation::Banded,
     };
-    let mut problem = Problem::s5(Mode::PartiallyClosedLoop);
+    let mut problem = Problem::s5(Propagation::PartiallyClosedLoop);
     problem.horizon = m;
     let settings = ScpSettings {
         formulation,
@@ -42,16 +42,10 @@ fn main() -> Result<(), thaus_rhc::RhcError> {
     let mut total = std::time::Duration::ZERO;
     for _ in 0..=n {
         let plan = planner.step(&robot, &[diver])?;
-        iterations += plan.iterations;
-        total += plan.solve_time;
-        robot = Gaussian {
-            mean: plan.means[1],
-            cov: plan.covariances[1],
-        };
-        diver.belief = Gaussian {
-            mean: plan.diver_means[0][1],
-            cov: plan.diver_covariances[0][1],
-        };
+        iterations += plan.info.scp_iterations;
+        total += plan.info.solve_time;
+        robot = plan.trajectory.robot(1);
+        diver.belief = plan.trajectory.diver(1, 0);
     }
     println!(
         "{} steps, {} SCP iterations, mean step {:?}",

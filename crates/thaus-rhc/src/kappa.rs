@@ -20,13 +20,9 @@ pub(crate) enum KappaEval {
 
 impl KappaEval {
     pub fn new(source: KappaSource, delta: f64, radius: f64) -> Result<Self, RhcError> {
-        let chance = |e: thaus_chance::ChanceError| RhcError::Solver(e.to_string());
         Ok(match source {
             KappaSource::Table => {
-                let lookup = KappaTable::builtin()
-                    .map_err(chance)?
-                    .at_delta(delta)
-                    .map_err(chance)?;
+                let lookup = KappaTable::builtin()?.at_delta(delta)?;
                 Self::Table { lookup, radius }
             }
             KappaSource::SmallObject => Self::SmallObject { delta, radius },

@@ -1,6 +1,42 @@
 //! Receding-horizon planning for THAUS: OLRHC and PCLRHC (paper Sec. V-C–E).
 //!
-//! # The problem (paper eq. 27, spec S5)
+//! A [`Problem`] fixes what stays the same from one step to the next (the vehicle, the
+//! divers' models, the horizon, the cost, the goal, the chance constraints); a
+//! [`Planner`] built from it solves the problem from the current beliefs at every
+//! [`Planner::step`] and returns a [`Plan`]: how the step ended ([`PlanStatus`]), the
+//! planned beliefs ([`Trajectory`]) and the solver's effort ([`SolveInfo`]).
+//!
+//! ```
+//! use nalgebra::{Vector4, Vector6};
+//! use thaus_core::Gaussian;
+//! use thaus_diver::{ConstantVelocity, Diver};
+//! use thaus_dynamics::coupled::CoupledModel;
+//! use thaus_rhc::{DiverBelief, HalfPlane, PlanStatus, Planner, Problem, ScpSettings};
+//!
+//! let model = CoupledModel::reference();
+//! let diver = Diver::ConstantVelocity(ConstantVelocity::reference(model.dt())?);
+//! let problem = Problem::new(model, vec![diver])
+//!     .with_linear(HalfPlane::tank((-2.0, 8.0), (-4.0, 4.0)));
+//! let mut planner = Planner::new(problem, ScpSettings::default())?;
+//!
+//! let std = |v: [f64; 6]| Vector6::from(v);
+//! let robot = Gaussian::from_std("robot", Vector6::zeros(), std([0.1, 0.1, 0.05, 0.05, 0.05, 0.01]))?;
+//! let diver = DiverBelief {
+//!     belief: Gaussian::from_std(
+//!         "diver",
+//!         Vector4::new(2.0, -1.5, 0.25, 0.0),
+//!         Vector4::new(0.1, 0.1, 0.05, 0.05),
+//!     )?,
+//!     heading: 0.0,
+//! };
+//! let plan = planner.step(&robot, &[diver])?;
+//! assert_eq!(plan.status, PlanStatus::Converged);
+//! let tau = plan.trajectory.control(0); // apply τ₀, then plan again at the next step
+//! assert!(tau.iter().all(|t| t.is_finite()));
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
+//!
+//! # The problem (paper eq. 27, `docs/spec.md §5 S5`)
 //!
 //! Over a horizon of m stages of dt, choose controls τ_0..τ_{m−1} that minimise
 //!
@@ -9,103 +45,89 @@
 //!
 //! where the robot belief follows the EKF recursion of the coupled model (eq. 22),
 //! μ̂_i = f_d(μ̂_{i−1}, τ_{i−1}) and Σ_i = A_{i−1}Σ_{i−1}A_{i−1}ᵀ + W (eq. 31 with
-//! erratum E5), followed in PCL mode by the anticipated-measurement update
-//! Σ_i ← (I − K_iC)Σ_i (eq. 33), and each diver's belief follows its own model the same
-//! way. g_i is the goal: the reference diver's predicted mean plus an offset to its
-//! right (2 m in S5) along its predicted heading. Subject to
+//! erratum E5), followed in PCL mode ([`Propagation::PartiallyClosedLoop`]) by the
+//! anticipated-measurement update Σ_i ← (I − K_iC)Σ_i (eq. 33); each diver's belief
+//! follows its own model the same way. g_i is the goal: the reference diver's predicted
+//! mean plus an offset to its right along its predicted heading ([`GoalSpec`]).
+//! Subject to
 //!
 //! * hard input bounds |τ| ≤ τ_max;
-//! * linear chance constraints P(αᵀμ_i ≤ χ) ≥ β, i.e. αᵀμ̂_i ≤ χ − Φ⁻¹(β)√(αᵀΣ_iα) (eq. 28);
-//! * a collision chance constraint per diver, P(‖p_i − p_D,i‖ ≤ R) ≤ δ, enforced as
-//!   (μ̂ − μ̂_D)ᵀΣ_C⁻¹(μ̂ − μ̂_D) ≥ κ(δ, R, Σ_C) with Σ_C = Σ_pp + Σ_D,pp (eq. 29 with
-//!   errata E6 and E7), κ from the exact table of `thaus-chance` (E8) or the small-object
-//!   formula.
+//! * linear chance constraints P(αᵀμ_i ≤ χ) ≥ β ([`HalfPlane`]), i.e.
+//!   αᵀμ̂_i ≤ χ − Φ⁻¹(β)√(αᵀΣ_iα) (eq. 28);
+//! * a collision chance constraint per diver, P(‖p_i − p_D,i‖ ≤ R) ≤ δ
+//!   ([`CollisionSpec`]), enforced as (μ̂ − μ̂_D)ᵀΣ_C⁻¹(μ̂ − μ̂_D) ≥ κ(δ, R, Σ_C) with
+//!   Σ_C = Σ_pp + Σ_D,pp (eq. 29 with errata E6 and E7); κ from the exact table of
+//!   `thaus-chance` (E8) or the small-object formula ([`KappaSource`]).
 //!
 //! # The solver: sequential convex programming
 //!
-//! Each iteration linearises the discrete dynamics about the current plan (exact
+//! Each SCP iteration linearises the discrete dynamics about the current plan (exact
 //! Jacobians of the RK4 map), takes the covariances, the tightening and κ from the
-//! current plan, replaces each collision constraint by the half-plane tangent to the
-//! κ-ellipse at the current relative mean — √(rᵀΣ_C⁻¹r) is a norm, so its linearisation
-//! is a lower bound and the half-plane lies outside the ellipse — and solves the
-//! resulting QP (see `qp.rs` for the layout). Globalisation: a trust region on the
-//! control step and an exact ℓ₁ merit J + ρ·Σ violation, with elastic slacks so that
-//! every subproblem is feasible; steps are accepted on the ratio of actual to predicted
-//! merit reduction. A rejected step is tried once more at half its length (an
-//! evaluation, not a new subproblem) before the trust region shrinks. ρ is raised above
-//! the constraint multipliers when a subproblem's solution has no slack, without solving
-//! it again (the same solution is optimal for the larger ρ). The subproblems and the
-//! merit aim at a margin of 1e-2 (metres, or Mahalanobis distance) on every chance
-//! constraint, while feasibility is judged on the margin itself: with the covariances
-//! lagged (below), an SCP aimed at 0 can end a few 1e-4 short of it. Then the plan's
-//! means and covariances are evaluated again from the controls alone, exactly, and the
-//! exact cost and largest violation reported.
+//! current plan, and replaces each collision constraint by the half-plane tangent to the
+//! κ-ellipse at the current relative mean. √(rᵀΣ_C⁻¹r) is a norm, hence convex, so its
+//! linearisation is a lower bound: the half-plane lies outside the ellipse, and a plan
+//! that meets the linearised constraint meets the exact one at the same covariances. The
+//! result is a convex QP in the control deviations.
+//!
+//! Globalisation, and the invariants it keeps:
+//!
+//! * **Every subproblem is feasible.** Each chance row has an elastic slack priced in
+//!   the objective, so the QP always has a solution, and the SCP an exact ℓ₁ merit
+//!   J + ρ·Σ violation.
+//! * **The merit is exact.** ρ is kept above the constraint multipliers: it is raised
+//!   when a subproblem's solution has no slack, without solving it again, since that
+//!   solution is optimal for the larger ρ as well.
+//! * **Steps are judged on the exact problem.** A trust region bounds the control step;
+//!   a trial plan is re-evaluated exactly and accepted on the ratio of actual to
+//!   predicted merit reduction. A rejected step is tried once more at half its length
+//!   (an evaluation, not a new subproblem) before the trust region shrinks.
+//! * **Feasibility is judged on the constraint itself.** The subproblems and the merit
+//!   aim at a margin of 1e-2 (metres, or Mahalanobis distance) on every chance
+//!   constraint: with the covariances lagged (below), an SCP aimed at 0 can end slightly
+//!   short of it. The returned plan's beliefs are then evaluated again from the controls
+//!   alone, and its exact cost and largest violation reported ([`Trajectory::cost`],
+//!   [`Trajectory::max_violation`]).
 //!
 //! ## Covariances inside the subproblem
 //!
 //! The covariances depend on the plan only through the Jacobians A_i(μ̂_i, τ_i). The
-//! cost's tr(QΣ) term is differentiated exactly by an adjoint pass (see
-//! `eval.rs`), so the SCP fixed point is a stationary point of the exact cost. In the
-//! constraints (the back-off √(αᵀΣα) and Σ_C, κ) the covariances are *lagged*: held at
-//! their values at the current plan within one subproblem, then re-evaluated exactly at
-//! the trial plan, which the merit test judges. The diver's beliefs do not depend on the
-//! plan at all.
+//! cost's tr(QΣ) term is differentiated exactly by an adjoint pass, so the SCP fixed
+//! point is a stationary point of the exact cost. In the constraints (the back-off
+//! √(αᵀΣα), Σ_C and κ) the covariances are *lagged*: held at their values at the current
+//! plan within one subproblem, then re-evaluated exactly at the trial plan, which the
+//! merit test judges. The divers' beliefs do not depend on the plan at all.
 //!
-//! ## The subproblem's solver, measured
+//! ## The subproblem's solvers
 //!
 //! Three solvers of the same QP, chosen by [`ScpSettings::formulation`]:
 //!
-//! * [`Formulation::Riccati`] (the default): THAUS's own primal–dual interior-point
-//!   method (Mehrotra's predictor–corrector) whose Newton systems are solved by a
-//!   backward Riccati recursion over the stages, the slacks eliminated stage by stage
-//!   (`riccati.rs`): O(m) per iteration in dense 6×6 and 3×3 blocks, no sparse
-//!   factorisation, nothing allocated after set-up.
-//! * [`Formulation::Banded`]: Clarabel on the banded layout: the state deviations kept as
+//! * [`Formulation::Riccati`] (the default): a primal–dual interior-point method
+//!   (Mehrotra's predictor–corrector) whose Newton systems are solved by a backward
+//!   Riccati recursion over the stages, the slacks eliminated stage by stage: O(m) per
+//!   iteration in dense 6×6 and 3×3 blocks, no sparse factorisation, nothing allocated
+//!   after set-up.
+//! * [`Formulation::Banded`]: Clarabel on the banded layout, the state deviations kept as
 //!   variables with the linearised dynamics as equality constraints; the KKT matrix is
-//!   banded and QDLDL's factorisation grows linearly with m.
+//!   banded and its factorisation grows linearly with m.
 //! * [`Formulation::Condensed`]: Clarabel with the states eliminated through the
 //!   sensitivities Φ_{i,j}: 3m control variables, a dense Hessian and dense rows.
 //!
-//! Clarabel is built once per planner and each SCP iteration only overwrites the values
-//! of A, q and b (and P for the condensed layout) through its `update_*` functions;
-//! iterative refinement is off (it doubled the solve time and the KKT residual of
-//! converged subproblems stays below 1e-9 without it). Measured in one run of
-//! `cargo xtask bench --b1-only` (B1, S5 PCL, median of 25, a noisy machine: read the
-//! ratios): the warm receding-horizon step at m = 20 took 917 µs (Riccati), 2397 µs
-//! (banded) and 7732 µs (condensed); the cold solve 2.7, 10.7 and 28.9 ms; at m = 80 warm
-//! 0.89 vs 4.7 ms. A profile of the
-//! banded layout (callgrind) put 87 % of the instructions in Clarabel, 55 % of those in
-//! QDLDL; the Riccati method spends about 11 µs per interior-point iteration at m = 20
-//! (100 µs at m = 160), 12–18 iterations per subproblem. Tests check that all three agree: the two Clarabel
-//! layouts on cost and controls (within an SCP iteration), the Riccati method against
-//! Clarabel on single subproblems (objective, step and slacks; it converges to tighter
-//! residuals than Clarabel's defaults) and on whole solves (outcome and cost). See
-//! `docs/performance.md`.
+//! Clarabel is built once per planner; each SCP iteration only overwrites the values of
+//! its matrices. Tests keep the three in agreement (on single subproblems and on whole
+//! solves); their speeds are compared in `docs/performance.md` (benchmark B1).
 //!
-//! ## Open loop on S5 is conservative
+//! # Safety choices beyond the paper
 //!
-//! With the spec's noise (W puts 0.2 m of position noise on every 0.25 s step), the
-//! open-loop covariances at the end of the 5 s horizon reach σ ≈ 1 m in x and y for the
-//! robot, and the diver's grow alike. The tightened walls and the κ-ellipse around the
-//! diver then leave only points far from the goal: the OL plan ends 2.9 m from it (both
-//! κ sources, `thaus plan data/scenarios/s5_rendezvous.toml --mode ol`), the paper's "OL
-//! is conservative". PCL converges to a plan that ends within 0.1 m of the goal. (Before
-//! collisions were weighted above walls in the merit, see below, the SCP stalled on OL at
-//! an infeasible point; before the 1e-2 back-off of the constraints it was
-//! budget-limited or, with the half step, ended 2.7e-4 short of feasible. It now
-//! converges: 14 iterations, cost 214.6, κ table.)
+//! [`Problem::s5`] constrains the stage covariance as the paper does. In closed loop
+//! that lets PCLRHC collide more often than δ; three settings and two fixed rules
+//! change that (their measured effect is in `docs/performance.md`):
 //!
-//! ## Safety choices beyond the paper
-//!
-//! The spec's S5 ([`Problem::s5`], `data/scenarios/s5_rendezvous.toml`) constrains the
-//! stage covariance as the paper does. In closed loop that let PCLRHC collide more often
-//! than δ; three settings, and two fixed rules, change that:
-//!
-//! * [`ChanceCovariance::Predicted`] (the scenario-file default): the chance constraints
-//!   of stage i use the covariance predicted from stage i − 1, before the anticipated
-//!   measurement of stage i — the true state reaches stage i before that measurement can
-//!   act, and at stage 1 the constraint is the exact one-step risk of the command applied.
-//!   [`ChanceCovariance::Updated`] is the paper's. In OL both are the same.
+//! * [`ChanceCovariance::Predicted`] (the default of [`Problem::new`] and of the
+//!   scenario files): the chance constraints of stage i use the covariance predicted
+//!   from stage i − 1, before the anticipated measurement of stage i — the true state
+//!   reaches stage i before that measurement can act, and at stage 1 the constraint is
+//!   the exact one-step risk of the command applied. [`ChanceCovariance::Updated`] is the
+//!   paper's. In OL both are the same.
 //! * [`Problem::open_loop_stages`] = k: stages 1..=k use the open-loop covariance. PCL
 //!   assumes the controls react to every future measurement, but within a second the
 //!   vehicle can hardly move in reaction, so the true spread there is close to the
@@ -114,61 +136,36 @@
 //!   slack prices, and an infeasible step's fallback is the candidate with the smallest
 //!   collision violation first: when not everything can hold, diver clearance comes
 //!   before the walls.
-//! * A warm start that became infeasible is replaced by the stop-and-keep-clear plan when
-//!   that one is feasible, so a step returns a feasible plan whenever one of the two is.
+//! * A warm start that became infeasible is replaced by the stop-and-keep-clear plan
+//!   ([`stop_and_keep_clear`]) when that one is feasible, so a step returns a feasible
+//!   plan whenever one of the two is.
 //!
-//! Measured on S5-CL (PCLRHC, campaign seed 2025, `thaus campaign
-//! data/scenarios/s5_closed_loop.toml --controller pclrhc`, or `cargo run --release -p
-//! thaus --example cl_diag -- 40` for the per-outcome split), collision step rate:
-//! the spec's S5 constraints 0.0175 (40 episodes); `Predicted` with the weights 0.0118
-//! (200 episodes, Wilson 95 % 0.0100–0.0139); and with `open_loop_stages = 4` (the S5-CL
-//! file) 0.0017 (100 episodes, 0.0009–0.0031), tracking error median 2.59 m against
-//! OLRHC's 3.47 m; with the Riccati solver and the file's 1 % SCP reduction tolerance,
-//! 0.0014 (1000 episodes, 0.0011–0.0017), tracking 2.54 m; with the half step, the
-//! back-off and the warm trust floor, 0.0014 (1000 episodes, 0.0011–0.0017), tracking
-//! 2.37 m, in 42–47 s for the 1000 episodes on two cores. Of the 82 collision steps left
-//! (`cl_diag 1000`), 77 follow an infeasible step whose plan already violated the
-//! collision constraint at its first stages (the beliefs moved inside the κ-ellipse),
-//! 1 an infeasible step that gave up a wall, and 4 a converged step (4 in 39,888: the
-//! plan's constraint holds with probability 1 − δ, not with certainty).
+//! With the noise of `docs/spec.md §3`, open loop on S5 is conservative, as the paper
+//! says: the open-loop covariances reach σ ≈ 1 m by the end of the 5 s horizon, and the
+//! tightened walls and the κ-ellipse around the diver leave only points far from the
+//! goal, while PCL ends close to it (`thaus plan data/scenarios/s5_rendezvous.toml
+//! --mode ol`).
 //!
 //! For tuning, `THAUS_SCP_TRACE=1` in the environment prints one line per SCP iteration
-//! on standard error (trust radius, penalty, merit, predicted and actual reduction, the
-//! QP solver's iteration count and wall time, penalty raises, failed subproblems), and
-//! `THAUS_IPM_TRACE=1` one line per interior-point iteration of the Riccati solver (both
-//! read once, when the planner is built). They change no result.
+//! on standard error, and `THAUS_IPM_TRACE=1` one line per interior-point iteration of
+//! the Riccati solver (both read once, when the planner is built). They change no
+//! result.
 //!
 //! # Receding horizon
 //!
 //! [`Planner::step`] solves from the current beliefs, warm-started from the previous plan
 //! shifted by one stage, within a budget of SCP iterations (and optionally of wall time).
-//! Its outcome is [`PlanStatus::Converged`], [`PlanStatus::BudgetExceeded`] (the best
-//! feasible plan found) or [`PlanStatus::Infeasible`] (no feasible plan: a fallback plan,
-//! flagged, never labelled safe).
-//!
-//! ```
-//! use thaus_core::Gaussian;
-//! use thaus_rhc::{DiverBelief, Mode, Planner, Problem, ScpSettings};
-//! use nalgebra::{Vector4, Vector6, Matrix4, Matrix6};
-//!
-//! let problem = Problem::s5(Mode::PartiallyClosedLoop);
-//! let mut planner = Planner::new(problem, ScpSettings::default())?;
-//! let robot = Gaussian { mean: Vector6::zeros(), cov: Matrix6::from_diagonal(
-//!     &Vector6::new(0.01, 0.01, 0.0025, 0.0025, 0.0025, 0.0001)) };
-//! let diver = DiverBelief {
-//!     belief: Gaussian { mean: Vector4::new(2.0, -1.5, 0.25, 0.0),
-//!         cov: Matrix4::from_diagonal(&Vector4::new(0.01, 0.01, 0.0025, 0.0025)) },
-//!     heading: 0.0,
-//! };
-//! let plan = planner.step(&robot, &[diver])?;
-//! assert_eq!(plan.controls.len(), 20);
-//! # Ok::<(), thaus_rhc::RhcError>(())
-//! ```
+//! Its [`PlanStatus`] is [`Converged`](PlanStatus::Converged),
+//! [`Stopped`](PlanStatus::Stopped) with a [`StopReason`] (the best feasible plan found),
+//! or [`Infeasible`](PlanStatus::Infeasible) with the [`Fallback`] returned (no feasible
+//! plan: the least violating candidate, flagged, never labelled safe).
 
 mod condensed;
 mod error;
 mod eval;
+mod fallback;
 mod kappa;
+mod plan;
 mod planner;
 mod problem;
 mod qp;
@@ -176,9 +173,15 @@ mod riccati;
 mod scp;
 
 pub use error::RhcError;
-pub use planner::{DiverBelief, Fallback, Plan, PlanStatus, Planner};
+pub use fallback::stop_and_keep_clear;
+pub use plan::{DiverBelief, Fallback, Plan, PlanStatus, SolveInfo, StopReason, Trajectory};
+pub use planner::Planner;
 pub use problem::{
-    ChanceCovariance, CollisionSpec, Cost, GoalSpec, HalfPlane, KappaSource, MAX_HORIZON, Mode,
-    Problem,
+    ChanceCovariance, CollisionSpec, Cost, GoalSpec, HalfPlane, KappaSource, MAX_HORIZON, Problem,
 };
 pub use scp::{Formulation, ScpSettings};
+pub use thaus_estimation::Propagation;
+
+/// The name the crate's solver tests use for [`Propagation`].
+#[cfg(test)]
+pub(crate) use thaus_estimation::Propagation as Mode;

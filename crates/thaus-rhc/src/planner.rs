@@ -1,184 +1,22 @@
 //! The receding-horizon planner: warm starts, budgets, outcomes and the fallback.
 
-use std::time::{Duration, Instant};
+use std::time::Instant;
 
-use nalgebra::{Matrix4, Matrix6, Vector2, Vector3};
+use nalgebra::Vector2;
 use thaus_core::{Gaussian, validate};
-use thaus_diver::DiverState;
-use thaus_dynamics::coupled::{Input, State};
-use thaus_estimation::{BeliefPropagator, Propagation, RobotModel};
+use thaus_dynamics::coupled::Input;
+use thaus_estimation::{BeliefPropagator, RobotModel};
 
 use crate::RhcError;
 use crate::eval::{Evaluation, Evaluator, Prediction};
+use crate::fallback::stop_and_keep_clear_plan;
 use crate::kappa::KappaEval;
-use crate::problem::{Mode, Problem};
+use crate::plan::{
+    DiverBelief, Fallback, Plan, PlanStatus, SolveInfo, StopReason, shift_one_stage,
+};
+use crate::problem::Problem;
 use crate::qp::Qp;
 use crate::scp::{Scp, ScpEnd, ScpSettings};
-
-/// A diver's current belief, as the planner receives it.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct DiverBelief {
-    /// The belief over (x, y, ẋ, ẏ).
-    pub belief: Gaussian<4>,
-    /// The diver's current heading (rad), kept while its predicted speed is below
-    /// 1e-6 m/s (spec §1).
-    pub heading: f64,
-}
-
-/// The outcome of a planning step.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum PlanStatus {
-    /// The SCP converged to a plan that satisfies every constraint within tolerance.
-    Converged,
-    /// The SCP did not converge — the budget ran out, or the trust region collapsed
-    /// first — but a feasible iterate was found: the plan is the best feasible one.
-    BudgetExceeded,
-    /// No feasible plan was found; the plan is a fallback (see [`Plan::fallback`]) and
-    /// must not be taken as safe.
-    Infeasible,
-}
-
-/// Which fallback an infeasible step returned.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Fallback {
-    /// The previous plan, shifted by one stage.
-    PreviousTail,
-    /// Brake, and push away from the nearest diver.
-    StopAndKeepClear,
-    /// The last SCP iterate (when it violates less than both others).
-    LastIterate,
-}
-
-/// A plan over the horizon, with its exact evaluation.
-#[derive(Debug, Clone)]
-pub struct Plan {
-    /// The outcome.
-    pub status: PlanStatus,
-    /// Set when `status` is [`PlanStatus::Infeasible`].
-    pub fallback: Option<Fallback>,
-    /// SCP iterations (convex subproblems solved).
-    pub iterations: usize,
-    /// Interior-point iterations (Clarabel's or the Riccati method's), summed over the
-    /// subproblems.
-    pub qp_iterations: u32,
-    /// KKT residual of the last convex subproblem (max of the primal and dual residual
-    /// ∞-norms and the complementarity gap, on the unscaled data).
-    pub kkt_residual: f64,
-    /// Wall time of the step.
-    pub solve_time: Duration,
-    /// Exact expected cost of the plan.
-    pub cost: f64,
-    /// Largest constraint violation of the plan, evaluated exactly (0 when feasible).
-    pub max_violation: f64,
-    /// The controls τ_0..τ_{m−1}.
-    pub controls: Vec<Input>,
-    /// Robot means μ̂_0..μ̂_m.
-    pub means: Vec<State>,
-    /// Robot covariances Σ_0..Σ_m.
-    pub covariances: Vec<Matrix6<f64>>,
-    /// `diver_means[d][i]`, i = 0..=m.
-    pub diver_means: Vec<Vec<DiverState>>,
-    /// `diver_covariances[d][i]`, i = 0..=m.
-    pub diver_covariances: Vec<Vec<Matrix4<f64>>>,
-    /// Goal positions g_0..g_m.
-    pub goals: Vec<Vector2<f64>>,
-    /// κ per stage and diver, `kappa[(i − 1)·D + d]` for stages i = 1..m.
-    pub kappa: Vec<f64>,
-    /// Whether each κ came from outside the table's grid (then a conservative bound).
-    pub kappa_outside_grid: Vec<bool>,
-    /// Collision margins √(rᵀΣ_C⁻¹r) − √κ, same indexing as `kappa` (≥ 0 is safe).
-    pub collision_margin: Vec<f64>,
-    /// Linear-constraint margins, `linear_margin[(i − 1)·L + l]` (≥ 0 is satisfied).
-    pub linear_margin: Vec<f64>,
-}
-
-impl Plan {
-    fn new(problem: &Problem) -> Self {
-        let m = problem.horizon;
-        let nd = problem.divers.len();
-        Self {
-            status: PlanStatus::Infeasible,
-            fallback: None,
-            iterations: 0,
-            qp_iterations: 0,
-            kkt_residual: f64::NAN,
-            solve_time: Duration::ZERO,
-            cost: f64::NAN,
-            max_violation: f64::NAN,
-            controls: vec![Input::zeros(); m],
-            means: vec![State::zeros(); m + 1],
-            covariances: vec![Matrix6::zeros(); m + 1],
-            diver_means: vec![vec![DiverState::zeros(); m + 1]; nd],
-            diver_covariances: vec![vec![Matrix4::zeros(); m + 1]; nd],
-            goals: vec![Vector2::zeros(); m + 1],
-            kappa: vec![0.0; m * nd],
-            kappa_outside_grid: vec![false; m * nd],
-            collision_margin: vec![0.0; m * nd],
-            linear_margin: vec![0.0; m * problem.linear.len()],
-        }
-    }
-
-    /// The start of the next receding-horizon step if everything goes as planned: the
-    /// robot and diver beliefs predicted for stage 1 (each diver's heading updated from
-    /// its predicted velocity, as the goal is) and the controls shifted by one stage, the
-    /// last repeated — the warm start [`Planner::step`] uses. For simulations and
-    /// benchmarks; it allocates.
-    pub fn predicted_start(
-        &self,
-        divers: &[DiverBelief],
-    ) -> (Gaussian<6>, Vec<DiverBelief>, Vec<Input>) {
-        let robot = Gaussian {
-            mean: self.means[1],
-            cov: self.covariances[1],
-        };
-        let divers = divers
-            .iter()
-            .enumerate()
-            .map(|(d, b)| {
-                let mean = self.diver_means[d][1];
-                DiverBelief {
-                    belief: Gaussian {
-                        mean,
-                        cov: self.diver_covariances[d][1],
-                    },
-                    heading: thaus_diver::heading(&Vector2::new(mean[2], mean[3]), b.heading),
-                }
-            })
-            .collect();
-        let mut controls = self.controls.clone();
-        controls.rotate_left(1);
-        let m = controls.len();
-        if m > 1 {
-            controls[m - 1] = controls[m - 2];
-        }
-        (robot, divers, controls)
-    }
-
-    /// Whether the plan satisfies every constraint (Converged or BudgetExceeded).
-    pub fn is_feasible(&self) -> bool {
-        self.status != PlanStatus::Infeasible
-    }
-
-    fn copy_evaluation(&mut self, controls: &[Input], e: &Evaluation, pred: &Prediction) {
-        self.controls.copy_from_slice(controls);
-        self.means.copy_from_slice(e.prop.means());
-        self.covariances.copy_from_slice(e.prop.covariances());
-        for (dst, src) in self.diver_means.iter_mut().zip(&pred.diver_means) {
-            dst.copy_from_slice(src);
-        }
-        for (dst, src) in self.diver_covariances.iter_mut().zip(&pred.diver_covs) {
-            dst.copy_from_slice(src);
-        }
-        self.goals.copy_from_slice(&pred.goals);
-        self.kappa.copy_from_slice(&e.kappa);
-        self.kappa_outside_grid
-            .copy_from_slice(&e.kappa_outside_grid);
-        self.collision_margin.copy_from_slice(&e.col_margin);
-        self.linear_margin.copy_from_slice(&e.lin_margin);
-        self.cost = e.cost;
-        self.max_violation = e.max_violation;
-    }
-}
 
 /// What a planner fixes at construction: the problem and what is derived from it.
 struct Fixed {
@@ -212,10 +50,11 @@ impl Fixed {
     }
 }
 
-/// The receding-horizon planner. All storage is allocated in [`Planner::new`]; a step
-/// allocates nothing of its own. Measured (valgrind's dhat, and a counting allocator),
-/// the only allocation left is one per SCP iteration inside Clarabel's solve (its timer
-/// map).
+/// The receding-horizon planner.
+///
+/// All storage is allocated in [`Planner::new`], sized by the problem; a step allocates
+/// nothing of its own, so that a planner can run inside a control loop (the convex
+/// solver may allocate internally).
 pub struct Planner {
     fixed: Fixed,
     diver_prop: BeliefPropagator<4, 0>,
@@ -230,6 +69,13 @@ pub struct Planner {
 impl Planner {
     /// A planner for `problem`; validates the problem and the settings and lays out the
     /// convex subproblem once.
+    ///
+    /// # Errors
+    /// [`RhcError::Input`] naming the field and the value when the problem or the
+    /// settings are invalid (see [`Problem::validate`] and [`ScpSettings::validate`]);
+    /// [`RhcError::Chance`] when the κ table cannot be sliced at the problem's δ;
+    /// [`RhcError::Estimation`] when the robot or diver models cannot be set up;
+    /// [`RhcError::Solver`] when the convex solver rejects the problem data.
     pub fn new(problem: Problem, settings: ScpSettings) -> Result<Self, RhcError> {
         problem.validate()?;
         settings.validate()?;
@@ -239,9 +85,7 @@ impl Planner {
             problem.collision.delta,
             problem.combined_radius(),
         )?;
-        let z_beta = thaus_chance::LinearChance::new(problem.beta)
-            .map_err(|e| RhcError::Solver(e.to_string()))?
-            .z();
+        let z_beta = thaus_chance::LinearChance::new(problem.beta)?.z();
         let v_inv = problem.v.try_inverse().ok_or_else(|| {
             RhcError::Input(thaus_core::InputError::Invalid {
                 field: "v".into(),
@@ -249,16 +93,8 @@ impl Planner {
                 reason: "not invertible".into(),
             })
         })?;
-        let robot_model = RobotModel::new(problem.model, problem.v)
-            .map_err(|e| RhcError::Solver(e.to_string()))?;
-        let diver_prop = BeliefPropagator::new(
-            match problem.mode {
-                Mode::OpenLoop => Propagation::OpenLoop,
-                Mode::PartiallyClosedLoop => Propagation::PartiallyClosedLoop,
-            },
-            m,
-        )
-        .map_err(|e| RhcError::Solver(e.to_string()))?;
+        let robot_model = RobotModel::new(problem.model, problem.v)?;
+        let diver_prop = BeliefPropagator::new(problem.mode, m)?;
         let scp = Scp {
             qp: Qp::new(&problem, settings.formulation)?,
             current: Evaluation::new(&problem),
@@ -298,6 +134,10 @@ impl Planner {
     }
 
     /// Replaces the SCP settings (for instance the iteration budget).
+    ///
+    /// # Errors
+    /// [`RhcError::Input`] naming the setting when `settings` are invalid; the old
+    /// settings are kept.
     pub fn set_settings(&mut self, settings: ScpSettings) -> Result<(), RhcError> {
         settings.validate()?;
         self.fixed.settings = settings;
@@ -309,30 +149,34 @@ impl Planner {
         self.has_previous = false;
     }
 
-    /// The last plan.
+    /// The last plan. Before the first step it is a placeholder of zero controls,
+    /// flagged [`PlanStatus::Infeasible`].
     pub fn plan(&self) -> &Plan {
         &self.plan
     }
 
     /// One receding-horizon step: plans from the current beliefs, warm-started from the
     /// previous plan shifted by one stage (or from zero controls on the first step).
+    ///
+    /// # Errors
+    /// [`RhcError::Mismatch`] when `divers` does not hold one belief per diver of the
+    /// problem; [`RhcError::Input`] naming the belief when a belief is not finite or its
+    /// covariance not positive semi-definite (then nothing changes, not even the warm
+    /// start); [`RhcError::Estimation`] when the propagation of the beliefs fails during
+    /// the solve, after which the next step starts cold.
     pub fn step(&mut self, robot: &Gaussian<6>, divers: &[DiverBelief]) -> Result<&Plan, RhcError> {
         // Checked before the warm start is shifted, so a refused step changes nothing.
         self.check_beliefs(robot, divers)?;
         if self.has_previous {
-            let m = self.fixed.problem.horizon;
-            self.controls.copy_within(1..m, 0);
-            self.controls[m - 1] = self.controls[m.saturating_sub(2)];
+            shift_one_stage(&mut self.controls);
         } else {
             self.controls.iter_mut().for_each(|c| *c = Input::zeros());
         }
         let s = &self.fixed.settings;
         // Warm: resume the trust radius of the last solve, within [¼, 1]× the initial
-        // one: a radius that collapsed on the last problem costs a doubling per SCP
-        // iteration to recover on this one. Measured on S5-CL (1000 PCLRHC episodes,
-        // seed 2025, `cl_diag 1000`): floor 10⁻² → ¼: 6.37 → 6.01 SCP iterations per
-        // step, interior-point iterations −6.5 %, collision steps 87 → 82; with no
-        // floor below 1× (always the initial radius) −12.6 % but 104 collision steps.
+        // one. The shifted plan is close to the new optimum, so a full-size first step
+        // would mostly be rejected; but a radius that collapsed on the last problem
+        // would cost one doubling per SCP iteration to recover on this one.
         let trust = if self.has_previous {
             self.scp
                 .last_trust
@@ -345,6 +189,10 @@ impl Planner {
 
     /// Solves once from the given initial controls (a cold start when they are zero),
     /// with the initial trust radius, ignoring and then replacing the warm start.
+    ///
+    /// # Errors
+    /// As [`Planner::step`], and [`RhcError::Mismatch`] when `initial` does not hold one
+    /// control per stage, [`RhcError::Input`] when one of them is not finite.
     pub fn solve_from(
         &mut self,
         robot: &Gaussian<6>,
@@ -371,8 +219,12 @@ impl Planner {
 
     /// Evaluates an arbitrary control sequence exactly from the given beliefs, without
     /// planning: its expected cost and its largest constraint violation (0 when every
-    /// chance constraint holds). Controls outside the input limits are clamped first, as
-    /// the planner would. The warm start is left untouched.
+    /// chance constraint holds). Controls outside the input limits are saturated first,
+    /// as the planner would. The warm start is left untouched.
+    ///
+    /// # Errors
+    /// As [`Planner::step`], and [`RhcError::Mismatch`] when `controls` does not hold one
+    /// control per stage, [`RhcError::Input`] when one of them is not finite.
     pub fn evaluate(
         &mut self,
         robot: &Gaussian<6>,
@@ -387,12 +239,12 @@ impl Planner {
                 got: controls.len(),
             });
         }
-        let tau_max = self.fixed.problem.model.tau_max();
+        let model = &self.fixed.problem.model;
         for (dst, c) in self.candidate.iter_mut().zip(controls) {
             for k in 0..3 {
                 validate::finite("controls", c[k])?;
-                dst[k] = c[k].clamp(-tau_max[k], tau_max[k]);
             }
+            *dst = model.saturate(c);
         }
         predict_divers(
             &self.fixed.problem,
@@ -401,8 +253,7 @@ impl Planner {
             &mut self.prediction,
         )?;
         let ev = self.fixed.evaluator(&self.prediction, robot, false);
-        ev.evaluate(&self.candidate, &mut self.scp.trial)
-            .map_err(|e| RhcError::Propagation(e.to_string()))?;
+        ev.evaluate(&self.candidate, &mut self.scp.trial)?;
         Ok((self.scp.trial.cost, self.scp.trial.max_violation))
     }
 
@@ -461,11 +312,9 @@ impl Planner {
     ) -> Result<(), RhcError> {
         let start = Instant::now();
         self.check_beliefs(robot, divers)?;
-        let tau_max = self.fixed.problem.model.tau_max();
+        let model = self.fixed.problem.model;
         for c in self.controls.iter_mut() {
-            for k in 0..3 {
-                c[k] = c[k].clamp(-tau_max[k], tau_max[k]);
-            }
+            *c = model.saturate(c);
         }
         predict_divers(
             &self.fixed.problem,
@@ -480,10 +329,10 @@ impl Planner {
         // plan) is replaced by the stop-and-keep-clear plan when that one is feasible: the
         // SCP then starts from, and always keeps, a feasible plan.
         if self.has_previous {
-            stop_and_keep_clear(
-                &self.fixed.problem,
-                robot,
-                &self.prediction,
+            stop_and_keep_clear_plan(
+                &model,
+                &robot.mean,
+                &self.prediction.diver_means,
                 &mut self.candidate,
             );
             let warm_ok = ev.evaluate(&self.controls, &mut self.scp.trial).is_ok()
@@ -498,33 +347,35 @@ impl Planner {
         let (stats, best_found) =
             self.scp
                 .solve(&ev, &self.fixed.settings, &mut self.controls, start, trust)?;
-        let plan = &mut self.plan;
-        plan.iterations = stats.iterations;
-        plan.qp_iterations = stats.qp_iterations;
-        plan.kkt_residual = stats.kkt_residual;
-        plan.fallback = None;
-        if stats.end == ScpEnd::Converged && self.scp.current.max_violation <= tol {
-            plan.status = PlanStatus::Converged;
-            plan.copy_evaluation(&self.controls, &self.scp.current, &self.prediction);
+        let converged = stats.end == ScpEnd::Converged && self.scp.current.max_violation <= tol;
+        let status = if converged {
+            self.plan
+                .set_trajectory(&self.controls, &self.scp.current, &self.prediction);
+            PlanStatus::Converged
         } else if best_found {
-            plan.status = PlanStatus::BudgetExceeded;
             self.controls.copy_from_slice(&self.scp.best_controls);
-            ev.evaluate(&self.controls, &mut self.scp.trial)
-                .map_err(|e| RhcError::Propagation(e.to_string()))?;
-            let plan = &mut self.plan;
-            plan.copy_evaluation(&self.controls, &self.scp.trial, &self.prediction);
+            ev.evaluate(&self.controls, &mut self.scp.trial)?;
+            self.plan
+                .set_trajectory(&self.controls, &self.scp.trial, &self.prediction);
+            // The time budget is checked before an iteration starts, so a solve it ended
+            // spent fewer than `max_iterations`.
+            PlanStatus::Stopped(match stats.end {
+                ScpEnd::Budget if stats.iterations >= self.fixed.settings.max_iterations => {
+                    StopReason::IterationBudget
+                }
+                ScpEnd::Budget => StopReason::TimeBudget,
+                ScpEnd::Stalled | ScpEnd::Converged => StopReason::Stalled,
+            })
         } else {
             // No feasible plan: pick the least-violating of the previous plan's tail, a
             // stop-and-keep-clear plan and the last iterate — collisions first, then
             // everything else (see `violation_key`); flag it.
-            plan.status = PlanStatus::Infeasible;
             let mut choice = (Fallback::LastIterate, violation_key(&self.scp.current));
             self.scp.best_controls.copy_from_slice(&self.controls);
             if self.has_previous {
-                let m = self.fixed.problem.horizon;
-                self.candidate.copy_from_slice(&self.plan.controls);
-                self.candidate.copy_within(1..m, 0);
-                self.candidate[m - 1] = self.candidate[m.saturating_sub(2)];
+                self.candidate
+                    .copy_from_slice(self.plan.trajectory.controls());
+                shift_one_stage(&mut self.candidate);
                 if ev.evaluate(&self.candidate, &mut self.scp.trial).is_ok()
                     && violation_key(&self.scp.trial) < choice.1
                 {
@@ -532,10 +383,10 @@ impl Planner {
                     self.scp.best_controls.copy_from_slice(&self.candidate);
                 }
             }
-            stop_and_keep_clear(
-                &self.fixed.problem,
-                robot,
-                &self.prediction,
+            stop_and_keep_clear_plan(
+                &model,
+                &robot.mean,
+                &self.prediction.diver_means,
                 &mut self.candidate,
             );
             if ev.evaluate(&self.candidate, &mut self.scp.trial).is_ok()
@@ -545,14 +396,20 @@ impl Planner {
                 self.scp.best_controls.copy_from_slice(&self.candidate);
             }
             self.controls.copy_from_slice(&self.scp.best_controls);
-            ev.evaluate(&self.controls, &mut self.scp.trial)
-                .map_err(|e| RhcError::Propagation(e.to_string()))?;
-            let plan = &mut self.plan;
-            plan.fallback = Some(choice.0);
-            plan.copy_evaluation(&self.controls, &self.scp.trial, &self.prediction);
-        }
+            ev.evaluate(&self.controls, &mut self.scp.trial)?;
+            self.plan
+                .set_trajectory(&self.controls, &self.scp.trial, &self.prediction);
+            PlanStatus::Infeasible(choice.0)
+        };
+        self.plan.status = status;
+        self.plan.info = SolveInfo {
+            scp_iterations: stats.iterations,
+            qp_iterations: stats.qp_iterations,
+            kkt_residual: stats.kkt_residual,
+            penalty: stats.rho,
+            solve_time: start.elapsed(),
+        };
         self.has_previous = true;
-        self.plan.solve_time = start.elapsed();
         Ok(())
     }
 }
@@ -610,56 +467,15 @@ fn predict_divers(
     Ok(())
 }
 
-/// The stop-and-keep-clear plan: brake every body velocity within about a second and
-/// push, at half the force limit, away from the nearest diver's predicted position.
-fn stop_and_keep_clear(
-    problem: &Problem,
-    robot: &Gaussian<6>,
-    pred: &Prediction,
-    out: &mut [Input],
-) {
-    let model = &problem.model;
-    let mass = model.params().mass_diagonal();
-    let tau_max = model.tau_max();
-    let mut x = robot.mean;
-    for (i, u) in out.iter_mut().enumerate() {
-        let p = Vector2::new(x[0], x[1]);
-        let mut away = Vector2::zeros();
-        let mut nearest = f64::INFINITY;
-        for d in &pred.diver_means {
-            let r = p - Vector2::new(d[i][0], d[i][1]);
-            if r.norm() < nearest {
-                nearest = r.norm();
-                away = if r.norm() > 1e-9 {
-                    r / r.norm()
-                } else {
-                    Vector2::new(0.0, 1.0)
-                };
-            }
-        }
-        let (c, s) = (x[2].cos(), x[2].sin());
-        let f = away * 0.5;
-        // World → body: X = c·Fx + s·Fy, Y = −s·Fx + c·Fy.
-        let push = Vector3::new(
-            (c * f[0] + s * f[1]) * tau_max[0],
-            (-s * f[0] + c * f[1]) * tau_max[1],
-            0.0,
-        );
-        let brake = Vector3::new(-mass[0] * x[3], -mass[1] * x[4], -mass[2] * x[5]);
-        let raw = push + brake;
-        *u = model.saturate(&raw);
-        x = model.step(&x, u);
-    }
-}
-
 #[cfg(test)]
 mod tests {
     //! The Riccati interior-point method against Clarabel on the same banded QP.
 
     use super::*;
+    use crate::Propagation;
     use crate::qp::{Subproblem, slack_price};
     use crate::riccati::RiccatiQp;
-    use nalgebra::{Vector4, Vector6};
+    use nalgebra::{Matrix4, Matrix6, Vector3, Vector4, Vector6};
 
     fn beliefs() -> (Gaussian<6>, DiverBelief) {
         let robot = Gaussian {
@@ -683,11 +499,16 @@ mod tests {
     fn covariance_cost_gradient_matches_the_slope_of_the_exact_cost() {
         let (robot, diver) = beliefs();
         let mut checked = 0;
-        for mode in [Mode::PartiallyClosedLoop, Mode::OpenLoop] {
+        for mode in [Propagation::PartiallyClosedLoop, Propagation::OpenLoop] {
             let problem = Problem::s5(mode);
             let m = problem.horizon;
             let mut planner = Planner::new(problem.clone(), ScpSettings::default()).unwrap();
-            let solved = planner.step(&robot, &[diver]).unwrap().controls.clone();
+            let solved = planner
+                .step(&robot, &[diver])
+                .unwrap()
+                .trajectory
+                .controls()
+                .to_vec();
             let ev = planner.fixed.evaluator(&planner.prediction, &robot, true);
             let mut e = Evaluation::new(&problem);
             let mut probe = Evaluation::new(&problem);
@@ -753,17 +574,17 @@ mod tests {
     #[test]
     fn riccati_ipm_matches_clarabel_on_the_same_subproblem() {
         let (robot, diver) = beliefs();
-        let mut three = Problem::s5(Mode::PartiallyClosedLoop);
+        let mut three = Problem::s5(Propagation::PartiallyClosedLoop);
         three.divers = vec![three.divers[0]; 3];
         let mut d1 = diver;
         d1.belief.mean[1] = 0.0;
         let mut d2 = diver;
         d2.belief.mean[0] = 1.0;
-        let mut no_walls = Problem::s5(Mode::PartiallyClosedLoop);
+        let mut no_walls = Problem::s5(Propagation::PartiallyClosedLoop);
         no_walls.linear.clear();
         let cases = [
-            (Problem::s5(Mode::PartiallyClosedLoop), vec![diver]),
-            (Problem::s5(Mode::OpenLoop), vec![diver]),
+            (Problem::s5(Propagation::PartiallyClosedLoop), vec![diver]),
+            (Problem::s5(Propagation::OpenLoop), vec![diver]),
             (three, vec![diver, d1, d2]),
             (no_walls, vec![diver]),
         ];
@@ -771,7 +592,12 @@ mod tests {
         for (problem, divers) in cases {
             let m = problem.horizon;
             let mut planner = Planner::new(problem.clone(), ScpSettings::default()).unwrap();
-            let solved = planner.step(&robot, &divers).unwrap().controls.clone();
+            let solved = planner
+                .step(&robot, &divers)
+                .unwrap()
+                .trajectory
+                .controls()
+                .to_vec();
             let ev = planner.fixed.evaluator(&planner.prediction, &robot, true);
             let mut e = Evaluation::new(&problem);
             let mut clarabel = Subproblem::new(&problem).unwrap();

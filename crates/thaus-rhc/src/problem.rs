@@ -5,16 +5,10 @@ use nalgebra::{Matrix2, Matrix3, Vector6};
 use thaus_core::{InputError, params, validate};
 use thaus_diver::Diver;
 use thaus_dynamics::coupled::CoupledModel;
+use thaus_estimation::Propagation;
 
-/// How future beliefs are propagated over the horizon.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Mode {
-    /// Open loop (OLRHC): prediction only, eq. 31 with erratum E5.
-    OpenLoop,
-    /// Partially closed loop (PCLRHC): prediction, then the covariance update with the
-    /// most likely measurement, eq. 33 (the mean is unchanged).
-    PartiallyClosedLoop,
-}
+/// The name the crate's solver modules use for [`Propagation`].
+pub(crate) use thaus_estimation::Propagation as Mode;
 
 /// Which covariance of stage i the chance constraints (linear and collision) use.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -24,8 +18,8 @@ pub enum ChanceCovariance {
     /// Default. The state at stage i is reached before its measurement can be used, so
     /// this is the covariance the true state has for the plan made at stage i − 1; at
     /// stage 1 it makes the constraint the exact one-step-ahead risk of the command about
-    /// to be applied. Measured on S5-CL (40 PCL episodes, seed 2025): the updated
-    /// covariance let 6–8 % of the steps start inside the κ-ellipse.
+    /// to be applied. With [`Updated`](Self::Updated) closed-loop PCLRHC starts inside
+    /// the κ-ellipse noticeably more often (`docs/performance.md`).
     #[default]
     Predicted,
     /// Σ_i itself: in PCL the covariance after the anticipated measurement (eq. 33), as
@@ -177,8 +171,8 @@ pub struct Problem {
     pub divers: Vec<Diver>,
     /// The horizon m (stages 1..m).
     pub horizon: usize,
-    /// OL or PCL belief propagation.
-    pub mode: Mode,
+    /// OL or PCL belief propagation, of the robot and of the divers.
+    pub mode: Propagation,
     /// The cost.
     pub cost: Cost,
     /// The goal.
@@ -198,42 +192,135 @@ pub struct Problem {
     /// PCL assumes that the controls will react to every future measurement, but the
     /// vehicle's authority over its position within a few steps is small (at the input
     /// limits about 3 cm in one 0.25 s step from rest): over the first stages the true
-    /// spread is close to the open-loop one. Measured on S5-CL (PCLRHC, seed 2025): with 0
-    /// the collision step rate was 0.0118 over 200 episodes (95 % Wilson 0.0100–0.0139),
-    /// above δ = 0.01; with 4 (one second) 0.0017 over 100 (0.0009–0.0031), the tracking
-    /// error median 2.59 m against OLRHC's 3.47 m.
+    /// spread is close to the open-loop one. In closed loop on S5-CL, 0 let PCLRHC collide
+    /// more often than δ and 4 (one second) did not (the rates are in
+    /// `docs/performance.md`).
     pub open_loop_stages: usize,
 }
 
 impl Problem {
-    /// S5 of the spec with the given mode: the reference vehicle, one constant-velocity
-    /// diver, m = 20, the tank walls, β = 0.99, δ = 0.01, R = 1 m, and the chance
-    /// constraints on the stage covariance as the spec writes them
-    /// ([`ChanceCovariance::Updated`]).
-    pub fn s5(mode: Mode) -> Self {
-        let model = CoupledModel::reference();
-        let diver = thaus_diver::ConstantVelocity::reference(model.dt())
-            .expect("the reference diver is valid");
+    /// A problem for the robot `model` beside `divers`, with these defaults, each changed
+    /// by the `with_*` method of the same name:
+    ///
+    /// | field | default |
+    /// |---|---|
+    /// | `horizon` | 20 stages (5 s at the reference dt of 0.25 s) |
+    /// | `mode` | [`Propagation::PartiallyClosedLoop`] |
+    /// | `v` | the reference pose-measurement noise, diag(σ²) of `params::ROBOT_V_STD` |
+    /// | `cost` | [`Cost::default`]: Q = I, Q_m = 10 I, R = diag(1e-3, 1e-3, 1e-2) |
+    /// | `goal` | [`GoalSpec::default`]: 2 m to the right of diver 0 |
+    /// | `linear` | none (no walls) |
+    /// | `beta` | `params::BETA` = 0.99 |
+    /// | `collision` | [`CollisionSpec::default`]: δ = 0.01, R = 0.5 + 0.5 m, the κ table |
+    /// | `chance_covariance` | [`ChanceCovariance::Predicted`] |
+    /// | `open_loop_stages` | 0 |
+    ///
+    /// Nothing is checked here; [`Planner::new`](crate::Planner::new) validates the
+    /// problem (see [`Problem::validate`]).
+    pub fn new(model: CoupledModel, divers: Vec<Diver>) -> Self {
         Self {
             model,
             v: Matrix3::from_diagonal(&nalgebra::Vector3::from_iterator(
                 params::ROBOT_V_STD.iter().map(|s| s * s),
             )),
-            divers: vec![Diver::ConstantVelocity(diver)],
+            divers,
             horizon: 20,
-            mode,
+            mode: Propagation::PartiallyClosedLoop,
             cost: Cost::default(),
             goal: GoalSpec::default(),
-            linear: HalfPlane::tank((-2.0, 8.0), (-4.0, 4.0)),
+            linear: Vec::new(),
             beta: params::BETA,
             collision: CollisionSpec::default(),
-            // Spec S5: Σ_C = Σ_pp + Σ_D,pp of the stage, after its update in PCL.
-            chance_covariance: ChanceCovariance::Updated,
+            chance_covariance: ChanceCovariance::default(),
             open_loop_stages: 0,
         }
     }
 
-    /// Checks every setting; the error names the field and the value.
+    /// The horizon m (stages 1..m).
+    pub fn with_horizon(mut self, horizon: usize) -> Self {
+        self.horizon = horizon;
+        self
+    }
+
+    /// OL or PCL belief propagation.
+    pub fn with_mode(mut self, mode: Propagation) -> Self {
+        self.mode = mode;
+        self
+    }
+
+    /// The robot's pose-measurement noise covariance V.
+    pub fn with_v(mut self, v: Matrix3<f64>) -> Self {
+        self.v = v;
+        self
+    }
+
+    /// The cost weights.
+    pub fn with_cost(mut self, cost: Cost) -> Self {
+        self.cost = cost;
+        self
+    }
+
+    /// The goal relative to a diver.
+    pub fn with_goal(mut self, goal: GoalSpec) -> Self {
+        self.goal = goal;
+        self
+    }
+
+    /// The linear chance constraints (walls), replacing any set before; see
+    /// [`HalfPlane::tank`].
+    pub fn with_linear(mut self, linear: Vec<HalfPlane>) -> Self {
+        self.linear = linear;
+        self
+    }
+
+    /// The level β of the linear chance constraints.
+    pub fn with_beta(mut self, beta: f64) -> Self {
+        self.beta = beta;
+        self
+    }
+
+    /// The collision chance constraint.
+    pub fn with_collision(mut self, collision: CollisionSpec) -> Self {
+        self.collision = collision;
+        self
+    }
+
+    /// Which stage covariance the chance constraints use.
+    pub fn with_chance_covariance(mut self, chance_covariance: ChanceCovariance) -> Self {
+        self.chance_covariance = chance_covariance;
+        self
+    }
+
+    /// The number of first stages constrained on the open-loop covariance.
+    pub fn with_open_loop_stages(mut self, open_loop_stages: usize) -> Self {
+        self.open_loop_stages = open_loop_stages;
+        self
+    }
+
+    /// S5 of `docs/spec.md §5` with the given mode: the reference vehicle, one
+    /// constant-velocity diver, m = 20, the tank walls x ∈ [−2, 8] m, y ∈ [−4, 4] m,
+    /// β = 0.99, δ = 0.01, R = 1 m, and the chance constraints on the stage covariance as
+    /// the spec writes them ([`ChanceCovariance::Updated`]).
+    pub fn s5(mode: Propagation) -> Self {
+        let model = CoupledModel::reference();
+        let diver = thaus_diver::ConstantVelocity::reference(model.dt())
+            .expect("the reference diver is valid");
+        Self::new(model, vec![Diver::ConstantVelocity(diver)])
+            .with_mode(mode)
+            .with_linear(HalfPlane::tank((-2.0, 8.0), (-4.0, 4.0)))
+            // Spec S5: Σ_C = Σ_pp + Σ_D,pp of the stage, after its update in PCL.
+            .with_chance_covariance(ChanceCovariance::Updated)
+    }
+
+    /// Checks every setting.
+    ///
+    /// # Errors
+    /// An [`InputError`] naming the field and the value: a horizon outside
+    /// [1, [`MAX_HORIZON`]], more open-loop stages than the horizon, V not positive
+    /// definite, Q or Q_m not positive semi-definite, R not positive definite, β outside
+    /// (0.5, 1), δ outside (0, 0.5), a radius not positive, a goal offset not finite, no
+    /// diver or a goal diver out of range, a diver whose dt differs from the robot's, or
+    /// a half-plane with a non-finite or zero normal.
     pub fn validate(&self) -> Result<(), InputError> {
         if self.horizon == 0 || self.horizon > MAX_HORIZON {
             return Err(validate::out_of_range(

@@ -153,8 +153,7 @@ impl Scp {
         let problem = ev.problem;
         let tol = settings.violation_tolerance;
         let trace = self.trace;
-        ev.evaluate(controls, &mut self.current)
-            .map_err(|e| RhcError::Propagation(e.to_string()))?;
+        ev.evaluate(controls, &mut self.current)?;
         let mut best_found = false;
         let mut best_cost = f64::INFINITY;
         // Only the controls of the best feasible iterate are kept (copying a whole

@@ -8,7 +8,9 @@
 mod common;
 
 use common::{s5_diver, s5_robot};
-use thaus_rhc::{DiverBelief, Formulation, Mode, Plan, PlanStatus, Planner, Problem, ScpSettings};
+use thaus_rhc::{
+    DiverBelief, Formulation, Plan, PlanStatus, Planner, Problem, Propagation, ScpSettings,
+};
 
 fn plan(problem: &Problem, formulation: Formulation, divers: &[DiverBelief]) -> Plan {
     let settings = ScpSettings {
@@ -23,31 +25,37 @@ fn plan(problem: &Problem, formulation: Formulation, divers: &[DiverBelief]) -> 
 fn assert_same(a: &Plan, b: &Plan, same_path: bool, what: &str) {
     assert_eq!(a.status, b.status, "{what}");
     assert!(
-        b.kkt_residual <= 1e-6,
+        b.info.kkt_residual <= 1e-6,
         "{what}: KKT residual {}",
-        b.kkt_residual
+        b.info.kkt_residual
     );
     if same_path {
         // The same interior-point method on two KKT systems: rounding may move the last
         // accepted SCP step by one iteration on the long OL solve (about 20 iterations).
         assert!(
-            a.iterations.abs_diff(b.iterations) <= 1,
+            a.info.scp_iterations.abs_diff(b.info.scp_iterations) <= 1,
             "{what}: {} vs {} iterations",
-            a.iterations,
-            b.iterations
+            a.info.scp_iterations,
+            b.info.scp_iterations
         );
     }
     if a.status != PlanStatus::Converged {
         return;
     }
-    let dcost = (a.cost - b.cost).abs() / a.cost.abs();
+    let (a, b) = (&a.trajectory, &b.trajectory);
+    let dcost = (a.cost() - b.cost()).abs() / a.cost().abs();
     let (cost_tol, control_tol) = if same_path {
         (1e-6, 1e-4)
     } else {
         (1e-6, 5e-3)
     };
-    assert!(dcost < cost_tol, "{what}: costs {} vs {}", a.cost, b.cost);
-    for (x, y) in a.controls.iter().zip(&b.controls) {
+    assert!(
+        dcost < cost_tol,
+        "{what}: costs {} vs {}",
+        a.cost(),
+        b.cost()
+    );
+    for (x, y) in a.controls().iter().zip(b.controls()) {
         assert!(
             (x - y).amax() < control_tol,
             "{what}: controls differ: {x} vs {y}"
@@ -57,7 +65,7 @@ fn assert_same(a: &Plan, b: &Plan, same_path: bool, what: &str) {
 
 #[test]
 fn formulations_give_the_same_plan() {
-    for mode in [Mode::PartiallyClosedLoop, Mode::OpenLoop] {
+    for mode in [Propagation::PartiallyClosedLoop, Propagation::OpenLoop] {
         let problem = Problem::s5(mode);
         let banded = plan(&problem, Formulation::Banded, &[s5_diver()]);
         let condensed = plan(&problem, Formulation::Condensed, &[s5_diver()]);
@@ -71,14 +79,14 @@ fn formulations_give_the_same_plan() {
 /// one layout would show.
 #[test]
 fn formulations_agree_with_several_divers_and_without_walls() {
-    let mut three = Problem::s5(Mode::PartiallyClosedLoop);
+    let mut three = Problem::s5(Propagation::PartiallyClosedLoop);
     three.divers = vec![three.divers[0]; 3];
     let mut d1 = s5_diver();
     d1.belief.mean[1] = 2.5;
     let mut d2 = s5_diver();
     d2.belief.mean[0] = 4.0;
     let divers3 = [s5_diver(), d1, d2];
-    let mut no_walls = Problem::s5(Mode::PartiallyClosedLoop);
+    let mut no_walls = Problem::s5(Propagation::PartiallyClosedLoop);
     no_walls.linear.clear();
     for (problem, divers, what) in [
         (three, &divers3[..], "three divers"),

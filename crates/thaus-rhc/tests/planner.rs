@@ -9,11 +9,11 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use thaus_core::Gaussian;
 use thaus_estimation::{Ekf, FilterSettings, Model, RobotModel};
-use thaus_rhc::{KappaSource, Mode, PlanStatus, Planner, Problem, ScpSettings};
+use thaus_rhc::{KappaSource, PlanStatus, Planner, Problem, Propagation, ScpSettings, StopReason};
 
 fn pcl_plan() -> (Planner, thaus_rhc::Plan) {
     let mut planner = Planner::new(
-        Problem::s5(Mode::PartiallyClosedLoop),
+        Problem::s5(Propagation::PartiallyClosedLoop),
         ScpSettings::default(),
     )
     .unwrap();
@@ -25,20 +25,20 @@ fn pcl_plan() -> (Planner, thaus_rhc::Plan) {
 fn pcl_s5_converges_feasible_and_reaches_the_goal() {
     let (planner, plan) = pcl_plan();
     assert_eq!(plan.status, PlanStatus::Converged);
-    assert!(plan.max_violation <= planner.settings().violation_tolerance);
+    assert!(plan.trajectory.max_violation() <= planner.settings().violation_tolerance);
     assert!(
-        plan.kkt_residual <= 1e-6,
+        plan.info.kkt_residual <= 1e-6,
         "KKT residual {}",
-        plan.kkt_residual
+        plan.info.kkt_residual
     );
     let m = planner.problem().horizon;
-    let end = Vector2::new(plan.means[m][0], plan.means[m][1]);
-    let dist = (end - plan.goals[m]).norm();
+    let end = plan.trajectory.means()[m].fixed_rows::<2>(0);
+    let dist = (end - plan.trajectory.goal(m)).norm();
     assert!(dist < 0.2, "final distance to goal {dist}");
-    assert!(plan.collision_margin.iter().all(|g| *g >= -1e-9));
-    assert!(plan.linear_margin.iter().all(|h| *h >= -1e-9));
+    assert!(plan.trajectory.max_collision_violation() <= 1e-9);
+    assert!(plan.trajectory.max_linear_violation() <= 1e-9);
     let tau_max = planner.problem().model.tau_max();
-    for c in &plan.controls {
+    for c in plan.trajectory.controls() {
         for k in 0..3 {
             assert!(c[k].abs() <= tau_max[k] + 1e-12);
         }
@@ -62,7 +62,7 @@ fn means_and_covariances_are_consistent_with_the_controls() {
     )
     .unwrap();
     let mut b = s5_robot();
-    for (i, u) in plan.controls.iter().enumerate() {
+    for (i, u) in plan.trajectory.controls().iter().enumerate() {
         let (mean, a, _) = model.step_with_jacobians(&b.mean, u);
         b = Gaussian {
             mean,
@@ -73,8 +73,8 @@ fn means_and_covariances_are_consistent_with_the_controls() {
         let outcome = ekf.update(&mut b, &y);
         assert!(outcome.is_accepted());
         assert!((b.mean - before).amax() < 1e-12);
-        let dm = (b.mean - plan.means[i + 1]).amax();
-        let dc = (b.cov - plan.covariances[i + 1]).amax();
+        let dm = (b.mean - plan.trajectory.means()[i + 1]).amax();
+        let dc = (b.cov - plan.trajectory.covariances()[i + 1]).amax();
         assert!(dm < 1e-9, "stage {}: mean differs by {dm}", i + 1);
         assert!(dc < 1e-9, "stage {}: covariance differs by {dc}", i + 1);
     }
@@ -92,13 +92,16 @@ fn no_feasible_descent_direction_at_the_solution() {
         step_tolerance: 1e-7,
         ..ScpSettings::default()
     };
-    let mut planner = Planner::new(Problem::s5(Mode::PartiallyClosedLoop), settings).unwrap();
+    let mut planner =
+        Planner::new(Problem::s5(Propagation::PartiallyClosedLoop), settings).unwrap();
     let robot = s5_robot();
     let diver = [s5_diver()];
     let plan = planner.step(&robot, &diver).unwrap().clone();
     assert_eq!(plan.status, PlanStatus::Converged);
     let tau_max = planner.problem().model.tau_max();
-    let (j0, v0) = planner.evaluate(&robot, &diver, &plan.controls).unwrap();
+    let (j0, v0) = planner
+        .evaluate(&robot, &diver, plan.trajectory.controls())
+        .unwrap();
     assert!(v0 <= 1e-6);
     let mut rng = ChaCha8Rng::seed_from_u64(11);
     let h = 1e-4;
@@ -116,7 +119,8 @@ fn no_feasible_descent_direction_at_the_solution() {
         // Components at an input limit stay there: moving them inward would always
         // raise the cost (their multipliers are positive) and hide the free gradient.
         let dir: Vec<Vector3<f64>> = plan
-            .controls
+            .trajectory
+            .controls()
             .iter()
             .map(|c| {
                 Vector3::from_fn(|k, _| {
@@ -131,7 +135,8 @@ fn no_feasible_descent_direction_at_the_solution() {
             .collect();
         let norm = dir.iter().map(|d| d.norm_squared()).sum::<f64>().sqrt();
         let trial: Vec<Vector3<f64>> = plan
-            .controls
+            .trajectory
+            .controls()
             .iter()
             .zip(&dir)
             .map(|(c, d)| c + d * (h / norm))
@@ -151,7 +156,8 @@ fn no_feasible_descent_direction_at_the_solution() {
         // Central difference: along ±d, both must be feasible; the smaller one-sided
         // slope is the one that would reveal a descent direction.
         let back: Vec<Vector3<f64>> = plan
-            .controls
+            .trajectory
+            .controls()
             .iter()
             .zip(&dir)
             .map(|(c, d)| c - d * (h / norm))
@@ -163,8 +169,7 @@ fn no_feasible_descent_direction_at_the_solution() {
         worst = worst.min((j1 - j0) / h).min((jm - j0) / h);
     }
     assert!(checked >= 20, "only {checked} feasible directions");
-    // Measured (seed 11, 30 feasible directions): the worst slope is −1.0e-5 per N
-    // (−2.9e-5 before the fourth session's SCP changes).
+    // Measured (seed 11, 30 feasible directions): the worst slope is −1.0e-5 per N.
     // Without the adjoint gradient of tr(QΣ) (`covariance_gradient: false`) the SCP stops
     // at a point whose worst slope is −1.8e-4. What is left with it is the dependence of
     // κ and of the tightening on the plan's covariances, which a subproblem holds fixed
@@ -182,21 +187,22 @@ fn no_feasible_descent_direction_at_the_solution() {
 fn ol_s5_is_pushed_away_from_the_goal_and_pcl_is_not() {
     for kappa in [KappaSource::Table, KappaSource::SmallObject] {
         let mut final_distance = Vec::new();
-        for mode in [Mode::OpenLoop, Mode::PartiallyClosedLoop] {
+        for mode in [Propagation::OpenLoop, Propagation::PartiallyClosedLoop] {
             let mut problem = Problem::s5(mode);
             problem.collision.kappa = kappa;
             let mut planner = Planner::new(problem, ScpSettings::default()).unwrap();
             let tol = planner.settings().violation_tolerance;
             let plan = planner.step(&s5_robot(), &[s5_diver()]).unwrap();
             if plan.is_feasible() {
-                assert!(plan.max_violation <= tol, "{kappa:?} {mode:?}");
-                assert!(plan.fallback.is_none());
+                assert!(plan.trajectory.max_violation() <= tol, "{kappa:?} {mode:?}");
+                assert!(plan.status.fallback().is_none());
             } else {
-                assert!(plan.fallback.is_some(), "{kappa:?} {mode:?}");
-                assert!(plan.max_violation > tol);
+                assert!(plan.status.fallback().is_some(), "{kappa:?} {mode:?}");
+                assert!(plan.trajectory.max_violation() > tol);
             }
-            let m = plan.means.len() - 1;
-            let end = plan.means[m].fixed_rows::<2>(0) - plan.goals[m];
+            let t = &plan.trajectory;
+            let m = t.horizon();
+            let end = t.means()[m].fixed_rows::<2>(0) - t.goal(m);
             final_distance.push(end.norm());
         }
         // Measured: OL 2.9 m, PCL 0.074 m from the goal at stage 20 (both κ sources).
@@ -218,7 +224,7 @@ fn a_plan_reported_feasible_is_safe_whatever_the_budget() {
                 ..ScpSettings::default()
             };
             let mut planner =
-                Planner::new(Problem::s5(Mode::PartiallyClosedLoop), settings).unwrap();
+                Planner::new(Problem::s5(Propagation::PartiallyClosedLoop), settings).unwrap();
             let mut diver = s5_diver();
             diver.belief.mean[0] = rng.random_range(0.5..3.0);
             diver.belief.mean[1] = rng.random_range(-2.0..2.0);
@@ -226,19 +232,28 @@ fn a_plan_reported_feasible_is_safe_whatever_the_budget() {
             let delta = planner.problem().collision.delta;
             let r = planner.problem().combined_radius();
             let plan = planner.step(&s5_robot(), &[diver]).unwrap();
-            if plan.status == PlanStatus::Infeasible {
-                assert!(plan.fallback.is_some());
+            if !plan.is_feasible() {
+                assert!(matches!(plan.status, PlanStatus::Infeasible(_)));
                 continue;
             }
-            assert!(plan.max_violation <= tol);
-            feasible += 1;
-            for i in 1..plan.means.len() {
-                let pr = plan.covariances[i].fixed_view::<2, 2>(0, 0).into_owned();
-                let sc = pr + plan.diver_covariances[0][i].fixed_view::<2, 2>(0, 0);
-                let off = Vector2::new(
-                    plan.means[i][0] - plan.diver_means[0][i][0],
-                    plan.means[i][1] - plan.diver_means[0][i][1],
+            if budget < 30 && plan.status != PlanStatus::Converged {
+                assert_eq!(
+                    plan.status.stop_reason(),
+                    Some(StopReason::IterationBudget),
+                    "budget {budget}: {:?} after {} iterations",
+                    plan.status,
+                    plan.info.scp_iterations
                 );
+            }
+            assert!(plan.trajectory.max_violation() <= tol);
+            feasible += 1;
+            let t = &plan.trajectory;
+            for i in 1..=t.horizon() {
+                let (robot, diver) = (t.robot(i), t.diver(i, 0));
+                let pr = robot.cov.fixed_view::<2, 2>(0, 0).into_owned();
+                let sc = pr + diver.cov.fixed_view::<2, 2>(0, 0);
+                let off =
+                    Vector2::new(robot.mean[0] - diver.mean[0], robot.mean[1] - diver.mean[1]);
                 let p = thaus_chance::collision_probability(&off, r, &sc).unwrap();
                 assert!(
                     p <= delta * (1.0 + 1e-6),
@@ -258,7 +273,7 @@ fn a_plan_reported_feasible_is_safe_whatever_the_budget() {
 #[test]
 fn a_start_inside_the_combined_disc_is_flagged() {
     let mut planner = Planner::new(
-        Problem::s5(Mode::PartiallyClosedLoop),
+        Problem::s5(Propagation::PartiallyClosedLoop),
         ScpSettings::default(),
     )
     .unwrap();
@@ -266,8 +281,14 @@ fn a_start_inside_the_combined_disc_is_flagged() {
     diver.belief.mean[0] = 0.3;
     diver.belief.mean[1] = 0.2;
     let plan = planner.step(&s5_robot(), &[diver]).unwrap();
-    assert_eq!(plan.status, PlanStatus::Infeasible);
-    assert!(plan.fallback.is_some());
+    assert!(
+        matches!(plan.status, PlanStatus::Infeasible(_)),
+        "{:?}",
+        plan.status
+    );
+    // The fallback is one of the candidates, and it is what the trajectory holds.
+    assert!(plan.status.fallback().is_some());
+    assert!(plan.trajectory.max_violation() > 0.0);
 }
 
 /// The warm start: a receding-horizon step from the predicted stage-1 beliefs starts
@@ -275,42 +296,34 @@ fn a_start_inside_the_combined_disc_is_flagged() {
 #[test]
 fn warm_start_converges_in_few_iterations() {
     let (mut planner, plan) = pcl_plan();
-    let cold_iterations = plan.iterations;
-    let robot = Gaussian {
-        mean: plan.means[1],
-        cov: plan.covariances[1],
-    };
+    let cold_iterations = plan.info.scp_iterations;
+    let robot = plan.trajectory.robot(1);
     let mut diver = s5_diver();
-    diver.belief.mean = plan.diver_means[0][1];
+    diver.belief.mean = plan.trajectory.diver(1, 0).mean;
     let warm = planner.step(&robot, &[diver]).unwrap();
     assert_eq!(warm.status, PlanStatus::Converged);
+    let warm = warm.info.scp_iterations;
     assert!(
-        warm.iterations < cold_iterations,
-        "warm {} vs cold {}",
-        warm.iterations,
-        cold_iterations
+        warm < cold_iterations,
+        "warm {warm} vs cold {cold_iterations}"
     );
-    assert!(
-        warm.iterations <= 5,
-        "warm start took {} iterations",
-        warm.iterations
-    );
+    assert!(warm <= 5, "warm start took {warm} iterations");
 }
 
 #[test]
 fn bad_settings_and_beliefs_are_typed_errors() {
-    let mut p = Problem::s5(Mode::PartiallyClosedLoop);
+    let mut p = Problem::s5(Propagation::PartiallyClosedLoop);
     p.horizon = 0;
     let e = Planner::new(p, ScpSettings::default()).err().unwrap();
     assert!(e.to_string().contains("horizon"), "{e}");
-    let mut p = Problem::s5(Mode::PartiallyClosedLoop);
+    let mut p = Problem::s5(Propagation::PartiallyClosedLoop);
     p.horizon = 1_000_000;
     assert!(Planner::new(p, ScpSettings::default()).is_err());
-    let mut p = Problem::s5(Mode::PartiallyClosedLoop);
+    let mut p = Problem::s5(Propagation::PartiallyClosedLoop);
     p.collision.delta = 0.7;
     let e = Planner::new(p, ScpSettings::default()).err().unwrap();
     assert!(e.to_string().contains("collision.delta = 0.7"), "{e}");
-    let mut p = Problem::s5(Mode::PartiallyClosedLoop);
+    let mut p = Problem::s5(Propagation::PartiallyClosedLoop);
     p.beta = 0.4;
     assert!(
         Planner::new(p, ScpSettings::default())
@@ -319,17 +332,17 @@ fn bad_settings_and_beliefs_are_typed_errors() {
             .to_string()
             .contains("beta")
     );
-    let mut p = Problem::s5(Mode::PartiallyClosedLoop);
+    let mut p = Problem::s5(Propagation::PartiallyClosedLoop);
     p.collision.robot_radius = 0.0;
     assert!(Planner::new(p, ScpSettings::default()).is_err());
     let bad = ScpSettings {
         max_iterations: 0,
         ..ScpSettings::default()
     };
-    assert!(Planner::new(Problem::s5(Mode::OpenLoop), bad).is_err());
+    assert!(Planner::new(Problem::s5(Propagation::OpenLoop), bad).is_err());
 
     let mut planner = Planner::new(
-        Problem::s5(Mode::PartiallyClosedLoop),
+        Problem::s5(Propagation::PartiallyClosedLoop),
         ScpSettings::default(),
     )
     .unwrap();
@@ -352,15 +365,15 @@ fn bad_settings_and_beliefs_are_typed_errors() {
 #[test]
 fn short_horizons_step_repeatedly() {
     for m in [1usize, 2] {
-        let mut problem = Problem::s5(Mode::PartiallyClosedLoop);
+        let mut problem = Problem::s5(Propagation::PartiallyClosedLoop);
         problem.horizon = m;
         let mut planner = Planner::new(problem, ScpSettings::default()).unwrap();
         let mut robot = s5_robot();
         let mut diver = s5_diver();
         for _ in 0..6 {
             let plan = planner.step(&robot, &[diver]).unwrap().clone();
-            assert_eq!(plan.controls.len(), m);
-            let (r, d, _) = plan.predicted_start(&[diver]);
+            assert_eq!(plan.trajectory.controls().len(), m);
+            let (r, d, _) = plan.trajectory.predicted_start(&[diver]);
             robot = r;
             diver = d[0];
         }
@@ -368,7 +381,7 @@ fn short_horizons_step_repeatedly() {
         diver.belief.mean[0] = robot.mean[0];
         diver.belief.mean[1] = robot.mean[1];
         let plan = planner.step(&robot, &[diver]).unwrap();
-        assert_eq!(plan.status, PlanStatus::Infeasible);
+        assert!(!plan.is_feasible(), "{:?}", plan.status);
     }
 }
 
@@ -376,7 +389,8 @@ fn short_horizons_step_repeatedly() {
 /// every κ NaN, and NaN margins were counted as satisfied).
 #[test]
 fn beliefs_with_indefinite_covariances_are_refused() {
-    let mut planner = Planner::new(Problem::s5(Mode::OpenLoop), ScpSettings::default()).unwrap();
+    let mut planner =
+        Planner::new(Problem::s5(Propagation::OpenLoop), ScpSettings::default()).unwrap();
     let mut robot = s5_robot();
     robot.cov[(0, 0)] = -6.0;
     robot.cov[(1, 1)] = -6.0;
@@ -392,7 +406,8 @@ fn beliefs_with_indefinite_covariances_are_refused() {
 /// constraints (NaN margins used to count as zero violation).
 #[test]
 fn a_diverging_rollout_counts_as_violated() {
-    let mut planner = Planner::new(Problem::s5(Mode::OpenLoop), ScpSettings::default()).unwrap();
+    let mut planner =
+        Planner::new(Problem::s5(Propagation::OpenLoop), ScpSettings::default()).unwrap();
     let mut robot = s5_robot();
     robot.mean[3] = 1e150;
     let controls = vec![nalgebra::Vector3::zeros(); 20];
@@ -400,8 +415,8 @@ fn a_diverging_rollout_counts_as_violated() {
         assert!(violation > 1.0, "violation {violation}");
     }
     if let Ok(plan) = planner.step(&robot, &[s5_diver()]) {
-        assert_eq!(plan.status, PlanStatus::Infeasible);
-        assert!(plan.max_violation > 1.0);
+        assert!(!plan.is_feasible(), "{:?}", plan.status);
+        assert!(plan.trajectory.max_violation() > 1.0);
     }
 }
 
@@ -420,15 +435,91 @@ fn open_loop_stages_constrain_on_the_open_loop_covariance() {
             .unwrap()
             .1
     };
-    let ol = violation(Mode::OpenLoop, 0);
-    let pcl_all_ol = violation(Mode::PartiallyClosedLoop, 20);
-    let pcl = violation(Mode::PartiallyClosedLoop, 0);
+    let ol = violation(Propagation::OpenLoop, 0);
+    let pcl_all_ol = violation(Propagation::PartiallyClosedLoop, 20);
+    let pcl = violation(Propagation::PartiallyClosedLoop, 0);
     assert!(ol > 0.0, "{ol}");
     assert!((ol - pcl_all_ol).abs() <= 1e-9 * ol, "{ol} vs {pcl_all_ol}");
     assert!(pcl < ol, "{pcl} vs {ol}");
     // And the setting is validated against the horizon.
-    let mut bad = Problem::s5(Mode::PartiallyClosedLoop);
+    let mut bad = Problem::s5(Propagation::PartiallyClosedLoop);
     bad.open_loop_stages = 21;
     let err = Planner::new(bad, ScpSettings::default()).err().unwrap();
     assert!(err.to_string().contains("open_loop_stages"), "{err}");
+}
+
+/// `Problem::new` and its `with_*` methods build S5 without `Problem::s5`: the same plan,
+/// bit for bit; and the documented defaults hold.
+#[test]
+fn a_problem_built_from_scratch_plans_as_s5() {
+    let model = thaus_dynamics::coupled::CoupledModel::reference();
+    let diver = thaus_diver::ConstantVelocity::reference(model.dt()).unwrap();
+    let fresh = Problem::new(model, vec![thaus_diver::Diver::ConstantVelocity(diver)]);
+    assert_eq!(fresh.horizon, 20);
+    assert_eq!(fresh.mode, Propagation::PartiallyClosedLoop);
+    assert_eq!(
+        fresh.chance_covariance,
+        thaus_rhc::ChanceCovariance::Predicted
+    );
+    assert!(fresh.linear.is_empty());
+    assert_eq!(fresh.open_loop_stages, 0);
+    let built = fresh
+        .with_mode(Propagation::OpenLoop)
+        .with_linear(thaus_rhc::HalfPlane::tank((-2.0, 8.0), (-4.0, 4.0)))
+        .with_chance_covariance(thaus_rhc::ChanceCovariance::Updated);
+    let s5 = Problem::s5(Propagation::OpenLoop);
+    let mut a = Planner::new(built, ScpSettings::default()).unwrap();
+    let mut b = Planner::new(s5, ScpSettings::default()).unwrap();
+    let pa = a.step(&s5_robot(), &[s5_diver()]).unwrap();
+    let pb = b.step(&s5_robot(), &[s5_diver()]).unwrap();
+    assert_eq!(pa.status, pb.status);
+    assert_eq!(
+        pa.trajectory.cost().to_bits(),
+        pb.trajectory.cost().to_bits()
+    );
+    assert_eq!(pa.trajectory.controls(), pb.trajectory.controls());
+}
+
+/// The trajectory's accessors index by stage and diver: with three divers, each
+/// collision margin is the one computed here from the robot's and that diver's beliefs
+/// at that stage, and κ of that pair.
+#[test]
+fn trajectory_margins_are_indexed_by_stage_and_diver() {
+    let mut problem = Problem::s5(Propagation::PartiallyClosedLoop);
+    problem.divers = vec![problem.divers[0]; 3];
+    let mut d1 = s5_diver();
+    d1.belief.mean[1] = 2.5;
+    let mut d2 = s5_diver();
+    d2.belief.mean[0] = 4.0;
+    let mut planner = Planner::new(problem, ScpSettings::default()).unwrap();
+    let plan = planner.step(&s5_robot(), &[s5_diver(), d1, d2]).unwrap();
+    let t = &plan.trajectory;
+    assert_eq!((t.horizon(), t.diver_count(), t.linear_count()), (20, 3, 4));
+    let mut distinct = 0;
+    for i in 1..=t.horizon() {
+        for d in 0..t.diver_count() {
+            let (robot, diver) = (t.robot(i), t.diver(i, d));
+            let sc = robot.cov.fixed_view::<2, 2>(0, 0).into_owned()
+                + diver.cov.fixed_view::<2, 2>(0, 0);
+            let r = Vector2::new(robot.mean[0] - diver.mean[0], robot.mean[1] - diver.mean[1]);
+            let md = (r.transpose() * sc.try_inverse().unwrap() * r)[0].sqrt();
+            let margin = md - t.kappa(i, d).sqrt();
+            assert!(
+                (margin - t.collision_margin(i, d)).abs() <= 1e-9 * (1.0 + margin.abs()),
+                "stage {i}, diver {d}: {margin} vs {}",
+                t.collision_margin(i, d)
+            );
+            distinct += usize::from(d > 0 && t.collision_margin(i, d) != t.collision_margin(i, 0));
+        }
+    }
+    // The divers are apart, so a wrong index would have been seen.
+    assert!(distinct > 30, "{distinct}");
+    assert!(t.max_collision_violation() <= 1e-9);
+}
+
+#[test]
+#[should_panic(expected = "outside stages")]
+fn a_collision_index_past_the_divers_panics() {
+    let (_, plan) = pcl_plan();
+    let _ = plan.trajectory.kappa(1, 1);
 }

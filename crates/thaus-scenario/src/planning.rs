@@ -26,7 +26,7 @@ use thaus_diver::{ConstantVelocity, Diver, DiverNoise, GoalDirected, GoalParams,
 use thaus_dynamics::coupled::{CoupledModel, VehicleParams};
 use thaus_rhc::{
     ChanceCovariance, CollisionSpec, Cost, DiverBelief, GoalSpec, HalfPlane, KappaSource,
-    MAX_HORIZON, Mode, Problem, ScpSettings,
+    MAX_HORIZON, Problem, Propagation, ScpSettings,
 };
 
 /// Belief propagation mode, as written in a file.
@@ -39,11 +39,11 @@ pub enum ModeSpec {
     Pcl,
 }
 
-impl From<ModeSpec> for Mode {
+impl From<ModeSpec> for Propagation {
     fn from(m: ModeSpec) -> Self {
         match m {
-            ModeSpec::Ol => Mode::OpenLoop,
-            ModeSpec::Pcl => Mode::PartiallyClosedLoop,
+            ModeSpec::Ol => Propagation::OpenLoop,
+            ModeSpec::Pcl => Propagation::PartiallyClosedLoop,
         }
     }
 }

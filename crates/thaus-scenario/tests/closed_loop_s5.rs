@@ -4,7 +4,7 @@
 use std::path::{Path, PathBuf};
 
 use thaus_core::params;
-use thaus_rhc::Mode;
+use thaus_rhc::Propagation;
 use thaus_scenario::{ClosedLoop, load, parse};
 use thaus_sim::{ControlStatus, run};
 
@@ -81,8 +81,8 @@ fn the_rhc_mode_replaces_the_planning_mode() {
     // covariances give another plan, so another first command.
     let s = load(file()).unwrap();
     assert_eq!(
-        Mode::from(s.planning.as_ref().unwrap().mode),
-        Mode::PartiallyClosedLoop
+        Propagation::from(s.planning.as_ref().unwrap().mode),
+        Propagation::PartiallyClosedLoop
     );
     let mut cl = closed_loop();
     cl.world.steps = 0;

@@ -4,7 +4,7 @@
 use std::path::Path;
 
 use thaus_core::params;
-use thaus_rhc::{KappaSource, Mode};
+use thaus_rhc::{KappaSource, Propagation};
 use thaus_scenario::{ScenarioError, load, parse};
 
 fn s5_text() -> String {
@@ -25,7 +25,7 @@ fn s5_file_holds_the_spec_problem() {
     let spec = s.planning.as_ref().unwrap();
     let p = spec.problem("planning").unwrap();
     assert_eq!(p.horizon, 20);
-    assert_eq!(p.mode, Mode::PartiallyClosedLoop);
+    assert_eq!(p.mode, Propagation::PartiallyClosedLoop);
     assert_eq!(p.collision.kappa, KappaSource::Table);
     assert_eq!(p.model.dt(), params::DT_REF);
     assert_eq!(p.beta, params::BETA);

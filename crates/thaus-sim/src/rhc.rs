@@ -6,7 +6,7 @@ use std::time::Duration;
 use nalgebra::Vector2;
 use thaus_core::Gaussian;
 use thaus_dynamics::coupled::{CoupledModel, Input};
-use thaus_rhc::{DiverBelief, Fallback, Mode, PlanStatus, Planner, Problem, ScpSettings};
+use thaus_rhc::{DiverBelief, Fallback, PlanStatus, Planner, Problem, Propagation, ScpSettings};
 
 use crate::SimError;
 use crate::controller::{BeliefTracker, ControlOutput, ControlStatus, Controller, Observation};
@@ -17,7 +17,8 @@ use crate::controller::{BeliefTracker, ControlOutput, ControlStatus, Controller,
 pub enum PlanOutcome {
     /// The SCP converged to a plan that satisfies every chance constraint.
     Converged,
-    /// The iteration (or time) budget ran out; the best feasible plan was applied.
+    /// The SCP stopped before it converged (its iteration or time budget ran out, or it
+    /// stalled); the best feasible plan was applied.
     BudgetExceeded,
     /// No feasible plan was found; the planner's flagged fallback plan was applied.
     Infeasible,
@@ -117,8 +118,8 @@ pub struct PlannerRecord {
 /// Never panics and never fails silently: an infeasible step applies the planner's
 /// flagged fallback ([`ControlStatus::Fallback`]); a planner error applies a brake
 /// command — every body velocity braked within about a second, plus half the force
-/// limit pushing away from the nearest diver belief — flagged
-/// [`PlanOutcome::Failed`] / [`FallbackKind::Brake`], and the error is kept in
+/// limit pushing away from the nearest diver belief ([`thaus_rhc::stop_and_keep_clear`])
+/// — flagged [`PlanOutcome::Failed`] / [`FallbackKind::Brake`], and the error is kept in
 /// [`RhcController::last_error`]. The planner's budget is whatever [`ScpSettings`] say
 /// (a scenario option), so a one-iteration budget is a configuration, not a code path.
 pub struct RhcController {
@@ -190,7 +191,7 @@ impl RhcController {
     }
 
     /// OL or PCL.
-    pub fn mode(&self) -> Mode {
+    pub fn mode(&self) -> Propagation {
         self.planner.problem().mode
     }
 
@@ -209,35 +210,16 @@ impl RhcController {
         self.last_error.as_deref()
     }
 
-    /// Brake every body velocity within about a second (τ = −M·ν, M the effective
-    /// masses) and push at half the force limit away from the nearest diver mean.
+    /// The planner's stop-and-keep-clear command against the diver means the tracker
+    /// holds: brake every body velocity within about a second and push at half the force
+    /// limit away from the nearest diver. Zero if the robot belief is not finite.
     fn brake(&self, robot: &Gaussian<6>) -> Input {
-        let x = robot.mean;
-        let mass = self.model.params().mass_diagonal();
-        let tau_max = self.model.tau_max();
-        let p = Vector2::new(x[0], x[1]);
-        let mut away = Vector2::zeros();
-        let mut nearest = f64::INFINITY;
-        for d in self.tracker.divers().iter().flatten() {
-            let r = p - Vector2::new(d.mean[0], d.mean[1]);
-            let n = r.norm();
-            if n.is_finite() && n < nearest {
-                nearest = n;
-                away = if n > 1e-9 {
-                    r / n
-                } else {
-                    Vector2::new(0.0, 1.0)
-                };
-            }
-        }
-        let (s, c) = x[2].sin_cos();
-        let f = away * 0.5;
-        let raw = Input::new(
-            (c * f.x + s * f.y) * tau_max[0] - mass[0] * x[3],
-            (-s * f.x + c * f.y) * tau_max[1] - mass[1] * x[4],
-            -mass[2] * x[5],
+        let divers = self.tracker.divers().iter().flatten();
+        let tau = thaus_rhc::stop_and_keep_clear(
+            &self.model,
+            &robot.mean,
+            divers.map(|d| Vector2::new(d.mean[0], d.mean[1])),
         );
-        let tau = self.model.saturate(&raw);
         if tau.iter().all(|v| v.is_finite()) {
             tau
         } else {
@@ -287,30 +269,27 @@ impl Controller for RhcController {
             }
         }
         let outcome = match self.planner.step(&robot, &self.inputs) {
-            Ok(plan) if plan.controls[0].iter().all(|v| v.is_finite()) => {
-                let outcome = match plan.status {
-                    PlanStatus::Converged => PlanOutcome::Converged,
-                    PlanStatus::BudgetExceeded => PlanOutcome::BudgetExceeded,
-                    PlanStatus::Infeasible => PlanOutcome::Infeasible,
+            Ok(plan) if plan.trajectory.control(0).iter().all(|v| v.is_finite()) => {
+                let (outcome, fallback) = match plan.status {
+                    PlanStatus::Converged => (PlanOutcome::Converged, None),
+                    PlanStatus::Stopped(_) => (PlanOutcome::BudgetExceeded, None),
+                    PlanStatus::Infeasible(f) => {
+                        (PlanOutcome::Infeasible, Some(FallbackKind::from(f)))
+                    }
                 };
-                let fallback = match (outcome, plan.fallback) {
-                    (_, Some(f)) => Some(FallbackKind::from(f)),
-                    // An infeasible plan is always a fallback, even if unlabelled.
-                    (PlanOutcome::Infeasible, None) => Some(FallbackKind::LastIterate),
-                    _ => None,
-                };
+                let t = &plan.trajectory;
                 Ok((
-                    plan.controls[0],
+                    *t.control(0),
                     PlannerRecord {
                         outcome,
                         fallback,
-                        iterations: plan.iterations,
-                        qp_iterations: plan.qp_iterations,
-                        solve_time: plan.solve_time,
-                        cost: plan.cost,
-                        max_violation: plan.max_violation,
-                        collision_violation: worst_deficit(&plan.collision_margin),
-                        linear_violation: worst_deficit(&plan.linear_margin),
+                        iterations: plan.info.scp_iterations,
+                        qp_iterations: plan.info.qp_iterations,
+                        solve_time: plan.info.solve_time,
+                        cost: t.cost(),
+                        max_violation: t.max_violation(),
+                        collision_violation: t.max_collision_violation(),
+                        linear_violation: t.max_linear_violation(),
                     },
                 ))
             }
@@ -363,15 +342,6 @@ impl Controller for RhcController {
     }
 }
 
-/// The largest deficit −margin over the margins, 0 when every margin is ≥ 0 (NaN margins,
-/// which the planner counts as violated, give NaN).
-fn worst_deficit(margins: &[f64]) -> f64 {
-    margins.iter().fold(
-        0.0f64,
-        |w, &m| if m.is_nan() { f64::NAN } else { w.max(-m) },
-    )
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -381,7 +351,7 @@ mod tests {
     use thaus_estimation::{FilterSettings, RobotModel};
 
     fn controller() -> RhcController {
-        let problem = Problem::s5(Mode::PartiallyClosedLoop);
+        let problem = Problem::s5(Propagation::PartiallyClosedLoop);
         let config = EstimatorConfig {
             robot: RobotModel::new(problem.model, problem.v).unwrap(),
             diver: thaus_diver::ConstantVelocity::reference(0.25).unwrap(),
@@ -412,7 +382,7 @@ mod tests {
         let mut c = controller();
         let out = observe(&mut c, Vector3::zeros(), Vector2::new(2.0, -1.5));
         let rec = c.planner_record().unwrap();
-        assert_eq!(out.tau, c.planner().plan().controls[0]);
+        assert_eq!(out.tau, *c.planner().plan().trajectory.control(0));
         assert_eq!(
             out.status == ControlStatus::Fallback,
             rec.fallback.is_some()

@@ -7,7 +7,7 @@ use thaus_diver::{ConstantVelocity, Diver};
 use thaus_dynamics::CoupledModel;
 use thaus_dynamics::coupled::State;
 use thaus_estimation::{FilterSettings, RobotModel};
-use thaus_rhc::{Mode, Problem, ScpSettings};
+use thaus_rhc::{Problem, Propagation, ScpSettings};
 use thaus_sim::campaign::{EPISODES_CSV_HEADER, episode_count};
 use thaus_sim::*;
 
@@ -68,7 +68,7 @@ fn factory(name: &str) -> Result<Box<dyn Controller>, SimError> {
     Ok(match name {
         "pcl" => Box::new(RhcController::new(
             name,
-            Problem::s5(Mode::PartiallyClosedLoop),
+            Problem::s5(Propagation::PartiallyClosedLoop),
             ScpSettings::default(),
             tracker(),
         )?),

@@ -15,6 +15,41 @@
 //! | [`rhc`] | `thaus-rhc` | Sec. V-C–E (eq. 27) |
 //! | [`sim`] | `thaus-sim` | closed-loop simulation |
 //! | [`scenario`] | `thaus-scenario` | the scenario files of spec §5 |
+//!
+//! [`b1`] defines benchmark B1, the receding-horizon solve times that `cargo xtask bench`
+//! and the criterion bench measure.
+//!
+//! # A rendezvous from scratch
+//!
+//! One receding-horizon step of PCLRHC toward the point 2 m to the right of a swimming
+//! diver, inside a 10 m × 8 m tank, with no scenario file:
+//!
+//! ```
+//! use nalgebra::{Vector4, Vector6};
+//! use thaus::prelude::*;
+//! use thaus::rhc::{DiverBelief, HalfPlane, Planner, Problem, Propagation, ScpSettings};
+//! use thaus::{diver::{ConstantVelocity, Diver}, dynamics::coupled::CoupledModel};
+//!
+//! let model = CoupledModel::reference();
+//! let diver = Diver::ConstantVelocity(ConstantVelocity::reference(model.dt())?);
+//! let problem = Problem::new(model, vec![diver])
+//!     .with_mode(Propagation::PartiallyClosedLoop)
+//!     .with_horizon(20)
+//!     .with_linear(HalfPlane::tank((-2.0, 8.0), (-4.0, 4.0)));
+//! let mut planner = Planner::new(problem, ScpSettings::default())?;
+//! let sd = Vector6::new(0.1, 0.1, 0.05, 0.05, 0.05, 0.01);
+//! let robot = Gaussian::from_std("robot", Vector6::zeros(), sd)?;
+//! let mean = Vector4::new(2.0, -1.5, 0.25, 0.0);
+//! let sd = Vector4::new(0.1, 0.1, 0.05, 0.05);
+//! let diver = DiverBelief { belief: Gaussian::from_std("diver", mean, sd)?, heading: 0.0 };
+//! let plan = planner.step(&robot, &[diver])?;
+//! assert!(plan.is_feasible());
+//! let end = plan.trajectory.means()[20].fixed_rows::<2>(0) - plan.trajectory.goal(20);
+//! assert!(end.norm() < 0.2, "PCL ends close to the goal");
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
+
+pub mod b1;
 
 pub use thaus_chance as chance;
 pub use thaus_core as core;

@@ -3,7 +3,7 @@
 
 use anyhow::{Context, Result};
 use thaus::chance::collision_probability;
-use thaus::rhc::{KappaSource, Mode, Plan, PlanStatus, Planner};
+use thaus::rhc::{KappaSource, Plan, PlanStatus, Planner, Propagation};
 
 use super::Repro;
 use crate::plot::{Chart, Series, circle, ellipse};
@@ -12,7 +12,7 @@ use crate::plot::{Chart, Series, circle, ellipse};
 const ELLIPSE_SIGMAS: f64 = 2.0;
 
 struct Row {
-    mode: Mode,
+    mode: Propagation,
     kappa: KappaSource,
     plan: Plan,
     delta: f64,
@@ -21,10 +21,10 @@ struct Row {
     goal_distance: f64,
 }
 
-fn mode_name(m: Mode) -> &'static str {
+fn mode_name(m: Propagation) -> &'static str {
     match m {
-        Mode::OpenLoop => "OL",
-        Mode::PartiallyClosedLoop => "PCL",
+        Propagation::OpenLoop => "OL",
+        Propagation::PartiallyClosedLoop => "PCL",
     }
 }
 
@@ -41,7 +41,7 @@ pub fn run(r: &mut Repro) -> Result<()> {
     let (robot, divers) = spec.beliefs("planning")?;
     let settings = spec.settings("planning")?;
     let mut rows = Vec::new();
-    for mode in [Mode::OpenLoop, Mode::PartiallyClosedLoop] {
+    for mode in [Propagation::OpenLoop, Propagation::PartiallyClosedLoop] {
         for kappa in [KappaSource::Table, KappaSource::SmallObject] {
             r.progress(&format!("S5 {} / {}", mode_name(mode), kappa_name(kappa)));
             let mut problem = spec.problem("planning")?;
@@ -51,22 +51,23 @@ pub fn run(r: &mut Repro) -> Result<()> {
             let delta = problem.collision.delta;
             let mut planner = Planner::new(problem, settings)?;
             let plan = planner.step(&robot, &divers)?.clone();
-            let m = plan.controls.len();
+            let t = &plan.trajectory;
+            let m = t.horizon();
             let mut probability = Vec::with_capacity(m);
             let mut min_separation = f64::INFINITY;
             for i in 1..=m {
-                let sc = plan.covariances[i].fixed_view::<2, 2>(0, 0).into_owned()
-                    + plan.diver_covariances[0][i].fixed_view::<2, 2>(0, 0);
+                let (robot, diver) = (t.robot(i), t.diver(i, 0));
+                let sc = robot.cov.fixed_view::<2, 2>(0, 0).into_owned()
+                    + diver.cov.fixed_view::<2, 2>(0, 0);
                 let off = nalgebra::Vector2::new(
-                    plan.means[i][0] - plan.diver_means[0][i][0],
-                    plan.means[i][1] - plan.diver_means[0][i][1],
+                    robot.mean[0] - diver.mean[0],
+                    robot.mean[1] - diver.mean[1],
                 );
                 probability.push(collision_probability(&off, radius, &sc)?);
                 min_separation = min_separation.min(off.norm());
             }
-            let goal_distance = ((plan.means[m][0] - plan.goals[m][0]).powi(2)
-                + (plan.means[m][1] - plan.goals[m][1]).powi(2))
-            .sqrt();
+            let (end, goal) = (t.means()[m], t.goal(m));
+            let goal_distance = ((end[0] - goal[0]).powi(2) + (end[1] - goal[1]).powi(2)).sqrt();
             rows.push(Row {
                 mode,
                 kappa,
@@ -81,12 +82,12 @@ pub fn run(r: &mut Repro) -> Result<()> {
     for (stem, mode, title) in [
         (
             "fig14_olrhc",
-            Mode::OpenLoop,
+            Propagation::OpenLoop,
             "Fig. 14 analogue: OLRHC plan for S5 (table κ)",
         ),
         (
             "fig15_pclrhc",
-            Mode::PartiallyClosedLoop,
+            Propagation::PartiallyClosedLoop,
             "Fig. 15 analogue: PCLRHC plan for S5 (table κ)",
         ),
     ] {
@@ -102,30 +103,35 @@ pub fn run(r: &mut Repro) -> Result<()> {
 
 /// Plan view, as the other figures: east (y) to the right, north (x) up.
 fn figure(title: &str, plan: &Plan) -> Chart {
-    let m = plan.controls.len();
+    let plan = &plan.trajectory;
+    let m = plan.horizon();
     let swap = |v: Vec<(f64, f64)>| v.into_iter().map(|(x, y)| (y, x)).collect::<Vec<_>>();
     let mut series = vec![
         Series::line(
             "robot plan (means)",
             0,
-            plan.means.iter().map(|x| (x[1], x[0])).collect(),
+            plan.means().iter().map(|x| (x[1], x[0])).collect(),
         ),
         Series::line(
             "diver prediction (means)",
             1,
-            plan.diver_means[0].iter().map(|x| (x[1], x[0])).collect(),
+            plan.diver_means(0).iter().map(|x| (x[1], x[0])).collect(),
         ),
-        Series::points("goal", 2, plan.goals.iter().map(|g| (g[1], g[0])).collect()),
+        Series::points(
+            "goal",
+            2,
+            plan.goals().iter().map(|g| (g[1], g[0])).collect(),
+        ),
     ];
     for i in (0..=m).step_by(4.max(m / 5)) {
-        let rc = plan.covariances[i];
-        let dc = plan.diver_covariances[0][i];
+        let (robot, diver) = (plan.robot(i), plan.diver(i, 0));
+        let (rc, dc) = (robot.cov, diver.cov);
         let label = |s: &str| if i == 0 { s.to_owned() } else { String::new() };
         series.push(Series::dashed(
             &label(&format!("robot belief ({ELLIPSE_SIGMAS}σ)")),
             0,
             swap(ellipse(
-                (plan.means[i][0], plan.means[i][1]),
+                (robot.mean[0], robot.mean[1]),
                 [[rc[(0, 0)], rc[(0, 1)]], [rc[(1, 0)], rc[(1, 1)]]],
                 ELLIPSE_SIGMAS,
                 72,
@@ -135,15 +141,15 @@ fn figure(title: &str, plan: &Plan) -> Chart {
             &label(&format!("diver belief ({ELLIPSE_SIGMAS}σ)")),
             1,
             swap(ellipse(
-                (plan.diver_means[0][i][0], plan.diver_means[0][i][1]),
+                (diver.mean[0], diver.mean[1]),
                 [[dc[(0, 0)], dc[(0, 1)]], [dc[(1, 0)], dc[(1, 1)]]],
                 ELLIPSE_SIGMAS,
                 72,
             )),
         ));
     }
-    let last = &plan.means[m];
-    let diver = &plan.diver_means[0][m];
+    let last = &plan.means()[m];
+    let diver = &plan.diver_means(0)[m];
     series.push(Series::line(
         "robot 0.5 m circle (stage m)",
         6,
@@ -169,11 +175,8 @@ fn figure(title: &str, plan: &Plan) -> Chart {
 fn status(plan: &Plan) -> String {
     match plan.status {
         PlanStatus::Converged => "converged".into(),
-        PlanStatus::BudgetExceeded => "budget exceeded (best feasible)".into(),
-        PlanStatus::Infeasible => format!(
-            "**infeasible**, fallback {:?}",
-            plan.fallback.unwrap_or(thaus::rhc::Fallback::LastIterate)
-        ),
+        PlanStatus::Stopped(_) => "budget exceeded (best feasible)".into(),
+        PlanStatus::Infeasible(fallback) => format!("**infeasible**, fallback {fallback:?}"),
     }
 }
 
@@ -193,8 +196,8 @@ fn report(rows: &[Row]) -> String {
             mode_name(row.mode),
             kappa_name(row.kappa),
             status(&row.plan),
-            row.plan.iterations,
-            row.plan.cost,
+            row.plan.info.scp_iterations,
+            row.plan.trajectory.cost(),
             row.goal_distance,
             row.min_separation,
             maxp,
@@ -203,7 +206,7 @@ fn report(rows: &[Row]) -> String {
             } else {
                 " > δ"
             },
-            row.plan.max_violation,
+            row.plan.trajectory.max_violation(),
         ));
     }
     md.push_str("\nExact collision probability at every stage:\n\n| stage |");
@@ -229,22 +232,22 @@ fn report(rows: &[Row]) -> String {
     }
     let pcl_table = rows
         .iter()
-        .find(|r| r.mode == Mode::PartiallyClosedLoop && r.kappa == KappaSource::Table);
+        .find(|r| r.mode == Propagation::PartiallyClosedLoop && r.kappa == KappaSource::Table);
     if let Some(row) = pcl_table {
-        let ok = row.plan.status != PlanStatus::Infeasible
-            && row.probability.iter().all(|p| *p <= row.delta);
+        let ok = row.plan.is_feasible() && row.probability.iter().all(|p| *p <= row.delta);
         md.push_str(&format!(
             "\nPCL with the table κ: exact P ≤ δ at every stage: **{}**.\n",
             if ok { "yes" } else { "NO" }
         ));
     }
     // What the rows show, from the rows (the distance to the goal at stage m).
-    let distance = |mode: Mode| {
+    let distance = |mode: Propagation| {
         rows.iter()
             .filter(|r| r.mode == mode)
             .map(|r| {
-                let m = r.plan.means.len() - 1;
-                (r.plan.means[m].fixed_rows::<2>(0) - r.plan.goals[m]).norm()
+                let t = &r.plan.trajectory;
+                let m = t.horizon();
+                (t.means()[m].fixed_rows::<2>(0) - t.goal(m)).norm()
             })
             .fold(f64::NAN, f64::max)
     };
@@ -255,8 +258,8 @@ fn report(rows: &[Row]) -> String {
          A row whose status is `infeasible` is the planner's flagged least-violating plan, \
          never labelled safe. The small-object κ is not conservative here (E8): with it the \
          exact probability can exceed δ on a plan that satisfies its constraints.\n",
-        distance(Mode::OpenLoop),
-        distance(Mode::PartiallyClosedLoop)
+        distance(Propagation::OpenLoop),
+        distance(Propagation::PartiallyClosedLoop)
     ));
     md
 }
