@@ -47,43 +47,36 @@ pub fn run_cases(progress: &dyn Fn(&str)) -> Result<Vec<Case>> {
         .context("S5 has no [planning] section")?;
     let (robot0, divers0) = spec.beliefs("planning")?;
     let settings = spec.settings("planning")?;
-    use thaus::rhc::Formulation::{Banded, Condensed, Riccati};
+    use thaus::rhc::{ClarabelSettings, PlannerSettings, QpBackend, RiccatiSettings};
+    let riccati = QpBackend::Riccati(RiccatiSettings::default());
+    let banded = QpBackend::Banded(ClarabelSettings::default());
+    let condensed = QpBackend::Condensed(ClarabelSettings::default());
     // B1 proper (the Riccati interior-point method, the default), then the two Clarabel
     // layouts on the horizons where they could compete, for the comparison the planner's
     // docs quote. `write` takes the targets from the first case of each (mode, m).
-    let cases: &[(&'static str, Mode, usize, thaus::rhc::Formulation)] = &[
-        ("pcl", Mode::PartiallyClosedLoop, 10, Riccati),
-        ("pcl", Mode::PartiallyClosedLoop, 20, Riccati),
-        ("pcl", Mode::PartiallyClosedLoop, 40, Riccati),
-        ("pcl", Mode::PartiallyClosedLoop, 80, Riccati),
-        ("pcl", Mode::PartiallyClosedLoop, 160, Riccati),
-        ("ol", Mode::OpenLoop, 10, Riccati),
-        ("ol", Mode::OpenLoop, 20, Riccati),
-        ("pcl", Mode::PartiallyClosedLoop, 10, Banded),
-        ("pcl", Mode::PartiallyClosedLoop, 20, Banded),
-        ("pcl", Mode::PartiallyClosedLoop, 40, Banded),
-        ("pcl", Mode::PartiallyClosedLoop, 80, Banded),
-        ("pcl", Mode::PartiallyClosedLoop, 10, Condensed),
-        ("pcl", Mode::PartiallyClosedLoop, 20, Condensed),
+    let cases: &[(&'static str, Mode, usize, QpBackend)] = &[
+        ("pcl", Mode::PartiallyClosedLoop, 10, riccati),
+        ("pcl", Mode::PartiallyClosedLoop, 20, riccati),
+        ("pcl", Mode::PartiallyClosedLoop, 40, riccati),
+        ("pcl", Mode::PartiallyClosedLoop, 80, riccati),
+        ("pcl", Mode::PartiallyClosedLoop, 160, riccati),
+        ("ol", Mode::OpenLoop, 10, riccati),
+        ("ol", Mode::OpenLoop, 20, riccati),
+        ("pcl", Mode::PartiallyClosedLoop, 10, banded),
+        ("pcl", Mode::PartiallyClosedLoop, 20, banded),
+        ("pcl", Mode::PartiallyClosedLoop, 40, banded),
+        ("pcl", Mode::PartiallyClosedLoop, 80, banded),
+        ("pcl", Mode::PartiallyClosedLoop, 10, condensed),
+        ("pcl", Mode::PartiallyClosedLoop, 20, condensed),
     ];
     let mut out = Vec::new();
-    for &(name, mode, m, formulation) in cases {
-        let fname = match formulation {
-            Banded => "banded",
-            Condensed => "condensed",
-            Riccati => "riccati",
-        };
+    for &(name, mode, m, qp) in cases {
+        let fname = qp.name();
         progress(&format!("B1 {name} m={m} {fname}"));
         let mut problem = spec.problem("planning")?;
         problem.mode = mode;
         problem.horizon = m;
-        let mut planner = Planner::new(
-            problem,
-            thaus::rhc::ScpSettings {
-                formulation,
-                ..settings
-            },
-        )?;
+        let mut planner = Planner::new(problem, PlannerSettings { scp: settings, qp })?;
         let zeros = vec![nalgebra::Vector3::zeros(); m];
         // The first receding-horizon step, cold; its plan gives the warm case.
         let first = planner.solve_from(&robot0, &divers0, &zeros)?.clone();

@@ -4,7 +4,10 @@
 
 use nalgebra::{Matrix4, Matrix6, Vector4, Vector6};
 use thaus_core::Gaussian;
-use thaus_rhc::{DiverBelief, Formulation, Mode, Planner, Problem, ScpSettings};
+use thaus_rhc::{
+    ClarabelSettings, DiverBelief, Mode, Planner, PlannerSettings, Problem, QpBackend,
+    RiccatiSettings,
+};
 
 fn main() -> Result<(), thaus_rhc::RhcError> {
     let n: usize = std::env::args()
@@ -15,16 +18,16 @@ fn main() -> Result<(), thaus_rhc::RhcError> {
         .nth(2)
         .and_then(|a| a.parse().ok())
         .unwrap_or(20);
-    let formulation = match std::env::args().nth(3).as_deref() {
-        Some("condensed") => Formulation::Condensed,
-        Some("riccati") => Formulation::Riccati,
-        _ => Formulation::Banded,
+    let qp = match std::env::args().nth(3).as_deref() {
+        Some("condensed") => QpBackend::Condensed(ClarabelSettings::default()),
+        Some("riccati") => QpBackend::Riccati(RiccatiSettings::default()),
+        _ => QpBackend::Banded(ClarabelSettings::default()),
     };
     let mut problem = Problem::s5(Mode::PartiallyClosedLoop);
     problem.horizon = m;
-    let settings = ScpSettings {
-        formulation,
-        ..ScpSettings::default()
+    let settings = PlannerSettings {
+        qp,
+        ..PlannerSettings::default()
     };
     let mut planner = Planner::new(problem, settings)?;
     let mut robot = Gaussian {

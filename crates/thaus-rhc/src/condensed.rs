@@ -4,18 +4,17 @@
 //! 2R + Σ_i G_iᵀ(2Q_i)G_i (G_i the position rows of Φ_{i,·}) is dense, and so are the
 //! constraint rows of late stages: fewer variables than the banded form, but a dense
 //! KKT block whose factorisation grows as O(m³). Same constraints, same slacks, same
-//! trust regions as `qp.rs`, so the two formulations solve the same QP.
+//! trust regions as `banded.rs`: both solve the same [`StageQp`].
 
 #![allow(clippy::needless_range_loop)]
 
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{NonnegativeConeT, SupportedConeT};
-use nalgebra::{Matrix2x3, Matrix6x3, Vector2, Vector3, Vector6};
+use nalgebra::{Matrix2x3, Matrix6x3, Vector3, Vector6};
 
-use crate::RhcError;
-use crate::eval::{Evaluation, stage_q};
-use crate::problem::Problem;
-use crate::qp::{ClarabelQp, QpResult, YAW_TRUST, control_box, qp_margin, slack_price};
+use crate::clarabel_qp::{ClarabelQp, ClarabelSettings};
+use crate::error::RhcError;
+use crate::stage_qp::{LayoutMismatch, QpLayout, QpSolution, QpSolver, StageQp};
 
 /// Index arithmetic of the condensed layout.
 #[derive(Debug, Clone, Copy)]
@@ -27,9 +26,11 @@ struct Layout {
 }
 
 /// The condensed QP and its persistent solver.
-pub(crate) struct Condensed {
+pub(crate) struct CondensedQp {
     lay: Layout,
-    pub qp: ClarabelQp,
+    /// The layout the solver was built for.
+    layout: QpLayout,
+    qp: ClarabelQp,
     /// ∂J/∂δx_i through the states (scratch).
     gx: Vec<Vector6<f64>>,
     /// Φ_{i,j} for 1 ≤ i ≤ m, 0 ≤ j < i, at `phi_index(i, j)`.
@@ -39,7 +40,7 @@ pub(crate) struct Condensed {
     /// Dense Hessian of the controls, row-major 3m × 3m (scratch).
     h: Vec<f64>,
     /// The control step δτ of the last solve.
-    pub step: Vec<Vector3<f64>>,
+    step: Vec<Vector3<f64>>,
 }
 
 fn phi_index(i: usize, j: usize) -> usize {
@@ -73,13 +74,13 @@ impl Layout {
     }
 }
 
-/// Emits A column by column, rows increasing; `None` closes a column. With `e` = None
-/// the values are placeholders of the right pattern.
+/// Emits A column by column, rows increasing; `None` closes a column. With `values`
+/// false the values are placeholders of the right pattern.
 fn a_entries(
     lay: &Layout,
     phi: &[Matrix6x3<f64>],
-    problem: &Problem,
-    e: Option<&Evaluation>,
+    qp: &StageQp,
+    values: bool,
     mut emit: impl FnMut(Option<(usize, f64)>),
 ) {
     {
@@ -91,27 +92,30 @@ fn a_entries(
                 emit(Some((me.row_lb(j, c), -1.0)));
                 for i in j + 1..=m {
                     let col = phi[phi_index(i, j)].column(c).into_owned();
-                    for (l, h) in problem.linear.iter().enumerate() {
+                    for (l, alpha) in qp.linear_normals().iter().enumerate() {
                         emit(Some((
                             me.row_lin(i, l),
-                            e.map_or(1.0, |_| h.alpha.dot(&col)),
+                            if values { alpha.dot(&col) } else { 1.0 },
                         )));
                     }
                 }
                 for i in j + 1..=m {
                     let col = phi[phi_index(i, j)].column(c).into_owned();
                     for d in 0..me.d {
-                        let v = e.map_or(1.0, |e| {
-                            let g = e.col_grad[(i - 1) * me.d + d];
+                        let v = if values {
+                            // The margin's gradient ∇g = −n.
+                            let g = -qp.collision_normals()[(i - 1) * me.d + d];
                             -(g[0] * col[0] + g[1] * col[1])
-                        });
+                        } else {
+                            1.0
+                        };
                         emit(Some((me.row_col(i, d), v)));
                     }
                 }
                 for i in j + 1..=m {
                     let v = phi[phi_index(i, j)][(2, c)];
-                    emit(Some((me.row_psi(i, 0), e.map_or(1.0, |_| v))));
-                    emit(Some((me.row_psi(i, 1), e.map_or(-1.0, |_| -v))));
+                    emit(Some((me.row_psi(i, 0), if values { v } else { 1.0 })));
+                    emit(Some((me.row_psi(i, 1), if values { -v } else { -1.0 })));
                 }
                 emit(None);
             }
@@ -131,12 +135,12 @@ fn a_entries(
     }
 }
 
-impl Condensed {
-    /// Lays out the condensed QP for `problem` and builds its solver once.
-    pub fn new(problem: &Problem) -> Result<Self, RhcError> {
-        let m = problem.horizon;
-        let l = problem.linear.len();
-        let d = problem.divers.len();
+impl CondensedQp {
+    /// Lays out the condensed QP for the layout of `qp` and builds its solver once.
+    pub fn new(qp: &StageQp, settings: &ClarabelSettings) -> Result<Self, RhcError> {
+        let m = qp.horizon();
+        let l = qp.linear_count();
+        let d = qp.diver_count();
         let me = Layout {
             m,
             l,
@@ -149,7 +153,7 @@ impl Condensed {
         let mut colptr = vec![0usize];
         let mut rowval = Vec::new();
         let mut nzval = Vec::new();
-        a_entries(&me, &phi, problem, None, |entry| match entry {
+        a_entries(&me, &phi, qp, false, |entry| match entry {
             Some((r, v)) => {
                 rowval.push(r);
                 nzval.push(v);
@@ -183,7 +187,8 @@ impl Condensed {
         let cones: Vec<SupportedConeT<f64>> = vec![NonnegativeConeT(rows)];
         Ok(Self {
             lay: me,
-            qp: ClarabelQp::new(p, a, vec![0.0; n], b, &cones)?,
+            layout: qp.layout().clone(),
+            qp: ClarabelQp::new(p, a, vec![0.0; n], b, &cones, settings)?,
             gx: vec![Vector6::zeros(); m + 1],
             phi,
             wphi: vec![Matrix2x3::zeros(); m * (m + 1) / 2],
@@ -191,22 +196,15 @@ impl Condensed {
             step: vec![Vector3::zeros(); m],
         })
     }
+}
 
-    /// Writes the condensed QP at the plan and solves it (the same data as the banded
-    /// form, see `qp.rs`).
-    pub fn solve(
-        &mut self,
-        problem: &Problem,
-        goals: &[Vector2<f64>],
-        controls: &[Vector3<f64>],
-        e: &Evaluation,
-        trust: f64,
-        rho: f64,
-    ) -> QpResult {
+impl QpSolver for CondensedQp {
+    fn solve(&mut self, stage: &StageQp) -> Result<QpSolution, LayoutMismatch> {
+        stage.check_layout(&self.layout)?;
         let m = self.lay.m;
         let lay = self.lay;
-        let a_mats = e.prop.state_jacobians();
-        let b_mats = e.prop.input_jacobians();
+        let a_mats = stage.state_jacobians();
+        let b_mats = stage.input_jacobians();
         // Sensitivities Φ.
         for i in 1..=m {
             self.phi[phi_index(i, i - 1)] = b_mats[i - 1];
@@ -217,7 +215,7 @@ impl Condensed {
         // A values, in pattern order.
         let mut nz = std::mem::take(&mut self.qp.a.nzval);
         let mut k = 0;
-        a_entries(&lay, &self.phi, problem, Some(e), |entry| {
+        a_entries(&lay, &self.phi, stage, true, |entry| {
             if let Some((_, v)) = entry {
                 nz[k] = v;
                 k += 1;
@@ -227,7 +225,7 @@ impl Condensed {
         // Hessian H = 2R ⊕ … + Σ_i G_iᵀ(2Q_i)G_i, dense, then into P's upper triangle.
         let n3 = 3 * m;
         self.h.iter_mut().for_each(|v| *v = 0.0);
-        let r2 = problem.cost.r * 2.0;
+        let r2 = *stage.control_hessian();
         for j in 0..m {
             for c in 0..3 {
                 for c2 in 0..3 {
@@ -236,7 +234,7 @@ impl Condensed {
             }
         }
         for i in 1..=m {
-            let q2 = stage_q(problem, i) * 2.0;
+            let q2 = stage.position_hessians()[i - 1];
             for j in 0..i {
                 let pos = self.phi[phi_index(i, j)].fixed_rows::<2>(0).into_owned();
                 self.wphi[phi_index(i, j)] = q2 * pos;
@@ -268,11 +266,9 @@ impl Condensed {
         }
         // q: ∂J/∂τ through the states, plus 2Rτ and the covariance gradient.
         let gx = &mut self.gx;
-        for i in 1..=m {
-            gx[i] = e.state_gradient(problem, goals, i);
-        }
+        gx[1..].copy_from_slice(stage.state_gradients());
         for j in 0..m {
-            let mut g = e.control_gradient(problem, controls, j);
+            let mut g = stage.control_gradients()[j];
             for i in j + 1..=m {
                 g += self.phi[phi_index(i, j)].transpose() * gx[i];
             }
@@ -280,41 +276,48 @@ impl Condensed {
                 self.qp.q[3 * j + c] = g[c];
             }
         }
+        let (price_lin, price_col) = stage.slack_prices();
         for kk in 0..lay.ns() {
-            self.qp.q[3 * m + kk] = slack_price(rho, kk < m * lay.ls);
+            self.qp.q[3 * m + kk] = if kk < m * lay.ls {
+                price_lin
+            } else {
+                price_col
+            };
         }
         // b.
-        let tau_max = problem.model.tau_max();
         for j in 0..m {
             for c in 0..3 {
-                let (ub, neg_lb) = control_box(tau_max[c], controls[j][c], trust);
-                self.qp.b[lay.row_ub(j, c)] = ub;
-                self.qp.b[lay.row_lb(j, c)] = neg_lb;
+                self.qp.b[lay.row_ub(j, c)] = stage.control_upper()[j][c];
+                self.qp.b[lay.row_lb(j, c)] = stage.control_lower()[j][c];
             }
         }
         for i in 1..=m {
             for l in 0..lay.l {
                 let r = lay.row_lin(i, l);
-                self.qp.b[r] = qp_margin(e.lin_margin[(i - 1) * lay.l + l]);
+                self.qp.b[r] = stage.linear_bounds()[(i - 1) * lay.l + l];
             }
             for d in 0..lay.d {
                 let r = lay.row_col(i, d);
-                self.qp.b[r] = qp_margin(e.col_margin[(i - 1) * lay.d + d]);
+                self.qp.b[r] = stage.collision_bounds()[(i - 1) * lay.d + d];
             }
             let (r0, r1) = (lay.row_psi(i, 0), lay.row_psi(i, 1));
-            self.qp.b[r0] = trust * YAW_TRUST;
-            self.qp.b[r1] = trust * YAW_TRUST;
+            self.qp.b[r0] = stage.yaw_bound();
+            self.qp.b[r1] = stage.yaw_bound();
         }
         for kk in 0..lay.ns() {
             let r = lay.row_slack(kk);
             self.qp.b[r] = 0.0;
         }
-        match self.qp.solve(true) {
+        Ok(match self.qp.solve(true) {
             Some(it) => {
                 let chance = (6 * m, m * (lay.l + lay.d));
                 self.qp.finish(it, &mut self.step, 3 * m, chance, m * lay.l)
             }
-            None => QpResult::failed(),
-        }
+            None => QpSolution::failed(),
+        })
+    }
+
+    fn step(&self) -> &[Vector3<f64>] {
+        &self.step
     }
 }

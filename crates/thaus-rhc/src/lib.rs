@@ -28,7 +28,7 @@
 //! current plan, replaces each collision constraint by the half-plane tangent to the
 //! κ-ellipse at the current relative mean — √(rᵀΣ_C⁻¹r) is a norm, so its linearisation
 //! is a lower bound and the half-plane lies outside the ellipse — and solves the
-//! resulting QP (see `qp.rs` for the layout). Globalisation: a trust region on the
+//! resulting QP ([`StageQp`]). Globalisation: a trust region on the
 //! control step and an exact ℓ₁ merit J + ρ·Σ violation, with elastic slacks so that
 //! every subproblem is feasible; steps are accepted on the ratio of actual to predicted
 //! merit reduction. A rejected step is tried once more at half its length (an
@@ -53,17 +53,18 @@
 //!
 //! ## The subproblem's solver, measured
 //!
-//! Three solvers of the same QP, chosen by [`ScpSettings::formulation`]:
+//! Three solvers of the same QP, chosen by [`PlannerSettings::qp`], each with its own
+//! settings, behind the [`QpSolver`] trait:
 //!
-//! * [`Formulation::Riccati`] (the default): THAUS's own primal–dual interior-point
+//! * [`QpBackend::Riccati`] (the default): THAUS's own primal–dual interior-point
 //!   method (Mehrotra's predictor–corrector) whose Newton systems are solved by a
 //!   backward Riccati recursion over the stages, the slacks eliminated stage by stage
 //!   (`riccati.rs`): O(m) per iteration in dense 6×6 and 3×3 blocks, no sparse
 //!   factorisation, nothing allocated after set-up.
-//! * [`Formulation::Banded`]: Clarabel on the banded layout: the state deviations kept as
+//! * [`QpBackend::Banded`]: Clarabel on the banded layout: the state deviations kept as
 //!   variables with the linearised dynamics as equality constraints; the KKT matrix is
 //!   banded and QDLDL's factorisation grows linearly with m.
-//! * [`Formulation::Condensed`]: Clarabel with the states eliminated through the
+//! * [`QpBackend::Condensed`]: Clarabel with the states eliminated through the
 //!   sensitivities Φ_{i,j}: 3m control variables, a dense Hessian and dense rows.
 //!
 //! Clarabel is built once per planner and each SCP iteration only overwrites the values
@@ -132,11 +133,11 @@
 //! 1 an infeasible step that gave up a wall, and 4 a converged step (4 in 39,888: the
 //! plan's constraint holds with probability 1 − δ, not with certainty).
 //!
-//! For tuning, `THAUS_SCP_TRACE=1` in the environment prints one line per SCP iteration
-//! on standard error (trust radius, penalty, merit, predicted and actual reduction, the
-//! QP solver's iteration count and wall time, penalty raises, failed subproblems), and
-//! `THAUS_IPM_TRACE=1` one line per interior-point iteration of the Riccati solver (both
-//! read once, when the planner is built). They change no result.
+//! For tuning, [`ScpSettings::trace`] prints one line per SCP iteration on standard error
+//! (trust radius, penalty, merit, predicted and actual reduction, the QP solver's
+//! iteration count and wall time, penalty raises, failed subproblems), and
+//! [`RiccatiSettings::trace`] one line per interior-point iteration of the Riccati solver.
+//! They change no result.
 //!
 //! # Receding horizon
 //!
@@ -165,20 +166,28 @@
 //! # Ok::<(), thaus_rhc::RhcError>(())
 //! ```
 
+mod banded;
+mod clarabel_qp;
 mod condensed;
+mod dense;
 mod error;
 mod eval;
 mod kappa;
 mod planner;
 mod problem;
-mod qp;
 mod riccati;
 mod scp;
+mod settings;
+mod stage_qp;
 
+pub use clarabel_qp::ClarabelSettings;
 pub use error::RhcError;
 pub use planner::{DiverBelief, Fallback, Plan, PlanStatus, Planner};
 pub use problem::{
     ChanceCovariance, CollisionSpec, Cost, GoalSpec, HalfPlane, KappaSource, MAX_HORIZON, Mode,
     Problem,
 };
-pub use scp::{Formulation, ScpSettings};
+pub use riccati::RiccatiSettings;
+pub use scp::ScpSettings;
+pub use settings::{PlannerSettings, QpBackend};
+pub use stage_qp::{LayoutMismatch, QpSolution, QpSolver, StageQp};

@@ -12,8 +12,9 @@ use crate::RhcError;
 use crate::eval::{Evaluation, Evaluator, Prediction};
 use crate::kappa::KappaEval;
 use crate::problem::{Mode, Problem};
-use crate::qp::Qp;
-use crate::scp::{Scp, ScpEnd, ScpSettings};
+use crate::scp::{Scp, ScpEnd};
+use crate::settings::PlannerSettings;
+use crate::stage_qp::StageQp;
 
 /// A diver's current belief, as the planner receives it.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -184,7 +185,7 @@ impl Plan {
 struct Fixed {
     problem: Problem,
     robot_model: RobotModel,
-    settings: ScpSettings,
+    settings: PlannerSettings,
     kappa: KappaEval,
     /// Φ⁻¹(β).
     z_beta: f64,
@@ -228,9 +229,11 @@ pub struct Planner {
 }
 
 impl Planner {
-    /// A planner for `problem`; validates the problem and the settings and lays out the
-    /// convex subproblem once.
-    pub fn new(problem: Problem, settings: ScpSettings) -> Result<Self, RhcError> {
+    /// A planner for `problem`; validates the problem and the settings and builds the
+    /// solver of the convex subproblem once. `settings` may be [`crate::ScpSettings`]
+    /// alone, with the default backend.
+    pub fn new(problem: Problem, settings: impl Into<PlannerSettings>) -> Result<Self, RhcError> {
+        let settings = settings.into();
         problem.validate()?;
         settings.validate()?;
         let m = problem.horizon;
@@ -259,14 +262,15 @@ impl Planner {
             m,
         )
         .map_err(|e| RhcError::Solver(e.to_string()))?;
+        let stage = StageQp::new(&problem);
         let scp = Scp {
-            qp: Qp::new(&problem, settings.formulation)?,
+            backend: settings.qp.build(&stage)?,
+            stage,
             current: Evaluation::new(&problem),
             trial: Evaluation::new(&problem),
             trial_controls: vec![Input::zeros(); m],
             best_controls: vec![Input::zeros(); m],
-            last_trust: settings.trust_initial,
-            trace: std::env::var_os("THAUS_SCP_TRACE").is_some(),
+            last_trust: settings.scp.trust_initial,
         };
         Ok(Self {
             diver_prop,
@@ -292,14 +296,23 @@ impl Planner {
         &self.fixed.problem
     }
 
-    /// The SCP settings.
-    pub fn settings(&self) -> &ScpSettings {
+    /// The settings.
+    pub fn settings(&self) -> &PlannerSettings {
         &self.fixed.settings
     }
 
-    /// Replaces the SCP settings (for instance the iteration budget).
-    pub fn set_settings(&mut self, settings: ScpSettings) -> Result<(), RhcError> {
+    /// Replaces the settings (for instance the iteration budget). A change of the QP
+    /// backend or of its settings builds the new solver, which allocates.
+    ///
+    /// # Errors
+    ///
+    /// [`RhcError::Input`] for invalid settings, [`RhcError::Solver`] if the new solver
+    /// cannot be built; the planner then keeps its settings.
+    pub fn set_settings(&mut self, settings: PlannerSettings) -> Result<(), RhcError> {
         settings.validate()?;
+        if settings.qp != self.fixed.settings.qp {
+            self.scp.backend = settings.qp.build(&self.scp.stage)?;
+        }
         self.fixed.settings = settings;
         Ok(())
     }
@@ -326,7 +339,7 @@ impl Planner {
         } else {
             self.controls.iter_mut().for_each(|c| *c = Input::zeros());
         }
-        let s = &self.fixed.settings;
+        let s = &self.fixed.settings.scp;
         // Warm: resume the trust radius of the last solve, within [¼, 1]× the initial
         // one: a radius that collapsed on the last problem costs a doubling per SCP
         // iteration to recover on this one. Measured on S5-CL (1000 PCLRHC episodes,
@@ -336,7 +349,7 @@ impl Planner {
         let trust = if self.has_previous {
             self.scp
                 .last_trust
-                .clamp(0.25 * s.trust_initial, s.trust_initial)
+                .clamp(s.warm_trust_floor * s.trust_initial, s.trust_initial)
         } else {
             s.trust_initial
         };
@@ -366,7 +379,7 @@ impl Planner {
             }
         }
         self.controls.copy_from_slice(initial);
-        self.run(robot, divers, self.fixed.settings.trust_initial)
+        self.run(robot, divers, self.fixed.settings.scp.trust_initial)
     }
 
     /// Evaluates an arbitrary control sequence exactly from the given beliefs, without
@@ -404,6 +417,60 @@ impl Planner {
         ev.evaluate(&self.candidate, &mut self.scp.trial)
             .map_err(|e| RhcError::Propagation(e.to_string()))?;
         Ok((self.scp.trial.cost, self.scp.trial.max_violation))
+    }
+
+    /// The convex subproblem the SCP would solve at the plan `controls` from these
+    /// beliefs, with trust radius `trust` (a fraction of each input limit) and penalty
+    /// `rho`: for testing a [`crate::QpSolver`] on the planner's own subproblems. The warm
+    /// start is left untouched.
+    ///
+    /// # Errors
+    ///
+    /// As [`Planner::evaluate`], and [`RhcError::Input`] for a `trust` or `rho` that is
+    /// not positive.
+    pub fn subproblem(
+        &mut self,
+        robot: &Gaussian<6>,
+        divers: &[DiverBelief],
+        controls: &[Input],
+        trust: f64,
+        rho: f64,
+    ) -> Result<&StageQp, RhcError> {
+        self.check_beliefs(robot, divers)?;
+        if controls.len() != self.fixed.problem.horizon {
+            return Err(RhcError::Mismatch {
+                what: "controls",
+                expected: self.fixed.problem.horizon,
+                got: controls.len(),
+            });
+        }
+        for c in controls {
+            for k in 0..3 {
+                validate::finite("controls", c[k])?;
+            }
+        }
+        validate::positive("trust", trust)?;
+        validate::positive("rho", rho)?;
+        predict_divers(
+            &self.fixed.problem,
+            divers,
+            &mut self.diver_prop,
+            &mut self.prediction,
+        )?;
+        let grad = self.fixed.settings.scp.covariance_gradient;
+        let ev = self.fixed.evaluator(&self.prediction, robot, grad);
+        ev.evaluate(controls, &mut self.scp.trial)
+            .map_err(|e| RhcError::Propagation(e.to_string()))?;
+        ev.ensure_gradient(controls, &mut self.scp.trial);
+        self.scp.stage.load(
+            &self.fixed.problem,
+            &self.prediction.goals,
+            controls,
+            &self.scp.trial,
+            trust,
+            rho,
+        );
+        Ok(&self.scp.stage)
     }
 
     fn check_beliefs(&self, robot: &Gaussian<6>, divers: &[DiverBelief]) -> Result<(), RhcError> {
@@ -473,9 +540,9 @@ impl Planner {
             &mut self.diver_prop,
             &mut self.prediction,
         )?;
-        let grad = self.fixed.settings.covariance_gradient;
+        let grad = self.fixed.settings.scp.covariance_gradient;
         let ev = self.fixed.evaluator(&self.prediction, robot, grad);
-        let tol = self.fixed.settings.violation_tolerance;
+        let tol = self.fixed.settings.scp.violation_tolerance;
         // A warm start that violates a constraint (the beliefs moved since the last
         // plan) is replaced by the stop-and-keep-clear plan when that one is feasible: the
         // SCP then starts from, and always keeps, a feasible plan.
@@ -495,9 +562,13 @@ impl Planner {
                 self.controls.copy_from_slice(&self.candidate);
             }
         }
-        let (stats, best_found) =
-            self.scp
-                .solve(&ev, &self.fixed.settings, &mut self.controls, start, trust)?;
+        let (stats, best_found) = self.scp.solve(
+            &ev,
+            &self.fixed.settings.scp,
+            &mut self.controls,
+            start,
+            trust,
+        )?;
         let plan = &mut self.plan;
         plan.iterations = stats.iterations;
         plan.qp_iterations = stats.qp_iterations;
@@ -654,11 +725,8 @@ fn stop_and_keep_clear(
 
 #[cfg(test)]
 mod tests {
-    //! The Riccati interior-point method against Clarabel on the same banded QP.
-
     use super::*;
-    use crate::qp::{Subproblem, slack_price};
-    use crate::riccati::RiccatiQp;
+    use crate::ScpSettings;
     use nalgebra::{Vector4, Vector6};
 
     fn beliefs() -> (Gaussian<6>, DiverBelief) {
@@ -745,80 +813,5 @@ mod tests {
             }
         }
         assert_eq!(checked, 16);
-    }
-
-    /// Same subproblems, both solvers: at zero controls (constraints violated, the elastic
-    /// slacks positive), at the converged plan (constraints active), with three divers and
-    /// without walls, at several trust radii and penalties.
-    #[test]
-    fn riccati_ipm_matches_clarabel_on_the_same_subproblem() {
-        let (robot, diver) = beliefs();
-        let mut three = Problem::s5(Mode::PartiallyClosedLoop);
-        three.divers = vec![three.divers[0]; 3];
-        let mut d1 = diver;
-        d1.belief.mean[1] = 0.0;
-        let mut d2 = diver;
-        d2.belief.mean[0] = 1.0;
-        let mut no_walls = Problem::s5(Mode::PartiallyClosedLoop);
-        no_walls.linear.clear();
-        let cases = [
-            (Problem::s5(Mode::PartiallyClosedLoop), vec![diver]),
-            (Problem::s5(Mode::OpenLoop), vec![diver]),
-            (three, vec![diver, d1, d2]),
-            (no_walls, vec![diver]),
-        ];
-        let mut compared = 0;
-        for (problem, divers) in cases {
-            let m = problem.horizon;
-            let mut planner = Planner::new(problem.clone(), ScpSettings::default()).unwrap();
-            let solved = planner.step(&robot, &divers).unwrap().controls.clone();
-            let ev = planner.fixed.evaluator(&planner.prediction, &robot, true);
-            let mut e = Evaluation::new(&problem);
-            let mut clarabel = Subproblem::new(&problem).unwrap();
-            let mut riccati = RiccatiQp::new(&problem);
-            let tau_max = problem.model.tau_max();
-            for controls in [vec![Vector3::zeros(); m], solved] {
-                ev.evaluate(&controls, &mut e).unwrap();
-                ev.ensure_gradient(&controls, &mut e);
-                for (trust, rho) in [(0.05, 100.0), (0.5, 100.0), (2.0, 1e4)] {
-                    let goals = &planner.prediction.goals;
-                    let a = clarabel.solve(&problem, goals, &controls, &e, trust, rho);
-                    let b = riccati.solve(&problem, goals, &controls, &e, trust, rho);
-                    assert!(a.solved && b.solved, "{a:?} {b:?}");
-                    // 1e-6, or 1e-10 of the largest slack price: at ρ = 10⁴ the collision
-                    // slacks are priced 10⁵ and the residuals are rounding at that scale
-                    // (measured at the S5 plan: Riccati 3.1e-6, Clarabel 1.3e-5).
-                    let bound = 1e-6f64.max(1e-10 * slack_price(rho, false));
-                    assert!(
-                        b.kkt_residual <= bound,
-                        "KKT residual {} above {bound} (Clarabel's {}; trust {trust}, rho {rho})",
-                        b.kkt_residual,
-                        a.kkt_residual
-                    );
-                    let scale = 1.0 + a.objective.abs();
-                    assert!(
-                        (a.objective - b.objective).abs() <= 1e-6 * scale,
-                        "objectives {} vs {} (trust {trust}, rho {rho})",
-                        a.objective,
-                        b.objective
-                    );
-                    assert!((a.max_slack - b.max_slack).abs() <= 1e-6 * (1.0 + a.max_slack));
-                    for (x, y) in clarabel.step.iter().zip(&riccati.step) {
-                        let d = (x - y).component_div(&tau_max).amax();
-                        assert!(
-                            d <= 1e-3,
-                            "steps differ by {d} (trust {trust}, rho {rho}, kkt {} vs {}, obj {} vs {}, m {m}, divers {})",
-                            a.kkt_residual,
-                            b.kkt_residual,
-                            a.objective,
-                            b.objective,
-                            divers.len()
-                        );
-                    }
-                    compared += 1;
-                }
-            }
-        }
-        assert_eq!(compared, 24);
     }
 }

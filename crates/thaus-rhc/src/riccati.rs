@@ -1,7 +1,8 @@
 //! The convex subproblem of one SCP iteration, solved by a primal–dual interior-point
 //! method whose Newton systems are solved by a Riccati recursion over the stages.
 //!
-//! It solves the same QP as the banded Clarabel layout (`qp.rs`), in the same variables
+//! It solves the [`StageQp`] of `stage_qp.rs`, as the banded Clarabel layout (`banded.rs`)
+//! does, in the same variables
 //! z = (δτ_0..δτ_{m−1}, δx_1..δx_m, elastic slacks):
 //!
 //! minimise Σ_j ½δτ_jᵀ(2R)δτ_j + g_τ,jᵀδτ_j + Σ_i ½δp_iᵀ(2Q_i)δp_i + g_x,iᵀδx_i + Σ_k ρ_k s_k
@@ -9,8 +10,8 @@
 //!
 //! where the rows of G are the control box (input limits and trust region), the yaw
 //! trust region, the linear chance constraints αᵀδx_i − s ≤ h, the tangent half-planes
-//! of the collision constraints −∇gᵀδp_i − s ≤ g (h and g the margins less the back-off,
-//! as in `qp.rs`), and s ≥ 0.
+//! of the collision constraints −∇gᵀδp_i − s ≤ g (h and g the margins less the back-off),
+//! and s ≥ 0.
 //!
 //! # Method
 //!
@@ -31,12 +32,15 @@
 //! predictor and the corrector.
 //!
 //! The iterate starts at z = 0 (which meets the dynamics), t = max(h, 1), λ = 1, and the
-//! method stops when the primal and dual residuals are below 1e-9 relative to the data and
-//! the complementarity gap tᵀλ below 1e-9 (or 1e-11 relative to the objective). The
+//! method stops when the primal and dual residuals are below
+//! [`RiccatiSettings::tol_residual`] relative to the data and the complementarity gap tᵀλ
+//! below [`RiccatiSettings::tol_gap`] (or [`RiccatiSettings::tol_gap_relative`] relative to
+//! the objective). The
 //! residuals reported are recomputed from scratch at the returned point, in the same form
 //! as for Clarabel: max(‖Gz + t − h‖∞, ‖Ez‖∞, ‖∇f + Eᵀν + Gᵀλ‖∞, tᵀλ).
 //!
-//! Every buffer is allocated in [`RiccatiQp::new`]; a solve allocates nothing.
+//! Every buffer is allocated in [`RiccatiQp::new`]; a solve allocates nothing. The dense
+//! 6×6 and 3×3 kernels are in `dense.rs`.
 //!
 //! The coupled model's state Jacobians have the form A = [e₀ | e₁ | (p₀, p₁, 1, 0, 0, 0)ᵀ |
 //! three general columns] (the kinetics do not depend on the pose): a stage whose A_i
@@ -48,34 +52,87 @@
 //! Written here rather than taken from a crate: the Rust QP solvers that are kept up
 //! (Clarabel, OSQP) take a general sparse matrix and factorise it as such; none exploits
 //! the stage structure of an optimal-control QP (as HPIPM does in C). Clarabel stays
-//! available ([`crate::Formulation::Banded`]) and the tests check the two against each
+//! available ([`crate::QpBackend::Banded`]) and the tests check the two against each
 //! other.
 
 // Index loops over parallel per-stage arrays read closer to the recursion than zips.
 #![allow(clippy::needless_range_loop)]
 
-use nalgebra::{
-    Matrix2, Matrix3, Matrix3x6, Matrix6, Matrix6x3, SMatrix, SVector, Vector2, Vector3, Vector6,
+use nalgebra::{Matrix2, Matrix3, Matrix3x6, Matrix6, Matrix6x3, Vector2, Vector3, Vector6};
+use thaus_core::{InputError, validate};
+
+use crate::dense::{
+    Chol3, mm, mtm, mtv, mv, pose_mm, pose_mtm, pose_mtv, pose_mv, pose_riccati_into,
+    pose_structured, sym_mtm,
 };
+use crate::stage_qp::{LayoutMismatch, QpLayout, QpSolution, QpSolver, StageQp, slack_price};
 
-use crate::eval::{Evaluation, stage_q};
-use crate::problem::Problem;
-use crate::qp::{QpResult, YAW_TRUST, control_box, qp_margin, slack_price};
+/// The limits and tolerances of the Riccati interior-point method.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RiccatiSettings {
+    /// Largest number of interior-point iterations (default 60).
+    pub max_iterations: u32,
+    /// Tolerance of the primal and dual residuals, each relative to its own data
+    /// (1 + the largest right-hand side, gradient or slack price; default 1e-7).
+    pub tol_residual: f64,
+    /// Absolute tolerance of the complementarity gap tᵀλ (default 1e-7).
+    pub tol_gap: f64,
+    /// Tolerance of the gap relative to the objective, met instead of
+    /// [`tol_gap`](Self::tol_gap) (default 1e-10).
+    pub tol_gap_relative: f64,
+    /// The looser tolerance of the residuals, and of the gap relative to 1 + |objective|,
+    /// that a solve accepts when it stops early (iteration limit, stalled step, or a stage
+    /// Hessian not positive definite) and that the returned point must meet ("almost
+    /// solved"; default 1e-6).
+    pub tol_almost: f64,
+    /// A step shorter than this ends the iteration: no progress is left in double
+    /// precision (default 1e-10).
+    pub min_step: f64,
+    /// Fraction of the step to the boundary of the positive orthant (default 0.995).
+    pub step_fraction: f64,
+    /// Print one line per interior-point iteration on standard error (default off). It
+    /// changes no result.
+    pub trace: bool,
+}
 
-/// Largest number of interior-point iterations.
-const MAX_ITER: u32 = 60;
-/// Relative tolerance of the primal and dual residuals.
-const TOL_RES: f64 = 1e-7;
-/// Absolute tolerance of the complementarity gap tᵀλ.
-const TOL_GAP: f64 = 1e-7;
-/// Relative tolerance of the gap against the objective.
-const TOL_GAP_REL: f64 = 1e-10;
-/// Looser tolerances accepted when the iteration limit is reached ("almost solved").
-const TOL_ALMOST: f64 = 1e-6;
-/// A step shorter than this ends the iteration (no progress left in double precision).
-const MIN_STEP: f64 = 1e-10;
-/// Fraction of the step to the boundary of the positive orthant.
-const STEP_FRACTION: f64 = 0.995;
+impl Default for RiccatiSettings {
+    fn default() -> Self {
+        Self {
+            max_iterations: 60,
+            tol_residual: 1e-7,
+            tol_gap: 1e-7,
+            tol_gap_relative: 1e-10,
+            tol_almost: 1e-6,
+            min_step: 1e-10,
+            step_fraction: 0.995,
+            trace: false,
+        }
+    }
+}
+
+impl RiccatiSettings {
+    /// Checks every field.
+    ///
+    /// # Errors
+    ///
+    /// [`InputError`] naming the first field out of its range.
+    pub fn validate(&self) -> Result<(), InputError> {
+        if self.max_iterations == 0 {
+            return Err(validate::out_of_range(
+                "riccati.max_iterations",
+                0.0,
+                ">= 1",
+            ));
+        }
+        validate::positive("riccati.tol_residual", self.tol_residual)?;
+        validate::positive("riccati.tol_gap", self.tol_gap)?;
+        validate::positive("riccati.tol_gap_relative", self.tol_gap_relative)?;
+        validate::positive("riccati.tol_almost", self.tol_almost)?;
+        validate::open_interval("riccati.min_step", self.min_step, 0.0, 1.0)?;
+        validate::open_interval("riccati.step_fraction", self.step_fraction, 0.0, 1.0)?;
+        Ok(())
+    }
+}
 
 /// The solver and all its buffers.
 ///
@@ -85,6 +142,9 @@ const STEP_FRACTION: f64 = 0.995;
 /// L linear constraints αᵀδx_i − s_lin ≤ h, the D collision half-planes n_kᵀδp_i − s_k ≤ h,
 /// and the stage's slack bounds −s ≤ 0. Slacks of stage i: (i − 1)·ns + [lin, col_0..].
 pub(crate) struct RiccatiQp {
+    settings: RiccatiSettings,
+    /// The layout the solver was built for.
+    layout: QpLayout,
     m: usize,
     /// Linear constraints per stage.
     nl: usize,
@@ -166,11 +226,7 @@ pub(crate) struct RiccatiQp {
     hux: Vec<Matrix3x6<f64>>,
     chol: Vec<Chol3>,
     /// The control step δτ of the last solve.
-    pub step: Vec<Vector3<f64>>,
-    /// Wall time of the last solve (µs), for tracing.
-    pub last_solve_us: f64,
-    /// `THAUS_IPM_TRACE` was set when the solver was built (read once, not per solve).
-    trace: bool,
+    step: Vec<Vector3<f64>>,
 }
 
 /// The residuals of the KKT conditions at an iterate (∞-norms; the gap is tᵀλ).
@@ -193,11 +249,11 @@ enum Point {
 }
 
 impl RiccatiQp {
-    /// Lays out the rows for `problem` and allocates every buffer.
-    pub fn new(problem: &Problem) -> Self {
-        let m = problem.horizon;
-        let nl = problem.linear.len();
-        let nd = problem.divers.len();
+    /// Lays out the rows for the layout of `qp` and allocates every buffer.
+    pub fn new(qp: &StageQp, settings: RiccatiSettings) -> Self {
+        let m = qp.horizon();
+        let nl = qp.linear_count();
+        let nd = qp.diver_count();
         let ls = usize::from(nl > 0);
         let ns = ls + nd;
         let nsr = 2 + nl + nd + ns;
@@ -206,7 +262,7 @@ impl RiccatiQp {
         let v3 = vec![Vector3::zeros(); m];
         let v6 = vec![Vector6::zeros(); m + 1];
         let f = |n: usize| vec![0.0; n];
-        let alpha: Vec<Vector6<f64>> = problem.linear.iter().map(|h| h.alpha).collect();
+        let alpha: Vec<Vector6<f64>> = qp.linear_normals().to_vec();
         let outer: Vec<Matrix6<f64>> = alpha.iter().map(|a| a * a.transpose()).collect();
         let mut pairs = Vec::new();
         let mut diffs = Vec::new();
@@ -231,6 +287,8 @@ impl RiccatiQp {
             }
         }
         Self {
+            settings,
+            layout: qp.layout().clone(),
             m,
             nl,
             nd,
@@ -250,8 +308,10 @@ impl RiccatiQp {
             a: vec![Matrix6::zeros(); m],
             pose: vec![false; m],
             b: vec![Matrix6x3::zeros(); m],
-            r2: 2.0 * problem.cost.r,
-            q2: vec![Matrix2::zeros(); m + 1],
+            r2: *qp.control_hessian(),
+            q2: std::iter::once(Matrix2::zeros())
+                .chain(qp.position_hessians().iter().copied())
+                .collect(),
             g_u: v3.clone(),
             g_x: v6.clone(),
             g_s: f(nsl),
@@ -294,8 +354,6 @@ impl RiccatiQp {
             hux: vec![Matrix3x6::zeros(); m],
             chol: vec![Chol3::default(); m],
             step: v3,
-            last_solve_us: 0.0,
-            trace: std::env::var_os("THAUS_IPM_TRACE").is_some(),
         }
     }
 
@@ -305,65 +363,44 @@ impl RiccatiQp {
         6 * self.m + (i - 1) * self.nsr
     }
 
-    /// Writes the data of the subproblem at the plan `controls` with evaluation `e`,
-    /// trust radius `trust` and penalty `rho`, and solves it.
-    pub fn solve(
-        &mut self,
-        problem: &Problem,
-        goals: &[Vector2<f64>],
-        controls: &[Vector3<f64>],
-        e: &Evaluation,
-        trust: f64,
-        rho: f64,
-    ) -> QpResult {
-        let t0 = std::time::Instant::now();
-        self.load(problem, goals, controls, e, trust, rho);
-        let res = self.interior_point();
-        self.last_solve_us = t0.elapsed().as_secs_f64() * 1e6;
-        res
-    }
-
-    fn load(
-        &mut self,
-        problem: &Problem,
-        goals: &[Vector2<f64>],
-        controls: &[Vector3<f64>],
-        e: &Evaluation,
-        trust: f64,
-        rho: f64,
-    ) {
+    /// Copies the data of `qp` into the solver's rows.
+    fn load(&mut self, qp: &StageQp) {
         let (m, nl, nd, ls, ns) = (self.m, self.nl, self.nd, self.ls, self.ns);
-        let ajac = e.prop.state_jacobians();
-        let bjac = e.prop.input_jacobians();
-        let tau_max = problem.model.tau_max();
+        let (ajac, bjac) = (qp.state_jacobians(), qp.input_jacobians());
+        let (upper, lower) = (qp.control_upper(), qp.control_lower());
+        let (h_lin, h_col, normal) = (
+            qp.linear_bounds(),
+            qp.collision_bounds(),
+            qp.collision_normals(),
+        );
+        let (price_lin, price_col) = qp.slack_prices();
+        let yaw = qp.yaw_bound();
         for j in 0..m {
             self.a[j] = ajac[j];
             self.pose[j] = pose_structured(&ajac[j]);
             self.b[j] = bjac[j];
-            self.g_u[j] = e.control_gradient(problem, controls, j);
+            self.g_u[j] = qp.control_gradients()[j];
             for c in 0..3 {
-                let (ub, neg_lb) = control_box(tau_max[c], controls[j][c], trust);
-                self.h[6 * j + 2 * c] = ub;
-                self.h[6 * j + 2 * c + 1] = neg_lb;
+                self.h[6 * j + 2 * c] = upper[j][c];
+                self.h[6 * j + 2 * c + 1] = lower[j][c];
             }
         }
         for i in 1..=m {
-            self.q2[i] = 2.0 * stage_q(problem, i);
-            self.g_x[i] = e.state_gradient(problem, goals, i);
+            self.g_x[i] = qp.state_gradients()[i - 1];
             let r = self.state_row(i);
-            self.h[r] = trust * YAW_TRUST;
-            self.h[r + 1] = trust * YAW_TRUST;
+            self.h[r] = yaw;
+            self.h[r + 1] = yaw;
             for l in 0..nl {
-                self.h[r + 2 + l] = qp_margin(e.lin_margin[(i - 1) * nl + l]);
+                self.h[r + 2 + l] = h_lin[(i - 1) * nl + l];
             }
             for d in 0..nd {
                 let k = (i - 1) * nd + d;
-                self.h[r + 2 + nl + d] = qp_margin(e.col_margin[k]);
-                self.normal[k] = -e.col_grad[k];
+                self.h[r + 2 + nl + d] = h_col[k];
+                self.normal[k] = normal[k];
             }
             for q in 0..ns {
                 self.h[r + 2 + nl + nd + q] = 0.0;
-                self.g_s[(i - 1) * ns + q] = slack_price(rho, q < ls);
+                self.g_s[(i - 1) * ns + q] = if q < ls { price_lin } else { price_col };
             }
         }
     }
@@ -751,8 +788,18 @@ impl RiccatiQp {
         1.0 / worst
     }
 
-    fn interior_point(&mut self) -> QpResult {
+    fn interior_point(&mut self) -> QpSolution {
         let (m, nl, nd, ls, ns) = (self.m, self.nl, self.nd, self.ls, self.ns);
+        let RiccatiSettings {
+            max_iterations,
+            tol_residual,
+            tol_gap,
+            tol_gap_relative,
+            tol_almost,
+            min_step,
+            step_fraction,
+            trace,
+        } = self.settings;
         self.u.iter_mut().for_each(|v| *v = Vector3::zeros());
         self.x.iter_mut().for_each(|v| *v = Vector6::zeros());
         self.nu.iter_mut().for_each(|v| *v = Vector6::zeros());
@@ -799,10 +846,9 @@ impl RiccatiQp {
             r.primal <= tol * scale_p
                 && r.dual <= tol * scale_d
                 && r.dual_slack <= tol * scale_s
-                && (r.gap <= tol_gap || r.gap <= TOL_GAP_REL * obj().abs())
+                && (r.gap <= tol_gap || r.gap <= tol_gap_relative * obj().abs())
         };
         let n_rows = self.t.len() as f64;
-        let trace = self.trace;
         let mut iterations = 0;
         let mut stalled = false;
         let solved;
@@ -817,7 +863,7 @@ impl RiccatiQp {
             if trace {
                 eprintln!("ipm {iterations} {res:?} obj {:.6e}", self.objective());
             }
-            if converged(&res, &|| self.objective(), TOL_RES, TOL_GAP) {
+            if converged(&res, &|| self.objective(), tol_residual, tol_gap) {
                 solved = true;
                 break;
             }
@@ -825,10 +871,10 @@ impl RiccatiQp {
                 && res.dual.is_finite()
                 && res.dual_slack.is_finite()
                 && res.gap.is_finite();
-            if iterations >= MAX_ITER || stalled || !finite || !self.factor() {
+            if iterations >= max_iterations || stalled || !finite || !self.factor() {
                 let obj = self.objective();
                 solved =
-                    finite && converged(&res, &|| obj, TOL_ALMOST, TOL_ALMOST * (1.0 + obj.abs()));
+                    finite && converged(&res, &|| obj, tol_almost, tol_almost * (1.0 + obj.abs()));
                 break;
             }
             iterations += 1;
@@ -858,11 +904,11 @@ impl RiccatiQp {
             mu_aff /= n_rows;
             let sigma = (mu_aff / mu).powi(3).clamp(0.0, 1.0);
             let shift = sigma * mu;
-            let alpha = (STEP_FRACTION * self.newton(shift, true)).min(1.0);
+            let alpha = (step_fraction * self.newton(shift, true)).min(1.0);
             if trace {
                 eprintln!("   a_aff {a_aff:.3} sigma {sigma:.2e} alpha {alpha:.3}");
             }
-            if alpha < MIN_STEP {
+            if alpha < min_step {
                 // Stalled (rounding): the iterate is judged by the looser test on exit.
                 stalled = true;
             }
@@ -901,14 +947,14 @@ impl RiccatiQp {
             res.gap = gap;
         }
         if !solved {
-            return QpResult::failed();
+            return QpSolution::failed();
         }
         let res = self.residuals();
         // Rounding makes the updated residuals drift from the true ones: judge the
         // returned point by the recomputed residuals.
         let obj = self.objective();
-        if !converged(&res, &|| obj, TOL_ALMOST, TOL_ALMOST * (1.0 + obj.abs())) {
-            return QpResult::failed();
+        if !converged(&res, &|| obj, tol_almost, tol_almost * (1.0 + obj.abs())) {
+            return QpSolution::failed();
         }
         self.step.copy_from_slice(&self.u);
         let max_slack = self.s.iter().fold(0.0f64, |a, v| a.max(*v));
@@ -924,7 +970,7 @@ impl RiccatiQp {
                     max_chance_dual.max(self.lam[r + nl + d].abs() / slack_price(1.0, false));
             }
         }
-        QpResult {
+        QpSolution {
             solved: true,
             objective: obj,
             max_chance_dual,
@@ -957,481 +1003,64 @@ impl RiccatiQp {
     }
 }
 
-/// The Cholesky factor L of a symmetric positive definite 3×3 matrix (H = LLᵀ), with the
-/// reciprocals of its diagonal. Written out because nalgebra's generic factorisation and
-/// triangular solves cost more than the rest of a stage's Riccati step at this size.
-#[derive(Debug, Clone, Copy, Default)]
-struct Chol3 {
-    l10: f64,
-    l20: f64,
-    l21: f64,
-    /// 1/l00, 1/l11, 1/l22.
-    inv: [f64; 3],
-}
-
-impl Chol3 {
-    /// The factor, or None if `h` is not (numerically) positive definite.
-    #[inline]
-    fn new(h: &Matrix3<f64>) -> Option<Self> {
-        let d0 = h[(0, 0)];
-        if d0.is_nan() || d0 <= 0.0 {
-            return None;
-        }
-        let l00 = d0.sqrt();
-        let l10 = h[(1, 0)] / l00;
-        let l20 = h[(2, 0)] / l00;
-        let d1 = h[(1, 1)] - l10 * l10;
-        if d1.is_nan() || d1 <= 0.0 {
-            return None;
-        }
-        let l11 = d1.sqrt();
-        let l21 = (h[(2, 1)] - l20 * l10) / l11;
-        let d2 = h[(2, 2)] - l20 * l20 - l21 * l21;
-        if d2.is_nan() || d2 <= 0.0 {
-            return None;
-        }
-        let l22 = d2.sqrt();
-        Some(Self {
-            l10,
-            l20,
-            l21,
-            inv: [1.0 / l00, 1.0 / l11, 1.0 / l22],
-        })
+impl QpSolver for RiccatiQp {
+    fn solve(&mut self, qp: &StageQp) -> Result<QpSolution, LayoutMismatch> {
+        qp.check_layout(&self.layout)?;
+        self.load(qp);
+        Ok(self.interior_point())
     }
 
-    /// H⁻¹b by forward and back substitution.
-    #[inline]
-    fn solve(&self, b: &Vector3<f64>) -> Vector3<f64> {
-        let [i0, i1, i2] = self.inv;
-        let y0 = b[0] * i0;
-        let y1 = (b[1] - self.l10 * y0) * i1;
-        let y2 = (b[2] - self.l20 * y0 - self.l21 * y1) * i2;
-        let x2 = y2 * i2;
-        let x1 = (y1 - self.l21 * x2) * i1;
-        let x0 = (y0 - self.l10 * x1 - self.l20 * x2) * i0;
-        Vector3::new(x0, x1, x2)
+    fn step(&self) -> &[Vector3<f64>] {
+        &self.step
     }
-
-    /// out ← −H⁻¹B, column by column.
-    #[inline(always)]
-    fn neg_solve_into(&self, b: &Matrix3x6<f64>, out: &mut Matrix3x6<f64>) {
-        for c in 0..6 {
-            let col = self.solve(&Vector3::new(b[(0, c)], b[(1, c)], b[(2, c)]));
-            out[(0, c)] = -col[0];
-            out[(1, c)] = -col[1];
-            out[(2, c)] = -col[2];
-        }
-    }
-
-    /// H⁻¹B, column by column.
-    #[inline]
-    fn solve_mat(&self, b: &Matrix3x6<f64>) -> Matrix3x6<f64> {
-        let mut x = Matrix3x6::zeros();
-        for c in 0..6 {
-            let col = self.solve(&Vector3::new(b[(0, c)], b[(1, c)], b[(2, c)]));
-            x[(0, c)] = col[0];
-            x[(1, c)] = col[1];
-            x[(2, c)] = col[2];
-        }
-        x
-    }
-}
-
-// The coupled model's state Jacobian A = ∂f_d/∂x in (x, y, ψ, u, v, r): the kinematics
-// make x and y enter only their own rows, with coefficient 1, and ψ only the position
-// rows and its own (coefficient 1), while the kinetics (u, v, r rows) do not depend on
-// the pose at all:
-//
-//   A = [e₀ | e₁ | (p₀, p₁, 1, 0, 0, 0)ᵀ | three general columns].
-//
-// With A in that form the products of the Riccati recursion skip half of their work.
-// Each structured product below sums its terms in the same order as the dense one, so
-// it returns the same bits on such an A (the skipped terms are exact zeros and ones);
-// the symmetric ones form one triangle and mirror it.
-
-/// Whether `a` has the pose structure above (exactly: the Jacobians are formed so).
-#[inline]
-fn pose_structured(a: &Matrix6<f64>) -> bool {
-    const HEAD: [f64; 12] = [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0];
-    let s = a.as_slice();
-    s[..12] == HEAD && s[14..18] == [1.0, 0.0, 0.0, 0.0]
-}
-
-/// PA for a pose-structured A.
-#[inline(always)]
-fn pose_mm(p: &Matrix6<f64>, a: &Matrix6<f64>) -> Matrix6<f64> {
-    let (sp, sa) = (p.as_slice(), a.as_slice());
-    let (p0, p1) = (sa[12], sa[13]);
-    let mut c = [[0.0; 6]; 6];
-    for i in 0..6 {
-        c[0][i] = sp[i];
-        c[1][i] = sp[6 + i];
-        c[2][i] = sp[i] * p0 + sp[6 + i] * p1 + sp[12 + i];
-    }
-    for j in 3..6 {
-        for k in 0..6 {
-            let akj = sa[6 * j + k];
-            for i in 0..6 {
-                c[j][i] += sp[6 * k + i] * akj;
-            }
-        }
-    }
-    Matrix6::from(c)
-}
-
-/// XᵀA for a pose-structured A.
-#[inline(always)]
-fn pose_mtm(x: &Matrix6x3<f64>, a: &Matrix6<f64>) -> Matrix3x6<f64> {
-    let (sx, sa) = (x.as_slice(), a.as_slice());
-    let (p0, p1) = (sa[12], sa[13]);
-    let mut c = [[0.0; 3]; 6];
-    for r in 0..3 {
-        let xr = &sx[6 * r..6 * r + 6];
-        c[0][r] = xr[0];
-        c[1][r] = xr[1];
-        c[2][r] = xr[0] * p0 + xr[1] * p1 + xr[2];
-        for j in 3..6 {
-            let aj = &sa[6 * j..6 * j + 6];
-            let mut acc = 0.0;
-            for k in 0..6 {
-                acc += xr[k] * aj[k];
-            }
-            c[j][r] = acc;
-        }
-    }
-    Matrix3x6::from(c)
-}
-
-/// Aᵀy for a pose-structured A.
-#[inline(always)]
-fn pose_mtv(a: &Matrix6<f64>, y: &Vector6<f64>) -> Vector6<f64> {
-    let sa = a.as_slice();
-    let mut z = [
-        y[0],
-        y[1],
-        sa[12] * y[0] + sa[13] * y[1] + y[2],
-        0.0,
-        0.0,
-        0.0,
-    ];
-    for j in 3..6 {
-        let mut acc = 0.0;
-        for k in 0..6 {
-            acc += sa[6 * j + k] * y[k];
-        }
-        z[j] = acc;
-    }
-    Vector6::from(z)
-}
-
-/// Ax for a pose-structured A.
-#[inline(always)]
-fn pose_mv(a: &Matrix6<f64>, x: &Vector6<f64>) -> Vector6<f64> {
-    let sa = a.as_slice();
-    let mut y = [
-        x[0] + sa[12] * x[2],
-        x[1] + sa[13] * x[2],
-        x[2],
-        0.0,
-        0.0,
-        0.0,
-    ];
-    for j in 3..6 {
-        let xj = x[j];
-        for i in 0..6 {
-            y[i] += sa[6 * j + i] * xj;
-        }
-    }
-    Vector6::from(y)
-}
-
-/// AᵀB for a product known to be symmetric (BᵀPB with `b` = PB).
-#[inline(always)]
-fn sym_mtm<const K: usize, const C: usize>(
-    a: &SMatrix<f64, K, C>,
-    b: &SMatrix<f64, K, C>,
-) -> SMatrix<f64, C, C> {
-    let (sa, sb) = (a.as_slice(), b.as_slice());
-    let mut c = [[0.0; C]; C];
-    for j in 0..C {
-        for i in 0..=j {
-            let mut acc = 0.0;
-            for k in 0..K {
-                acc += sa[i * K + k] * sb[j * K + k];
-            }
-            c[j][i] = acc;
-            c[i][j] = acc;
-        }
-    }
-    SMatrix::from(c)
-}
-
-/// out ← Q + AᵀX + HᵀK for a pose-structured A, X = PA and the symmetric
-/// HᵀK = −HᵀH_uu⁻¹H: the upper triangle, mirrored.
-#[inline(always)]
-fn pose_riccati_into(
-    out: &mut Matrix6<f64>,
-    q: &Matrix6<f64>,
-    a: &Matrix6<f64>,
-    x: &Matrix6<f64>,
-    h: &Matrix3x6<f64>,
-    k: &Matrix3x6<f64>,
-) {
-    // One column at a time with the column index a constant, so that the triangle's
-    // row loop and the choice of the structured row are resolved at compile time.
-    #[inline(always)]
-    fn column<const J: usize>(
-        out: &mut [f64],
-        q: &[f64],
-        sa: &[f64],
-        sx: &[f64],
-        sh: &[f64],
-        sk: &[f64],
-    ) {
-        let xj: &[f64; 6] = sx[6 * J..6 * J + 6].try_into().unwrap();
-        let kj: &[f64; 3] = sk[3 * J..3 * J + 3].try_into().unwrap();
-        for i in 0..=J {
-            let atx = match i {
-                0 => xj[0],
-                1 => xj[1],
-                2 => sa[12] * xj[0] + sa[13] * xj[1] + xj[2],
-                _ => {
-                    let mut acc = 0.0;
-                    for r in 0..6 {
-                        acc += sa[6 * i + r] * xj[r];
-                    }
-                    acc
-                }
-            };
-            let hk = sh[3 * i] * kj[0] + sh[3 * i + 1] * kj[1] + sh[3 * i + 2] * kj[2];
-            let v = q[6 * J + i] + atx + hk;
-            out[6 * J + i] = v;
-            out[6 * i + J] = v;
-        }
-    }
-    let (sa, sx, sh, sk) = (a.as_slice(), x.as_slice(), h.as_slice(), k.as_slice());
-    let (o, q) = (out.as_mut_slice(), q.as_slice());
-    column::<0>(o, q, sa, sx, sh, sk);
-    column::<1>(o, q, sa, sx, sh, sk);
-    column::<2>(o, q, sa, sx, sh, sk);
-    column::<3>(o, q, sa, sx, sh, sk);
-    column::<4>(o, q, sa, sx, sh, sk);
-    column::<5>(o, q, sa, sx, sh, sk);
-}
-
-// Fixed-size products written as plain loops over the column-major storage: nalgebra's
-// generic operators compile to out-of-line calls at these sizes, which measured
-// (callgrind) as the larger part of a Newton solve.
-
-/// Ax.
-#[inline(always)]
-fn mv<const R: usize, const C: usize>(
-    a: &SMatrix<f64, R, C>,
-    x: &SVector<f64, C>,
-) -> SVector<f64, R> {
-    let s = a.as_slice();
-    let mut y = [0.0; R];
-    for j in 0..C {
-        let xj = x[j];
-        for i in 0..R {
-            y[i] += s[j * R + i] * xj;
-        }
-    }
-    SVector::from(y)
-}
-
-/// Aᵀx.
-#[inline(always)]
-fn mtv<const R: usize, const C: usize>(
-    a: &SMatrix<f64, R, C>,
-    x: &SVector<f64, R>,
-) -> SVector<f64, C> {
-    let s = a.as_slice();
-    let mut y = [0.0; C];
-    for j in 0..C {
-        let mut acc = 0.0;
-        for i in 0..R {
-            acc += s[j * R + i] * x[i];
-        }
-        y[j] = acc;
-    }
-    SVector::from(y)
-}
-
-/// AB.
-#[inline(always)]
-fn mm<const R: usize, const K: usize, const C: usize>(
-    a: &SMatrix<f64, R, K>,
-    b: &SMatrix<f64, K, C>,
-) -> SMatrix<f64, R, C> {
-    let (sa, sb) = (a.as_slice(), b.as_slice());
-    let mut c = [[0.0; R]; C];
-    for j in 0..C {
-        for k in 0..K {
-            let bkj = sb[j * K + k];
-            for i in 0..R {
-                c[j][i] += sa[k * R + i] * bkj;
-            }
-        }
-    }
-    SMatrix::from(c)
-}
-
-/// AᵀB.
-#[inline(always)]
-fn mtm<const K: usize, const R: usize, const C: usize>(
-    a: &SMatrix<f64, K, R>,
-    b: &SMatrix<f64, K, C>,
-) -> SMatrix<f64, R, C> {
-    let (sa, sb) = (a.as_slice(), b.as_slice());
-    let mut c = [[0.0; R]; C];
-    for j in 0..C {
-        for i in 0..R {
-            let mut acc = 0.0;
-            for k in 0..K {
-                acc += sa[i * K + k] * sb[j * K + k];
-            }
-            c[j][i] = acc;
-        }
-    }
-    SMatrix::from(c)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::problem::{Mode, Problem};
 
-    #[test]
-    fn hand_written_products_match_nalgebra() {
-        let a = Matrix6::from_fn(|i, j| (i as f64 + 1.0) * 0.3 - (j as f64).sin());
-        let b = Matrix6x3::from_fn(|i, j| (i * 3 + j) as f64 * 0.1 - 0.7);
-        let x = Vector6::from_fn(|i, _| (i as f64).cos());
-        let k = Matrix3x6::from_fn(|i, j| (i as f64) - 0.5 * j as f64);
-        let close = |p: &[f64], q: &[f64]| {
-            assert_eq!(p.len(), q.len());
-            for (u, v) in p.iter().zip(q) {
-                assert!((u - v).abs() <= 1e-12 * (1.0 + v.abs()), "{u} vs {v}");
-            }
-        };
-        close(mv(&a, &x).as_slice(), (a * x).as_slice());
-        close(mv(&k, &x).as_slice(), (k * x).as_slice());
-        close(mtv(&a, &x).as_slice(), (a.transpose() * x).as_slice());
-        close(mtv(&b, &x).as_slice(), (b.transpose() * x).as_slice());
-        close(mm(&a, &b).as_slice(), (a * b).as_slice());
-        close(mm(&a, &a).as_slice(), (a * a).as_slice());
-        close(mtm(&b, &a).as_slice(), (b.transpose() * a).as_slice());
-        close(mtm(&a, &a).as_slice(), (a.transpose() * a).as_slice());
-        close(mtm(&k, &k).as_slice(), (k.transpose() * k).as_slice());
-    }
-
-    /// A pose-structured A with general entries where the structure allows them.
-    fn structured_a() -> Matrix6<f64> {
-        Matrix6::from_fn(|i, j| match j {
-            0 | 1 => f64::from(u8::from(i == j)),
-            2 => [0.3, -0.7, 1.0, 0.0, 0.0, 0.0][i],
-            _ => ((i * 6 + j) as f64 * 0.37).sin(),
-        })
-    }
-
-    #[test]
-    fn structured_products_give_the_dense_products_bits() {
-        let a = structured_a();
-        assert!(pose_structured(&a));
-        let m = Matrix6::from_fn(|i, j| ((i + 2 * j) as f64).cos());
-        let p = m * m.transpose();
-        let b = Matrix6x3::from_fn(|i, j| (i * 3 + j) as f64 * 0.1 - 0.7);
-        let x = Vector6::from_fn(|i, _| (i as f64).cos() - 0.2);
-        let pb = mm(&p, &b);
-        let same = |u: &[f64], v: &[f64]| assert_eq!(u, v);
-        same(pose_mm(&p, &a).as_slice(), mm(&p, &a).as_slice());
-        same(pose_mtm(&pb, &a).as_slice(), mtm(&pb, &a).as_slice());
-        same(pose_mtv(&a, &x).as_slice(), mtv(&a, &x).as_slice());
-        same(pose_mv(&a, &x).as_slice(), mv(&a, &x).as_slice());
-        // The symmetric ones: the dense upper triangle, mirrored.
-        let upper = |s: &[f64], d: &[f64], n: usize| {
-            for j in 0..n {
-                for i in 0..=j {
-                    assert_eq!(s[j * n + i], d[j * n + i], "({i}, {j})");
-                    assert_eq!(s[i * n + j], d[j * n + i], "({j}, {i})");
-                }
-            }
-        };
-        upper(sym_mtm(&b, &pb).as_slice(), mtm(&b, &pb).as_slice(), 3);
-        let huu = Matrix3::identity() + mtm(&b, &pb);
-        let ch = Chol3::new(&huu).unwrap();
-        let hux = mtm(&pb, &a);
-        let mut k = Matrix3x6::zeros();
-        ch.neg_solve_into(&hux, &mut k);
-        same(k.as_slice(), (-ch.solve_mat(&hux)).as_slice());
-        let q = Matrix6::from_diagonal(&Vector6::new(2.0, 3.0, 0.5, 0.0, 0.0, 0.0));
-        let pa = mm(&p, &a);
-        let mut out = Matrix6::zeros();
-        pose_riccati_into(&mut out, &q, &a, &pa, &hux, &k);
-        let dense = q + mtm(&a, &pa) + mtm(&hux, &k);
-        upper(out.as_slice(), dense.as_slice(), 6);
-    }
-
-    #[test]
-    fn coupled_model_jacobians_have_the_pose_structure() {
-        let problem = Problem::s5(crate::Mode::PartiallyClosedLoop);
-        let mut x = Vector6::new(0.5, -0.2, 0.8, 0.3, -0.1, 0.05);
-        for j in 0..8 {
-            let tau = Vector3::new(3.0, -2.0 + j as f64, 0.5);
-            let (next, a, _) = problem.model.step_with_jacobians(&x, &tau);
-            assert!(pose_structured(&a), "{a}");
-            // Not structured: any coupling of the kinetics to the pose.
-            let mut c = a;
-            c[(3 + j % 3, j % 3)] = 1e-12;
-            assert!(!pose_structured(&c));
-            x = next;
-        }
-        assert!(!pose_structured(&(Matrix6::<f64>::identity() * 0.5)));
-    }
-
-    /// Fills the solver with a subproblem of S5 shape (walls, one diver) built from the
-    /// model's Jacobians along a turning trajectory; some rows are violated at z = 0.
-    fn s5_like(qp: &mut RiccatiQp, problem: &Problem) {
-        let (m, nl, nd, ls, ns) = (qp.m, qp.nl, qp.nd, qp.ls, qp.ns);
+    /// A subproblem of S5 shape (walls, one diver) built from the model's Jacobians along
+    /// a turning trajectory; some rows are violated at z = 0.
+    fn s5_like(problem: &Problem) -> StageQp {
+        let mut qp = StageQp::new(problem);
+        let (m, nl, nd) = (qp.horizon(), qp.linear_count(), qp.diver_count());
         let tau_max = problem.model.tau_max();
         let mut x = Vector6::new(0.0, 0.0, 0.3, 0.2, 0.0, 0.0);
         for j in 0..m {
             let tau = Vector3::new(0.4, 0.2 * (j as f64).sin(), 0.1).component_mul(&tau_max);
             let (next, a, b) = problem.model.step_with_jacobians(&x, &tau);
-            (qp.a[j], qp.b[j], qp.pose[j]) = (a, b, pose_structured(&a));
-            qp.g_u[j] = Vector3::new(0.1, -0.05, 0.02) * (j as f64 * 0.3).cos();
-            for c in 0..3 {
-                qp.h[6 * j + 2 * c] = 0.5 * tau_max[c];
-                qp.h[6 * j + 2 * c + 1] = 0.3 * tau_max[c];
-            }
+            qp.state_jacobians_mut()[j] = a;
+            qp.input_jacobians_mut()[j] = b;
+            qp.control_gradients_mut()[j] = Vector3::new(0.1, -0.05, 0.02) * (j as f64 * 0.3).cos();
+            qp.control_upper_mut()[j] = 0.5 * tau_max;
+            qp.control_lower_mut()[j] = 0.3 * tau_max;
             x = next;
         }
+        qp.set_yaw_bound(0.4);
         for i in 1..=m {
-            qp.q2[i] = 2.0 * stage_q(problem, i);
-            qp.g_x[i] = Vector6::new(-1.0, 0.5, 0.01, 0.0, 0.0, 0.0) * (i as f64 / m as f64);
-            let r = qp.state_row(i);
-            qp.h[r] = 0.4;
-            qp.h[r + 1] = 0.4;
+            qp.state_gradients_mut()[i - 1] =
+                Vector6::new(-1.0, 0.5, 0.01, 0.0, 0.0, 0.0) * (i as f64 / m as f64);
             for l in 0..nl {
-                qp.h[r + 2 + l] = 0.5 - 0.1 * ((i + l) % 7) as f64;
+                qp.linear_bounds_mut()[(i - 1) * nl + l] = 0.5 - 0.1 * ((i + l) % 7) as f64;
             }
             for d in 0..nd {
                 let k = (i - 1) * nd + d;
                 let phi = 0.2 * i as f64;
-                qp.normal[k] = Vector2::new(phi.cos(), phi.sin());
-                qp.h[r + 2 + nl + d] = 0.2 - 0.03 * i as f64;
-            }
-            for q in 0..ns {
-                qp.h[r + 2 + nl + nd + q] = 0.0;
-                qp.g_s[(i - 1) * ns + q] = slack_price(100.0, q < ls);
+                qp.collision_normals_mut()[k] = Vector2::new(phi.cos(), phi.sin());
+                qp.collision_bounds_mut()[k] = 0.2 - 0.03 * i as f64;
             }
         }
+        qp.set_slack_prices(slack_price(100.0, true), slack_price(100.0, false));
+        qp
     }
 
     #[test]
     fn structured_and_dense_recursions_reach_the_same_solution() {
-        let problem = Problem::s5(crate::Mode::PartiallyClosedLoop);
-        let mut qp = RiccatiQp::new(&problem);
-        s5_like(&mut qp, &problem);
+        let problem = Problem::s5(Mode::PartiallyClosedLoop);
+        let stage = s5_like(&problem);
+        let mut qp = RiccatiQp::new(&stage, RiccatiSettings::default());
+        qp.load(&stage);
         assert!(qp.pose.iter().all(|&p| p), "the fast path is exercised");
         let fast = qp.interior_point();
         let fast_step = qp.u.clone();
@@ -1443,6 +1072,33 @@ mod tests {
         assert!((fast.objective - dense.objective).abs() <= 1e-9 * scale);
         for (f, d) in fast_step.iter().zip(&qp.u) {
             assert!((f - d).amax() <= 1e-6 * (1.0 + d.amax()), "{f} vs {d}");
+        }
+    }
+
+    #[test]
+    fn settings_are_validated() {
+        assert!(RiccatiSettings::default().validate().is_ok());
+        let bad = [
+            RiccatiSettings {
+                max_iterations: 0,
+                ..RiccatiSettings::default()
+            },
+            RiccatiSettings {
+                tol_residual: -1.0,
+                ..RiccatiSettings::default()
+            },
+            RiccatiSettings {
+                step_fraction: 1.0,
+                ..RiccatiSettings::default()
+            },
+        ];
+        let fields = [
+            "riccati.max_iterations",
+            "riccati.tol_residual",
+            "riccati.step_fraction",
+        ];
+        for (s, f) in bad.iter().zip(fields) {
+            assert_eq!(s.validate().unwrap_err().field(), f);
         }
     }
 }

@@ -5,54 +5,67 @@ use std::time::{Duration, Instant};
 use nalgebra::Vector3;
 use thaus_core::{InputError, validate};
 
-use crate::RhcError;
+use crate::error::RhcError;
 use crate::eval::{Evaluation, Evaluator};
-use crate::qp::Qp;
+use crate::stage_qp::{QpSolver, StageQp};
 
-/// Settings of the SCP solver.
+/// Settings of the SCP solver. The defaults are those every measurement in the crate's
+/// documentation was taken with.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ScpSettings {
-    /// Largest number of convex subproblems per solve (the iteration budget).
+    /// Largest number of convex subproblems per solve (the iteration budget; default 30).
     pub max_iterations: usize,
     /// Optional wall-time budget. `None` (the default) keeps runs bit-for-bit
     /// reproducible: a time budget makes the result depend on the machine's speed.
     pub time_budget: Option<Duration>,
-    /// Initial trust radius, as a fraction of each input limit (∞-norm on δτ).
+    /// Initial trust radius, as a fraction of each input limit (∞-norm on δτ; default
+    /// 0.5).
     pub trust_initial: f64,
-    /// The solve stops when the trust radius shrinks below this.
+    /// The solve stops when the trust radius shrinks below this (default 1e-6).
     pub trust_min: f64,
-    /// Largest trust radius (2 covers the whole input box).
+    /// Largest trust radius (default 2, which covers the whole input box).
     pub trust_max: f64,
-    /// Initial ℓ₁ penalty ρ on constraint violation; raised when the duals exceed it.
+    /// The factor on the trust radius after a step the model predicted well
+    /// ([`trust_grow_ratio`](Self::trust_grow_ratio)) that reached the trust boundary
+    /// (default 2).
+    pub trust_growth: f64,
+    /// The actual/predicted reduction ratio above which a step that reached the trust
+    /// boundary grows the radius (default 0.75).
+    pub trust_grow_ratio: f64,
+    /// The factor on the trust radius (on the step's length if shorter) after a rejected
+    /// step, and on the radius after a subproblem the solver failed (default 0.25).
+    pub trust_shrink: f64,
+    /// The fraction of a rejected step tried once more before the trust region shrinks:
+    /// accepted on the same ratio test against that fraction of the predicted reduction,
+    /// it sets the radius to the same fraction of the step (default 0.5, the half step).
+    pub backtrack: f64,
+    /// A warm start resumes the trust radius its previous solve ended with, within
+    /// [floor·[`trust_initial`](Self::trust_initial), `trust_initial`] (default 0.25).
+    pub warm_trust_floor: f64,
+    /// Initial ℓ₁ penalty ρ on constraint violation; raised when the duals exceed it
+    /// (default 100).
     pub penalty_initial: f64,
-    /// Convergence: the largest step, as a fraction of the input limit.
+    /// The penalty is not raised beyond this: larger values only ruin the subproblem's
+    /// conditioning (default 1e6).
+    pub penalty_max: f64,
+    /// Convergence: the largest step, as a fraction of the input limit (default 1e-3).
     pub step_tolerance: f64,
     /// Largest constraint violation accepted as feasible (units of the constraint:
-    /// metres for linear constraints, Mahalanobis distance for collisions).
+    /// metres for linear constraints, Mahalanobis distance for collisions; default
+    /// 1e-6).
     pub violation_tolerance: f64,
-    /// Convergence: predicted merit reduction below this (relative to 1 + |merit|).
+    /// Convergence: predicted merit reduction below this (relative to 1 + |merit|;
+    /// default 1e-3).
     pub reduction_tolerance: f64,
-    /// Step acceptance threshold on actual/predicted reduction.
+    /// Step acceptance threshold on actual/predicted reduction (default 0.1).
     pub accept_ratio: f64,
-    /// Include the gradient of tr(QΣ) with respect to the plan (the adjoint pass).
+    /// Include the gradient of tr(QΣ) with respect to the plan (the adjoint pass; default
+    /// on).
     pub covariance_gradient: bool,
-    /// How the convex subproblem is laid out and solved.
-    pub formulation: Formulation,
-}
-
-/// How the convex subproblem is laid out and solved (all three solve the same QP).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Formulation {
-    /// States kept as variables with the dynamics as equality constraints: a banded KKT
-    /// matrix, O(m) per factorisation.
-    Banded,
-    /// States eliminated through the sensitivities: 3m control variables, a dense
-    /// Hessian and dense constraint rows, O(m³) per factorisation.
-    Condensed,
-    /// The banded QP solved by THAUS's own interior-point method, whose Newton systems
-    /// are solved stage by stage with a Riccati recursion: O(m) with dense 6×6 blocks and
-    /// no general sparse factorisation (`riccati.rs`).
-    Riccati,
+    /// Print one line per SCP iteration on standard error: trust radius, penalty, merit,
+    /// predicted and actual reduction, the QP solver's iteration count and wall time,
+    /// penalty raises, failed subproblems (default off). It changes no result.
+    pub trace: bool,
 }
 
 impl Default for ScpSettings {
@@ -63,19 +76,29 @@ impl Default for ScpSettings {
             trust_initial: 0.5,
             trust_min: 1e-6,
             trust_max: 2.0,
+            trust_growth: 2.0,
+            trust_grow_ratio: 0.75,
+            trust_shrink: 0.25,
+            backtrack: 0.5,
+            warm_trust_floor: 0.25,
             penalty_initial: 100.0,
+            penalty_max: 1e6,
             step_tolerance: 1e-3,
             violation_tolerance: 1e-6,
             reduction_tolerance: 1e-3,
             accept_ratio: 0.1,
             covariance_gradient: true,
-            formulation: Formulation::Riccati,
+            trace: false,
         }
     }
 }
 
 impl ScpSettings {
     /// Checks every field.
+    ///
+    /// # Errors
+    ///
+    /// [`InputError`] naming the first field out of its range.
     pub fn validate(&self) -> Result<(), InputError> {
         if self.max_iterations == 0 {
             return Err(validate::out_of_range("scp.max_iterations", 0.0, ">= 1"));
@@ -90,7 +113,34 @@ impl ScpSettings {
                 "between scp.trust_min and scp.trust_max",
             ));
         }
+        validate::finite("scp.trust_growth", self.trust_growth)?;
+        if self.trust_growth <= 1.0 {
+            return Err(validate::out_of_range(
+                "scp.trust_growth",
+                self.trust_growth,
+                "> 1",
+            ));
+        }
+        validate::open_interval("scp.trust_grow_ratio", self.trust_grow_ratio, 0.0, 1.0)?;
+        validate::open_interval("scp.trust_shrink", self.trust_shrink, 0.0, 1.0)?;
+        validate::open_interval("scp.backtrack", self.backtrack, 0.0, 1.0)?;
+        validate::positive("scp.warm_trust_floor", self.warm_trust_floor)?;
+        if self.warm_trust_floor > 1.0 {
+            return Err(validate::out_of_range(
+                "scp.warm_trust_floor",
+                self.warm_trust_floor,
+                "<= 1",
+            ));
+        }
         validate::positive("scp.penalty_initial", self.penalty_initial)?;
+        validate::finite("scp.penalty_max", self.penalty_max)?;
+        if self.penalty_max < self.penalty_initial {
+            return Err(validate::out_of_range(
+                "scp.penalty_max",
+                self.penalty_max,
+                ">= scp.penalty_initial",
+            ));
+        }
         validate::positive("scp.step_tolerance", self.step_tolerance)?;
         validate::positive("scp.violation_tolerance", self.violation_tolerance)?;
         validate::positive("scp.reduction_tolerance", self.reduction_tolerance)?;
@@ -99,9 +149,14 @@ impl ScpSettings {
     }
 }
 
-/// The penalty is not raised beyond this: larger values only ruin the subproblem's
-/// conditioning.
-const MAX_PENALTY: f64 = 1e6;
+/// A step reached the trust boundary when its largest component is at least this
+/// fraction of the radius (the solver's tolerances keep it from reaching it exactly).
+const AT_BOUNDARY: f64 = 0.99;
+
+/// An accepted step whose ratio of actual to predicted reduction lies in this band
+/// confirms the convex model: if it gained less than the reduction tolerance, the next
+/// subproblem would predict less still.
+const MODEL_CONFIRMED: std::ops::RangeInclusive<f64> = 0.5..=1.5;
 
 /// How an SCP solve ended.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -126,7 +181,10 @@ pub(crate) struct ScpStats {
 
 /// Workspace of the SCP loop: built once per planner.
 pub(crate) struct Scp {
-    pub qp: Qp,
+    /// The solver of the subproblems.
+    pub backend: Box<dyn QpSolver + Send>,
+    /// The subproblem of the current iteration.
+    pub stage: StageQp,
     pub current: Evaluation,
     pub trial: Evaluation,
     pub trial_controls: Vec<Vector3<f64>>,
@@ -135,8 +193,6 @@ pub(crate) struct Scp {
     /// shifted plan is close to the optimum and the first full-size step would mostly be
     /// rejected.
     pub last_trust: f64,
-    /// `THAUS_SCP_TRACE` was set when the planner was built (read once, not per solve).
-    pub trace: bool,
 }
 
 impl Scp {
@@ -152,7 +208,7 @@ impl Scp {
     ) -> Result<(ScpStats, bool), RhcError> {
         let problem = ev.problem;
         let tol = settings.violation_tolerance;
-        let trace = self.trace;
+        let trace = settings.trace;
         ev.evaluate(controls, &mut self.current)
             .map_err(|e| RhcError::Propagation(e.to_string()))?;
         let mut best_found = false;
@@ -186,7 +242,8 @@ impl Scp {
             }
             stats.iterations += 1;
             ev.ensure_gradient(controls, &mut self.current);
-            let res = self.qp.solve(
+            let t0 = trace.then(Instant::now);
+            self.stage.load(
                 problem,
                 &ev.prediction.goals,
                 controls,
@@ -194,12 +251,17 @@ impl Scp {
                 trust,
                 rho,
             );
+            let res = self
+                .backend
+                .solve(&self.stage)
+                .map_err(|e| RhcError::Solver(e.to_string()))?;
+            let solve_us = t0.map_or(0.0, |t| t.elapsed().as_secs_f64() * 1e6);
             stats.qp_iterations += res.iterations;
             if !res.solved {
                 if trace {
                     eprintln!("qp-failed it {}", stats.iterations);
                 }
-                trust *= 0.25;
+                trust *= settings.trust_shrink;
                 if trust < settings.trust_min {
                     stats.end = ScpEnd::Stalled;
                     break;
@@ -219,9 +281,9 @@ impl Scp {
             // (measured: 6 % of all subproblems on S5-CL).
             if res.max_slack <= settings.violation_tolerance
                 && res.max_chance_dual > 0.5 * rho
-                && rho < MAX_PENALTY
+                && rho < settings.penalty_max
             {
-                rho = (2.0 * res.max_chance_dual).min(MAX_PENALTY);
+                rho = (2.0 * res.max_chance_dual).min(settings.penalty_max);
                 stats.rho = rho;
                 if trace {
                     eprintln!("rho-raise it {} rho {rho:.1}", stats.iterations);
@@ -230,7 +292,7 @@ impl Scp {
             let merit = self.current.cost + rho * self.current.violation_sum;
             let predicted = merit - (self.current.cost + res.objective);
             let step_max = self
-                .qp
+                .backend
                 .step()
                 .iter()
                 .zip(std::iter::repeat(problem.model.tau_max()))
@@ -251,10 +313,7 @@ impl Scp {
             if trace {
                 eprintln!(
                     "qp {:.0}us it {} trust {trust:.2e} rho {rho:.1} merit {merit:.6} pred {predicted:.3e} trial {trial_merit:.6} ratio {ratio:.3} step {step_max:.2e} viol {:.2e} qpit {}",
-                    self.qp.last_solve_us(),
-                    stats.iterations,
-                    self.current.max_violation,
-                    res.iterations
+                    solve_us, stats.iterations, self.current.max_violation, res.iterations
                 );
             }
             if ratio >= settings.accept_ratio {
@@ -265,15 +324,15 @@ impl Scp {
                 // the tolerance: the next subproblem would predict less still, so stop
                 // here rather than solve it only to confirm.
                 let gained = merit - trial_merit;
-                if (0.5..=1.5).contains(&ratio)
+                if MODEL_CONFIRMED.contains(&ratio)
                     && gained <= settings.reduction_tolerance * (1.0 + merit.abs())
                     && self.current.max_violation <= tol
                 {
                     stats.end = ScpEnd::Converged;
                     break;
                 }
-                if ratio > 0.75 && step_max >= 0.99 * trust {
-                    trust = (2.0 * trust).min(settings.trust_max);
+                if ratio > settings.trust_grow_ratio && step_max >= AT_BOUNDARY * trust {
+                    trust = (settings.trust_growth * trust).min(settings.trust_max);
                 }
             } else {
                 // One step back along the same direction before the trust region
@@ -285,8 +344,8 @@ impl Scp {
                 // seed 2025): SCP iterations per step 7.67 → 6.67, wall time 61 → 46 s,
                 // collision step rate 0.0014 → 0.0013, tracking median 2.54 → 2.46 m; a
                 // second halving did not pay (6.50 iterations, 48 s).
-                let half_merit = self.try_step(ev, controls, 0.5, rho);
-                let half_ratio = (merit - half_merit) / (0.5 * predicted);
+                let half_merit = self.try_step(ev, controls, settings.backtrack, rho);
+                let half_ratio = (merit - half_merit) / (settings.backtrack * predicted);
                 if trace {
                     eprintln!("half-step trial {half_merit:.6} ratio {half_ratio:.3}");
                 }
@@ -294,10 +353,10 @@ impl Scp {
                     controls.copy_from_slice(&self.trial_controls);
                     std::mem::swap(&mut self.current, &mut self.trial);
                     record_best(self, controls);
-                    trust = 0.5 * step_max.min(trust);
+                    trust = settings.backtrack * step_max.min(trust);
                     continue;
                 }
-                trust = 0.25 * step_max.min(trust);
+                trust = settings.trust_shrink * step_max.min(trust);
                 if trust < settings.trust_min {
                     stats.end = if self.current.max_violation <= tol {
                         ScpEnd::Converged
@@ -328,7 +387,7 @@ impl Scp {
             .trial_controls
             .iter_mut()
             .zip(controls.iter())
-            .zip(self.qp.step())
+            .zip(self.backend.step())
         {
             *t = model.saturate(&(c + s * alpha));
         }

@@ -25,7 +25,7 @@ fn pcl_plan() -> (Planner, thaus_rhc::Plan) {
 fn pcl_s5_converges_feasible_and_reaches_the_goal() {
     let (planner, plan) = pcl_plan();
     assert_eq!(plan.status, PlanStatus::Converged);
-    assert!(plan.max_violation <= planner.settings().violation_tolerance);
+    assert!(plan.max_violation <= planner.settings().scp.violation_tolerance);
     assert!(
         plan.kkt_residual <= 1e-6,
         "KKT residual {}",
@@ -186,7 +186,7 @@ fn ol_s5_is_pushed_away_from_the_goal_and_pcl_is_not() {
             let mut problem = Problem::s5(mode);
             problem.collision.kappa = kappa;
             let mut planner = Planner::new(problem, ScpSettings::default()).unwrap();
-            let tol = planner.settings().violation_tolerance;
+            let tol = planner.settings().scp.violation_tolerance;
             let plan = planner.step(&s5_robot(), &[s5_diver()]).unwrap();
             if plan.is_feasible() {
                 assert!(plan.max_violation <= tol, "{kappa:?} {mode:?}");
@@ -222,7 +222,7 @@ fn a_plan_reported_feasible_is_safe_whatever_the_budget() {
             let mut diver = s5_diver();
             diver.belief.mean[0] = rng.random_range(0.5..3.0);
             diver.belief.mean[1] = rng.random_range(-2.0..2.0);
-            let tol = planner.settings().violation_tolerance;
+            let tol = planner.settings().scp.violation_tolerance;
             let delta = planner.problem().collision.delta;
             let r = planner.problem().combined_radius();
             let plan = planner.step(&s5_robot(), &[diver]).unwrap();

@@ -11,7 +11,7 @@ use std::time::Duration;
 
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use nalgebra::Vector3;
-use thaus::rhc::{Formulation, Mode, Planner, ScpSettings};
+use thaus::rhc::{ClarabelSettings, Mode, Planner, PlannerSettings, QpBackend};
 
 fn b1(c: &mut Criterion) {
     let path = concat!(
@@ -21,13 +21,13 @@ fn b1(c: &mut Criterion) {
     let scenario = thaus::scenario::load(path).expect("S5 loads");
     let spec = scenario.planning.as_ref().expect("S5 has [planning]");
     let (robot0, divers0) = spec.beliefs("planning").expect("S5 beliefs");
-    let settings = spec.settings("planning").expect("S5 settings");
+    let settings = PlannerSettings::from(spec.settings("planning").expect("S5 settings"));
     let mut group = c.benchmark_group("b1");
     group
         .sample_size(10)
         .measurement_time(Duration::from_secs(3));
-    let banded = ScpSettings {
-        formulation: Formulation::Banded,
+    let banded = PlannerSettings {
+        qp: QpBackend::Banded(ClarabelSettings::default()),
         ..settings
     };
     let cases = [
@@ -44,7 +44,7 @@ fn b1(c: &mut Criterion) {
         let mut problem = spec.problem("planning").expect("S5 problem");
         problem.mode = mode;
         problem.horizon = m;
-        let suffix = if settings.formulation == Formulation::Banded {
+        let suffix = if matches!(settings.qp, QpBackend::Banded(_)) {
             "_banded"
         } else {
             ""
