@@ -1,5 +1,5 @@
 //! Benchmark B1 (spec §5): receding-horizon solve times for S5 across horizons, for the
-//! cases of [`thaus::b1::CASES`], each cold and warm (see [`thaus::b1`]). Every case is
+//! cases of [`thaus::b1::cases`], each cold and warm (see [`thaus::b1`]). Every case is
 //! solved `REPS` times in this process; the wall time of each solve gives the median and
 //! the 90th percentile.
 
@@ -7,7 +7,7 @@ use std::time::Instant;
 
 use anyhow::{Result, anyhow};
 use serde_json::{Value, json};
-use thaus::b1::{CASES, Run};
+use thaus::b1::{Run, cases};
 use thaus::rhc::{Plan, PlanStatus};
 
 /// Solves per case.
@@ -48,7 +48,7 @@ pub fn run_cases(progress: &dyn Fn(&str)) -> Result<Vec<Case>> {
     let path = crate::root().join("data/scenarios/s5_rendezvous.toml");
     let mut out = Vec::new();
     // `write` takes the targets from the first case of each (mode, m): B1 proper.
-    for case in &CASES {
+    for case in &cases() {
         let (name, fname, m) = (case.mode_name(), case.solver_name(), case.horizon);
         progress(&format!("B1 {name} m={m} {fname}"));
         let mut run = Run::new(&path, case).map_err(|e| anyhow!(e))?;

@@ -9,7 +9,7 @@ use thaus_dynamics::coupled::Input;
 use thaus_estimation::{BeliefPropagator, Model, Propagation, RobotModel};
 
 use crate::kappa::KappaEval;
-use crate::problem::{Mode, Problem};
+use crate::problem::Problem;
 
 /// The violation charged for a margin that is not a number: far beyond any tolerance,
 /// but finite so that the merit arithmetic stays meaningful.
@@ -178,10 +178,7 @@ impl Evaluation {
         let m = problem.horizon;
         let nl = problem.linear.len() * m;
         let nc = problem.divers.len() * m;
-        let mode = match problem.mode {
-            Mode::OpenLoop => Propagation::OpenLoop,
-            Mode::PartiallyClosedLoop => Propagation::PartiallyClosedLoop,
-        };
+        let mode = problem.mode;
         Self {
             prop: BeliefPropagator::new(mode, m.max(1)).expect("a validated horizon is >= 1"),
             cost: 0.0,
@@ -378,8 +375,8 @@ impl Evaluator<'_> {
         for i in (1..=m).rev() {
             let covs = e.prop.covariances();
             let l = match p.mode {
-                Mode::OpenLoop => Matrix6::identity(),
-                Mode::PartiallyClosedLoop => pcl_factor(&covs[i], &self.v_inv),
+                Propagation::OpenLoop => Matrix6::identity(),
+                Propagation::PartiallyClosedLoop => pcl_factor(&covs[i], &self.v_inv),
             };
             let gamma = l.transpose() * lambda * l;
             let a = e.prop.state_jacobians()[i - 1];

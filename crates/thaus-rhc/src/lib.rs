@@ -11,13 +11,13 @@
 //! use thaus_core::Gaussian;
 //! use thaus_diver::{ConstantVelocity, Diver};
 //! use thaus_dynamics::coupled::CoupledModel;
-//! use thaus_rhc::{DiverBelief, HalfPlane, PlanStatus, Planner, Problem, ScpSettings};
+//! use thaus_rhc::{DiverBelief, HalfPlane, PlanStatus, Planner, PlannerSettings, Problem};
 //!
 //! let model = CoupledModel::reference();
 //! let diver = Diver::ConstantVelocity(ConstantVelocity::reference(model.dt())?);
 //! let problem = Problem::new(model, vec![diver])
 //!     .with_linear(HalfPlane::tank((-2.0, 8.0), (-4.0, 4.0)));
-//! let mut planner = Planner::new(problem, ScpSettings::default())?;
+//! let mut planner = Planner::new(problem, PlannerSettings::default())?;
 //!
 //! let std = |v: [f64; 6]| Vector6::from(v);
 //! let robot = Gaussian::from_std("robot", Vector6::zeros(), std([0.1, 0.1, 0.05, 0.05, 0.05, 0.01]))?;
@@ -67,7 +67,8 @@
 //! κ-ellipse at the current relative mean. √(rᵀΣ_C⁻¹r) is a norm, hence convex, so its
 //! linearisation is a lower bound: the half-plane lies outside the ellipse, and a plan
 //! that meets the linearised constraint meets the exact one at the same covariances. The
-//! result is a convex QP in the control deviations.
+//! result is a convex QP in the control deviations, described once per SCP iteration by
+//! a [`StageQp`].
 //!
 //! Globalisation, and the invariants it keeps:
 //!
@@ -99,17 +100,18 @@
 //!
 //! ## The subproblem's solvers
 //!
-//! Three solvers of the same QP, chosen by [`ScpSettings::formulation`]:
+//! Three solvers of the same QP, chosen by [`PlannerSettings::qp`], each with its own
+//! settings, behind the [`QpSolver`] trait:
 //!
-//! * [`Formulation::Riccati`] (the default): a primal–dual interior-point method
+//! * [`QpBackend::Riccati`] (the default): a primal–dual interior-point method
 //!   (Mehrotra's predictor–corrector) whose Newton systems are solved by a backward
 //!   Riccati recursion over the stages, the slacks eliminated stage by stage: O(m) per
 //!   iteration in dense 6×6 and 3×3 blocks, no sparse factorisation, nothing allocated
 //!   after set-up.
-//! * [`Formulation::Banded`]: Clarabel on the banded layout, the state deviations kept as
+//! * [`QpBackend::Banded`]: Clarabel on the banded layout, the state deviations kept as
 //!   variables with the linearised dynamics as equality constraints; the KKT matrix is
 //!   banded and its factorisation grows linearly with m.
-//! * [`Formulation::Condensed`]: Clarabel with the states eliminated through the
+//! * [`QpBackend::Condensed`]: Clarabel with the states eliminated through the
 //!   sensitivities Φ_{i,j}: 3m control variables, a dense Hessian and dense rows.
 //!
 //! Clarabel is built once per planner; each SCP iteration only overwrites the values of
@@ -146,10 +148,11 @@
 //! goal, while PCL ends close to it (`thaus plan data/scenarios/s5_rendezvous.toml
 //! --mode ol`).
 //!
-//! For tuning, `THAUS_SCP_TRACE=1` in the environment prints one line per SCP iteration
-//! on standard error, and `THAUS_IPM_TRACE=1` one line per interior-point iteration of
-//! the Riccati solver (both read once, when the planner is built). They change no
-//! result.
+//! For tuning, [`ScpSettings::trace`] prints one line per SCP iteration on standard error
+//! (trust radius, penalty, merit, predicted and actual reduction, the QP solver's
+//! iteration count and wall time, penalty raises, failed subproblems), and
+//! [`RiccatiSettings::trace`] one line per interior-point iteration of the Riccati solver.
+//! They change no result.
 //!
 //! # Receding horizon
 //!
@@ -160,7 +163,10 @@
 //! or [`Infeasible`](PlanStatus::Infeasible) with the [`Fallback`] returned (no feasible
 //! plan: the least violating candidate, flagged, never labelled safe).
 
+mod banded;
+mod clarabel_qp;
 mod condensed;
+mod dense;
 mod error;
 mod eval;
 mod fallback;
@@ -168,9 +174,12 @@ mod kappa;
 mod plan;
 mod planner;
 mod problem;
-mod qp;
 mod riccati;
 mod scp;
+mod settings;
+mod stage_qp;
+
+pub use clarabel_qp::ClarabelSettings;
 
 pub use error::RhcError;
 pub use fallback::stop_and_keep_clear;
@@ -179,9 +188,8 @@ pub use planner::Planner;
 pub use problem::{
     ChanceCovariance, CollisionSpec, Cost, GoalSpec, HalfPlane, KappaSource, MAX_HORIZON, Problem,
 };
-pub use scp::{Formulation, ScpSettings};
+pub use riccati::RiccatiSettings;
+pub use scp::ScpSettings;
+pub use settings::{PlannerSettings, QpBackend};
+pub use stage_qp::{LayoutMismatch, QpSolution, QpSolver, StageQp};
 pub use thaus_estimation::Propagation;
-
-/// The name the crate's solver tests use for [`Propagation`].
-#[cfg(test)]
-pub(crate) use thaus_estimation::Propagation as Mode;

@@ -7,9 +7,6 @@ use thaus_diver::Diver;
 use thaus_dynamics::coupled::CoupledModel;
 use thaus_estimation::Propagation;
 
-/// The name the crate's solver modules use for [`Propagation`].
-pub(crate) use thaus_estimation::Propagation as Mode;
-
 /// Which covariance of stage i the chance constraints (linear and collision) use.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum ChanceCovariance {

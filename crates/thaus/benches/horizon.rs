@@ -1,4 +1,4 @@
-//! Benchmark B1 (spec §5) in criterion: the cases of [`thaus::b1::CASES`] with the
+//! Benchmark B1 (spec §5) in criterion: the cases of [`thaus::b1::cases`] with the
 //! default solver (Riccati interior point) at every horizon, and Clarabel on the banded
 //! layout at m = 20 as the baseline of the same run (`b1/pcl_warm_banded/20` against
 //! `b1/pcl_warm/20`, likewise cold). Cold and warm are as [`thaus::b1`] defines them;
@@ -8,8 +8,8 @@ use std::hint::black_box;
 use std::time::Duration;
 
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
-use thaus::b1::{CASES, Run};
-use thaus::rhc::Formulation;
+use thaus::b1::{Run, cases};
+use thaus::rhc::QpBackend;
 
 fn b1(c: &mut Criterion) {
     let path = concat!(
@@ -20,20 +20,20 @@ fn b1(c: &mut Criterion) {
     group
         .sample_size(10)
         .measurement_time(Duration::from_secs(3));
-    let measured = CASES.iter().filter(|c| match c.formulation {
-        Formulation::Riccati => true,
-        Formulation::Banded => c.horizon == 20,
-        Formulation::Condensed => false,
+    let measured = cases().into_iter().filter(|c| match c.qp {
+        QpBackend::Riccati(_) => true,
+        QpBackend::Banded(_) => c.horizon == 20,
+        QpBackend::Condensed(_) => false,
     });
     for case in measured {
-        let suffix = if case.formulation == Formulation::Banded {
+        let suffix = if matches!(case.qp, QpBackend::Banded(_)) {
             "_banded"
         } else {
             ""
         };
         let name = case.mode_name();
         let m = case.horizon;
-        let mut run = Run::new(path.as_ref(), case).expect("B1 case");
+        let mut run = Run::new(path.as_ref(), &case).expect("B1 case");
         group.bench_function(BenchmarkId::new(format!("{name}_cold{suffix}"), m), |b| {
             b.iter(|| black_box(run.cold().map(|p| p.trajectory.cost())))
         });

@@ -15,17 +15,20 @@ use std::path::Path;
 
 use thaus_core::Gaussian;
 use thaus_dynamics::coupled::Input;
-use thaus_rhc::{DiverBelief, Formulation, Plan, Planner, Propagation, RhcError, ScpSettings};
+use thaus_rhc::{
+    ClarabelSettings, DiverBelief, Plan, Planner, PlannerSettings, Propagation, QpBackend,
+    RhcError, RiccatiSettings,
+};
 
 /// One case of B1.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Case {
     /// OL or PCL.
     pub mode: Propagation,
     /// The horizon m.
     pub horizon: usize,
-    /// The QP solver.
-    pub formulation: Formulation,
+    /// The QP solver, with its default settings.
+    pub qp: QpBackend,
 }
 
 impl Case {
@@ -39,44 +42,35 @@ impl Case {
 
     /// `riccati`, `banded` or `condensed`.
     pub fn solver_name(&self) -> &'static str {
-        match self.formulation {
-            Formulation::Riccati => "riccati",
-            Formulation::Banded => "banded",
-            Formulation::Condensed => "condensed",
-        }
-    }
-}
-
-const fn case(mode: Propagation, horizon: usize, formulation: Formulation) -> Case {
-    Case {
-        mode,
-        horizon,
-        formulation,
+        self.qp.name()
     }
 }
 
 /// The cases, in the order of the table: B1 proper (PCL for m ∈ {10, 20, 40, 80, 160}
 /// and OL for m ∈ {10, 20}, with the default solver), then the two Clarabel layouts on
 /// the horizons where they compete, for the comparison of the solvers.
-pub const CASES: [Case; 13] = {
-    use Formulation::{Banded, Condensed, Riccati};
+pub fn cases() -> [Case; 13] {
     use Propagation::{OpenLoop as Ol, PartiallyClosedLoop as Pcl};
+    let riccati = QpBackend::Riccati(RiccatiSettings::default());
+    let banded = QpBackend::Banded(ClarabelSettings::default());
+    let condensed = QpBackend::Condensed(ClarabelSettings::default());
+    let case = |mode, horizon, qp| Case { mode, horizon, qp };
     [
-        case(Pcl, 10, Riccati),
-        case(Pcl, 20, Riccati),
-        case(Pcl, 40, Riccati),
-        case(Pcl, 80, Riccati),
-        case(Pcl, 160, Riccati),
-        case(Ol, 10, Riccati),
-        case(Ol, 20, Riccati),
-        case(Pcl, 10, Banded),
-        case(Pcl, 20, Banded),
-        case(Pcl, 40, Banded),
-        case(Pcl, 80, Banded),
-        case(Pcl, 10, Condensed),
-        case(Pcl, 20, Condensed),
+        case(Pcl, 10, riccati),
+        case(Pcl, 20, riccati),
+        case(Pcl, 40, riccati),
+        case(Pcl, 80, riccati),
+        case(Pcl, 160, riccati),
+        case(Ol, 10, riccati),
+        case(Ol, 20, riccati),
+        case(Pcl, 10, banded),
+        case(Pcl, 20, banded),
+        case(Pcl, 40, banded),
+        case(Pcl, 80, banded),
+        case(Pcl, 10, condensed),
+        case(Pcl, 20, condensed),
     ]
-};
+}
 
 /// A case set up for measurement: its planner, the S5 beliefs, and the stage-1 beliefs
 /// of the first cold plan.
@@ -110,9 +104,9 @@ impl Run {
         let mut problem = spec.problem("planning")?;
         problem.mode = case.mode;
         problem.horizon = case.horizon;
-        let settings = ScpSettings {
-            formulation: case.formulation,
-            ..settings
+        let settings = PlannerSettings {
+            scp: settings,
+            qp: case.qp,
         };
         let mut planner = Planner::new(problem, settings)?;
         let zeros = vec![Input::zeros(); case.horizon];

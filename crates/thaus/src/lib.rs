@@ -27,7 +27,7 @@
 //! ```
 //! use nalgebra::{Vector4, Vector6};
 //! use thaus::prelude::*;
-//! use thaus::rhc::{DiverBelief, HalfPlane, Planner, Problem, Propagation, ScpSettings};
+//! use thaus::rhc::{DiverBelief, HalfPlane, Planner, PlannerSettings, Problem, Propagation};
 //! use thaus::{diver::{ConstantVelocity, Diver}, dynamics::coupled::CoupledModel};
 //!
 //! let model = CoupledModel::reference();
@@ -36,7 +36,7 @@
 //!     .with_mode(Propagation::PartiallyClosedLoop)
 //!     .with_horizon(20)
 //!     .with_linear(HalfPlane::tank((-2.0, 8.0), (-4.0, 4.0)));
-//! let mut planner = Planner::new(problem, ScpSettings::default())?;
+//! let mut planner = Planner::new(problem, PlannerSettings::default())?;
 //! let sd = Vector6::new(0.1, 0.1, 0.05, 0.05, 0.05, 0.01);
 //! let robot = Gaussian::from_std("robot", Vector6::zeros(), sd)?;
 //! let mean = Vector4::new(2.0, -1.5, 0.25, 0.0);
