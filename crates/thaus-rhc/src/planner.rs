@@ -209,20 +209,7 @@ impl Planner {
         divers: &[DiverBelief],
         initial: &[Input],
     ) -> Result<&Plan, RhcError> {
-        if initial.len() != self.fixed.problem.horizon {
-            return Err(RhcError::Mismatch {
-                what: "initial controls",
-                expected: self.fixed.problem.horizon,
-                got: initial.len(),
-            });
-        }
-        for (j, c) in initial.iter().enumerate() {
-            for k in 0..3 {
-                if !c[k].is_finite() {
-                    validate::finite(&format!("initial[{j}][{k}]"), c[k])?;
-                }
-            }
-        }
+        self.check_controls("initial", initial)?;
         self.controls.copy_from_slice(initial);
         self.run(robot, divers, self.fixed.settings.scp.trust_initial)
     }
@@ -242,26 +229,12 @@ impl Planner {
         controls: &[Input],
     ) -> Result<(f64, f64), RhcError> {
         self.check_beliefs(robot, divers)?;
-        if controls.len() != self.fixed.problem.horizon {
-            return Err(RhcError::Mismatch {
-                what: "controls",
-                expected: self.fixed.problem.horizon,
-                got: controls.len(),
-            });
-        }
+        self.check_controls("controls", controls)?;
         let model = &self.fixed.problem.model;
         for (dst, c) in self.candidate.iter_mut().zip(controls) {
-            for k in 0..3 {
-                validate::finite("controls", c[k])?;
-            }
             *dst = model.saturate(c);
         }
-        predict_divers(
-            &self.fixed.problem,
-            divers,
-            &mut self.diver_prop,
-            &mut self.prediction,
-        )?;
+        self.predict(divers)?;
         let ev = self.fixed.evaluator(&self.prediction, robot, false);
         ev.evaluate(&self.candidate, &mut self.scp.trial)?;
         Ok((self.scp.trial.cost, self.scp.trial.max_violation))
@@ -284,26 +257,10 @@ impl Planner {
         rho: f64,
     ) -> Result<&StageQp, RhcError> {
         self.check_beliefs(robot, divers)?;
-        if controls.len() != self.fixed.problem.horizon {
-            return Err(RhcError::Mismatch {
-                what: "controls",
-                expected: self.fixed.problem.horizon,
-                got: controls.len(),
-            });
-        }
-        for c in controls {
-            for k in 0..3 {
-                validate::finite("controls", c[k])?;
-            }
-        }
+        self.check_controls("controls", controls)?;
         validate::positive("trust", trust)?;
         validate::positive("rho", rho)?;
-        predict_divers(
-            &self.fixed.problem,
-            divers,
-            &mut self.diver_prop,
-            &mut self.prediction,
-        )?;
+        self.predict(divers)?;
         let grad = self.fixed.settings.scp.covariance_gradient;
         let ev = self.fixed.evaluator(&self.prediction, robot, grad);
         ev.evaluate(controls, &mut self.scp.trial)?;
@@ -317,6 +274,38 @@ impl Planner {
             rho,
         );
         Ok(&self.scp.stage)
+    }
+
+    /// Refuses a control sequence that does not hold one finite control per stage; `name`
+    /// names it in the error.
+    fn check_controls(&self, name: &'static str, controls: &[Input]) -> Result<(), RhcError> {
+        let m = self.fixed.problem.horizon;
+        if controls.len() != m {
+            return Err(RhcError::Mismatch {
+                what: name,
+                expected: m,
+                got: controls.len(),
+            });
+        }
+        // The names are formatted only on failure.
+        for (j, c) in controls.iter().enumerate() {
+            for k in 0..3 {
+                if !c[k].is_finite() {
+                    validate::finite(&format!("{name}[{j}][{k}]"), c[k])?;
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// The divers' predicted beliefs and the goals, into `self.prediction`.
+    fn predict(&mut self, divers: &[DiverBelief]) -> Result<(), RhcError> {
+        predict_divers(
+            &self.fixed.problem,
+            divers,
+            &mut self.diver_prop,
+            &mut self.prediction,
+        )
     }
 
     fn check_beliefs(&self, robot: &Gaussian<6>, divers: &[DiverBelief]) -> Result<(), RhcError> {
@@ -378,12 +367,7 @@ impl Planner {
         for c in self.controls.iter_mut() {
             *c = model.saturate(c);
         }
-        predict_divers(
-            &self.fixed.problem,
-            divers,
-            &mut self.diver_prop,
-            &mut self.prediction,
-        )?;
+        self.predict(divers)?;
         let grad = self.fixed.settings.scp.covariance_gradient;
         let ev = self.fixed.evaluator(&self.prediction, robot, grad);
         let tol = self.fixed.settings.scp.violation_tolerance;

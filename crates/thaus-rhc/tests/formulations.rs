@@ -48,12 +48,7 @@ fn plan(problem: &Problem, qp: QpBackend, divers: &[DiverBelief]) -> Plan {
 /// The problems of the cross-solver tests: S5 in both modes, three divers, and no walls,
 /// where index errors of one layout would show.
 fn cases() -> Vec<(Problem, Vec<DiverBelief>, &'static str)> {
-    let mut three = Problem::s5(Propagation::PartiallyClosedLoop);
-    three.divers = vec![three.divers[0]; 3];
-    let mut d1 = s5_diver();
-    d1.belief.mean[1] = 2.5;
-    let mut d2 = s5_diver();
-    d2.belief.mean[0] = 4.0;
+    let (three, divers3) = common::s5_three_divers();
     let mut no_walls = Problem::s5(Propagation::PartiallyClosedLoop);
     no_walls.linear.clear();
     vec![
@@ -63,7 +58,7 @@ fn cases() -> Vec<(Problem, Vec<DiverBelief>, &'static str)> {
             "PCL",
         ),
         (Problem::s5(Propagation::OpenLoop), vec![s5_diver()], "OL"),
-        (three, vec![s5_diver(), d1, d2], "three divers"),
+        (three, divers3, "three divers"),
         (no_walls, vec![s5_diver()], "no walls"),
     ]
 }

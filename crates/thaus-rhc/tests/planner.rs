@@ -485,14 +485,9 @@ fn a_problem_built_from_scratch_plans_as_s5() {
 /// at that stage, and κ of that pair.
 #[test]
 fn trajectory_margins_are_indexed_by_stage_and_diver() {
-    let mut problem = Problem::s5(Propagation::PartiallyClosedLoop);
-    problem.divers = vec![problem.divers[0]; 3];
-    let mut d1 = s5_diver();
-    d1.belief.mean[1] = 2.5;
-    let mut d2 = s5_diver();
-    d2.belief.mean[0] = 4.0;
+    let (problem, divers) = common::s5_three_divers();
     let mut planner = Planner::new(problem, ScpSettings::default()).unwrap();
-    let plan = planner.step(&s5_robot(), &[s5_diver(), d1, d2]).unwrap();
+    let plan = planner.step(&s5_robot(), &divers).unwrap();
     let t = &plan.trajectory;
     assert_eq!((t.horizon(), t.diver_count(), t.linear_count()), (20, 3, 4));
     let mut distinct = 0;

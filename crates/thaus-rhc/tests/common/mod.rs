@@ -1,4 +1,4 @@
-//! Shared fixtures: the S5 beliefs of the spec.
+//! Shared fixtures: the S5 beliefs of the spec, and S5 with three divers.
 #![allow(dead_code)]
 
 use nalgebra::{Matrix4, Matrix6, Vector4, Vector6};
@@ -22,4 +22,17 @@ pub fn s5_diver() -> DiverBelief {
         },
         heading: 0.0,
     }
+}
+
+/// S5 (PCL) with three divers of S5's model, and their beliefs: S5's diver, one 4 m from
+/// it in y and one 2 m from it in x. Apart from each other, so that an index error
+/// between divers shows.
+pub fn s5_three_divers() -> (thaus_rhc::Problem, Vec<DiverBelief>) {
+    let mut problem = thaus_rhc::Problem::s5(thaus_rhc::Propagation::PartiallyClosedLoop);
+    problem.divers = vec![problem.divers[0]; 3];
+    let mut d1 = s5_diver();
+    d1.belief.mean[1] = 2.5;
+    let mut d2 = s5_diver();
+    d2.belief.mean[0] = 4.0;
+    (problem, vec![s5_diver(), d1, d2])
 }
