@@ -6,7 +6,9 @@ use std::time::Duration;
 use nalgebra::Vector2;
 use thaus_core::Gaussian;
 use thaus_dynamics::coupled::{CoupledModel, Input};
-use thaus_rhc::{DiverBelief, Fallback, PlanStatus, Planner, Problem, Propagation, ScpSettings};
+use thaus_rhc::{
+    DiverBelief, Fallback, PlanStatus, Planner, PlannerSettings, Problem, Propagation,
+};
 
 use crate::SimError;
 use crate::controller::{BeliefTracker, ControlOutput, ControlStatus, Controller, Observation};
@@ -120,7 +122,7 @@ pub struct PlannerRecord {
 /// command — every body velocity braked within about a second, plus half the force
 /// limit pushing away from the nearest diver belief ([`thaus_rhc::stop_and_keep_clear`])
 /// — flagged [`PlanOutcome::Failed`] / [`FallbackKind::Brake`], and the error is kept in
-/// [`RhcController::last_error`]. The planner's budget is whatever [`ScpSettings`] say
+/// [`RhcController::last_error`]. The planner's budget is whatever its settings say
 /// (a scenario option), so a one-iteration budget is a configuration, not a code path.
 pub struct RhcController {
     name: String,
@@ -143,8 +145,8 @@ impl std::fmt::Debug for RhcController {
 }
 
 impl RhcController {
-    /// A controller named `name` that plans `problem` with `settings` on the beliefs of
-    /// `tracker`.
+    /// A controller named `name` that plans `problem` with `settings` (the SCP settings
+    /// alone select the default QP backend) on the beliefs of `tracker`.
     ///
     /// # Errors
     /// A bad problem or settings ([`SimError::Rhc`]), or a tracker with a different
@@ -152,7 +154,7 @@ impl RhcController {
     pub fn new(
         name: &str,
         problem: Problem,
-        settings: ScpSettings,
+        settings: impl Into<PlannerSettings>,
         tracker: BeliefTracker,
     ) -> Result<Self, SimError> {
         let n = tracker.divers().len();
@@ -361,7 +363,7 @@ mod tests {
             heading_speed_threshold: 0.1,
         };
         let tracker = BeliefTracker::new(config, &[0.0]).unwrap();
-        RhcController::new("pcl", problem, ScpSettings::default(), tracker).unwrap()
+        RhcController::new("pcl", problem, PlannerSettings::default(), tracker).unwrap()
     }
 
     fn observe(c: &mut RhcController, robot: Vector3<f64>, diver: Vector2<f64>) -> ControlOutput {
