@@ -26,7 +26,7 @@ use clarabel::algebra::CscMatrix;
 use clarabel::solver::{NonnegativeConeT, SupportedConeT, ZeroConeT};
 use nalgebra::{Matrix2, Vector3};
 
-use crate::clarabel_qp::{ClarabelQp, ClarabelSettings};
+use crate::clarabel_qp::{ClarabelQp, ClarabelSettings, placeholder};
 use crate::error::RhcError;
 use crate::stage_qp::{LayoutMismatch, QpLayout, QpSolution, QpSolver, StageQp};
 
@@ -107,9 +107,8 @@ pub(crate) struct BandedQp {
     step: Vec<Vector3<f64>>,
 }
 
-/// Appends one column's entries in row order; used both to lay out the pattern and to
-/// refresh the values, so the two can never disagree.
-/// With `values` false the values are placeholders of the right pattern.
+/// Appends one column's entries in row order; used both to lay out the pattern (`values`
+/// false: placeholders) and to refresh the values, so the two can never disagree.
 fn a_entries(lay: &Layout, qp: &StageQp, values: bool, mut emit: impl FnMut(Option<(usize, f64)>)) {
     // `None` closes a column.
     let m = lay.m;
@@ -119,11 +118,7 @@ fn a_entries(lay: &Layout, qp: &StageQp, values: bool, mut emit: impl FnMut(Opti
             for s in 0..6 {
                 emit(Some((
                     lay.row_dyn(j + 1, s),
-                    if values {
-                        -qp.input_jacobians()[j][(s, c)]
-                    } else {
-                        1.0
-                    },
+                    placeholder(values, -qp.input_jacobians()[j][(s, c)]),
                 )));
             }
             emit(Some((lay.row_ub(j, c), 1.0)));
@@ -139,11 +134,7 @@ fn a_entries(lay: &Layout, qp: &StageQp, values: bool, mut emit: impl FnMut(Opti
                 for t in 0..6 {
                     emit(Some((
                         lay.row_dyn(i + 1, t),
-                        if values {
-                            -qp.state_jacobians()[i][(t, s)]
-                        } else {
-                            1.0
-                        },
+                        placeholder(values, -qp.state_jacobians()[i][(t, s)]),
                     )));
                 }
             }
@@ -157,11 +148,7 @@ fn a_entries(lay: &Layout, qp: &StageQp, values: bool, mut emit: impl FnMut(Opti
                     let k = (i - 1) * lay.d + d;
                     emit(Some((
                         lay.row_col(i, d),
-                        if values {
-                            qp.collision_normals()[k][s]
-                        } else {
-                            1.0
-                        },
+                        placeholder(values, qp.collision_normals()[k][s]),
                     )));
                 }
             }

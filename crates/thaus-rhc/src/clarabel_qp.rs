@@ -20,6 +20,13 @@ use thaus_core::{InputError, validate};
 use crate::error::RhcError;
 use crate::stage_qp::{QpSolution, slack_price};
 
+/// `v` when the values are laid out, else the placeholder 1 that marks an entry of the
+/// pattern.
+#[inline]
+pub(crate) fn placeholder(values: bool, v: f64) -> f64 {
+    if values { v } else { 1.0 }
+}
+
 /// The settings of Clarabel on either layout. The defaults are Clarabel's own tolerances
 /// with a limit of 100 iterations.
 #[derive(Debug, Clone, Copy, PartialEq)]

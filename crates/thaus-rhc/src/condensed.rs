@@ -12,7 +12,7 @@ use clarabel::algebra::CscMatrix;
 use clarabel::solver::{NonnegativeConeT, SupportedConeT};
 use nalgebra::{Matrix2x3, Matrix6x3, Vector3, Vector6};
 
-use crate::clarabel_qp::{ClarabelQp, ClarabelSettings};
+use crate::clarabel_qp::{ClarabelQp, ClarabelSettings, placeholder};
 use crate::error::RhcError;
 use crate::stage_qp::{LayoutMismatch, QpLayout, QpSolution, QpSolver, StageQp};
 
@@ -95,7 +95,7 @@ fn a_entries(
                     for (l, alpha) in qp.linear_normals().iter().enumerate() {
                         emit(Some((
                             me.row_lin(i, l),
-                            if values { alpha.dot(&col) } else { 1.0 },
+                            placeholder(values, alpha.dot(&col)),
                         )));
                     }
                 }
@@ -114,8 +114,8 @@ fn a_entries(
                 }
                 for i in j + 1..=m {
                     let v = phi[phi_index(i, j)][(2, c)];
-                    emit(Some((me.row_psi(i, 0), if values { v } else { 1.0 })));
-                    emit(Some((me.row_psi(i, 1), if values { -v } else { -1.0 })));
+                    emit(Some((me.row_psi(i, 0), placeholder(values, v))));
+                    emit(Some((me.row_psi(i, 1), -placeholder(values, v))));
                 }
                 emit(None);
             }

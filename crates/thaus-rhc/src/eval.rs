@@ -66,7 +66,7 @@ pub(crate) struct Prediction {
     /// Goal positions, stages 0..=m.
     pub goals: Vec<Vector2<f64>>,
     /// The position block of each diver's covariance as the chance constraints use it,
-    /// `diver_chance_pp[d][i]`, stages 0..=m (see [`Evaluation::chance_covariance`]).
+    /// `diver_chance_pp[d][i]`, stages 0..=m (see [`chance_covariance`]).
     pub diver_chance_pp: Vec<Vec<Matrix2<f64>>>,
 }
 

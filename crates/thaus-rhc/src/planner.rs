@@ -421,8 +421,9 @@ impl Planner {
 
     /// The convex subproblem the SCP would solve at the plan `controls` from these
     /// beliefs, with trust radius `trust` (a fraction of each input limit) and penalty
-    /// `rho`: for testing a [`crate::QpSolver`] on the planner's own subproblems. The warm
-    /// start is left untouched.
+    /// `rho`: for testing a [`crate::QpSolver`] on the planner's own subproblems. Controls
+    /// outside the input limits are clamped first, as the planner would. The warm start
+    /// is left untouched.
     ///
     /// # Errors
     ///
@@ -436,40 +437,19 @@ impl Planner {
         trust: f64,
         rho: f64,
     ) -> Result<&StageQp, RhcError> {
-        self.check_beliefs(robot, divers)?;
-        if controls.len() != self.fixed.problem.horizon {
-            return Err(RhcError::Mismatch {
-                what: "controls",
-                expected: self.fixed.problem.horizon,
-                got: controls.len(),
-            });
-        }
-        for c in controls {
-            for k in 0..3 {
-                validate::finite("controls", c[k])?;
-            }
-        }
         validate::positive("trust", trust)?;
         validate::positive("rho", rho)?;
-        predict_divers(
-            &self.fixed.problem,
-            divers,
-            &mut self.diver_prop,
-            &mut self.prediction,
-        )?;
+        // Checks, predicts the divers and evaluates the clamped controls into `candidate`
+        // and `scp.trial`.
+        self.evaluate(robot, divers, controls)?;
         let grad = self.fixed.settings.scp.covariance_gradient;
         let ev = self.fixed.evaluator(&self.prediction, robot, grad);
-        ev.evaluate(controls, &mut self.scp.trial)
-            .map_err(|e| RhcError::Propagation(e.to_string()))?;
-        ev.ensure_gradient(controls, &mut self.scp.trial);
-        self.scp.stage.load(
-            &self.fixed.problem,
-            &self.prediction.goals,
-            controls,
-            &self.scp.trial,
-            trust,
-            rho,
-        );
+        ev.ensure_gradient(&self.candidate, &mut self.scp.trial);
+        let goals = &self.prediction.goals;
+        let (problem, e) = (&self.fixed.problem, &self.scp.trial);
+        self.scp
+            .stage
+            .load(problem, goals, &self.candidate, e, trust, rho);
         Ok(&self.scp.stage)
     }
 

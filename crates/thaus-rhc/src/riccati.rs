@@ -137,7 +137,7 @@ impl RiccatiSettings {
 /// The solver and all its buffers.
 ///
 /// Rows of G, in order: for each stage j = 0..m−1 the control box, rows 6j + 2c (upper,
-/// +δτ_j[c] ≤ h) and 6j + 2c + 1 (lower, −δτ_j[c] ≤ h); then for each stage i = 1..=m a
+/// +δτ_j\[c\] ≤ h) and 6j + 2c + 1 (lower, −δτ_j\[c\] ≤ h); then for each stage i = 1..=m a
 /// block of `nsr` rows from `state_row(i)`: the yaw trust region (+δψ_i, −δψ_i), the
 /// L linear constraints αᵀδx_i − s_lin ≤ h, the D collision half-planes n_kᵀδp_i − s_k ≤ h,
 /// and the stage's slack bounds −s ≤ 0. Slacks of stage i: (i − 1)·ns + [lin, col_0..].
@@ -162,8 +162,8 @@ pub(crate) struct RiccatiQp {
     alpha_nz: Vec<(usize, usize, f64)>,
     /// The linear slack's Schur complement, entry by entry: for each (a, b) with a ≤ b on
     /// the normals' support, the range of `elim_terms` that holds its non-zero
-    /// coefficients (weight index, coefficient): α_l[a]α_l[b] for weight w₀w_l (index
-    /// l), (α_l − α_l')[a](α_l − α_l')[b] for weight w_l w_l' (index nl + pair).
+    /// coefficients (weight index, coefficient): α_l\[a\]α_l\[b\] for weight w₀w_l (index
+    /// l), (α_l − α_l')\[a\](α_l − α_l')\[b\] for weight w_l w_l' (index nl + pair).
     elim_entries: Vec<(usize, usize, usize, usize)>,
     elim_terms: Vec<(usize, f64)>,
     /// The pairs (l, l'), l < l', in the order of the weights below.

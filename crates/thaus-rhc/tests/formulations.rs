@@ -17,16 +17,9 @@ use thaus_rhc::{
     QpBackend, QpSolver, RiccatiSettings, ScpSettings, StageQp,
 };
 
-const RICCATI: QpBackend = QpBackend::Riccati(RiccatiSettings {
-    max_iterations: 60,
-    tol_residual: 1e-7,
-    tol_gap: 1e-7,
-    tol_gap_relative: 1e-10,
-    tol_almost: 1e-6,
-    min_step: 1e-10,
-    step_fraction: 0.995,
-    trace: false,
-});
+fn riccati() -> QpBackend {
+    QpBackend::Riccati(RiccatiSettings::default())
+}
 
 fn banded() -> QpBackend {
     QpBackend::Banded(ClarabelSettings::default())
@@ -105,7 +98,7 @@ fn backends_give_the_same_plan() {
     for (problem, divers, what) in cases() {
         let b = plan(&problem, banded(), &divers);
         let c = plan(&problem, condensed(), &divers);
-        let r = plan(&problem, RICCATI, &divers);
+        let r = plan(&problem, riccati(), &divers);
         assert_same(&b, &c, true, &format!("{what} condensed"));
         assert_same(&b, &r, false, &format!("{what} riccati"));
     }
@@ -158,7 +151,7 @@ fn assert_same_solution(
 /// trust radii and penalties.
 #[test]
 fn backends_solve_the_same_subproblem() {
-    let pairs = [(banded(), RICCATI, true), (banded(), condensed(), false)];
+    let pairs = [(banded(), riccati(), true), (banded(), condensed(), false)];
     let mut compared = 0;
     for (problem, divers, what) in cases() {
         let m = problem.horizon;
@@ -196,7 +189,7 @@ fn a_solver_refuses_another_layout() {
     three.divers = vec![three.divers[0]; 3];
     let mut walls = s5.clone();
     walls.linear[0].alpha[0] *= -1.0;
-    for backend in [RICCATI, banded(), condensed()] {
+    for backend in [riccati(), banded(), condensed()] {
         let mut solver = backend.build(&StageQp::new(&s5)).unwrap();
         assert!(solver.solve(&StageQp::new(&s5)).is_ok());
         let err = solver.solve(&StageQp::new(&three)).unwrap_err();
@@ -243,7 +236,7 @@ fn set_settings_switches_the_backend() {
 #[test]
 fn tracing_changes_no_result() {
     let problem = Problem::s5(Mode::PartiallyClosedLoop);
-    let quiet = plan(&problem, RICCATI, &[s5_diver()]);
+    let quiet = plan(&problem, riccati(), &[s5_diver()]);
     let settings = PlannerSettings {
         scp: ScpSettings {
             trace: true,
@@ -265,7 +258,17 @@ fn tracing_changes_no_result() {
 /// The documented defaults are the values the planner was tuned with.
 #[test]
 fn the_defaults_are_the_documented_ones() {
-    assert_eq!(QpBackend::default(), RICCATI);
+    assert_eq!(QpBackend::default(), riccati());
+    let r = RiccatiSettings::default();
+    assert_eq!(
+        (r.max_iterations, r.step_fraction, r.min_step),
+        (60, 0.995, 1e-10)
+    );
+    assert_eq!(
+        (r.tol_residual, r.tol_gap, r.tol_gap_relative, r.tol_almost),
+        (1e-7, 1e-7, 1e-10, 1e-6)
+    );
+    assert!(!r.trace);
     let s = ScpSettings::default();
     assert_eq!(
         (s.trust_initial, s.trust_growth, s.trust_shrink, s.backtrack),
