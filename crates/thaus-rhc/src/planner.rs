@@ -242,8 +242,9 @@ impl Planner {
 
     /// The convex subproblem the SCP would solve at the plan `controls` from these
     /// beliefs, with trust radius `trust` (a fraction of each input limit) and penalty
-    /// `rho`: for testing a [`crate::QpSolver`] on the planner's own subproblems. The warm
-    /// start is left untouched.
+    /// `rho`: for testing a [`crate::QpSolver`] on the planner's own subproblems. Controls
+    /// outside the input limits are clamped first, as the planner would. The warm start
+    /// is left untouched.
     ///
     /// # Errors
     /// As [`Planner::evaluate`], and [`RhcError::Input`] for a `trust` or `rho` that is
@@ -256,23 +257,19 @@ impl Planner {
         trust: f64,
         rho: f64,
     ) -> Result<&StageQp, RhcError> {
-        self.check_beliefs(robot, divers)?;
-        self.check_controls("controls", controls)?;
         validate::positive("trust", trust)?;
         validate::positive("rho", rho)?;
-        self.predict(divers)?;
+        // Checks, predicts the divers and evaluates the clamped controls into `candidate`
+        // and `scp.trial`.
+        self.evaluate(robot, divers, controls)?;
         let grad = self.fixed.settings.scp.covariance_gradient;
         let ev = self.fixed.evaluator(&self.prediction, robot, grad);
-        ev.evaluate(controls, &mut self.scp.trial)?;
-        ev.ensure_gradient(controls, &mut self.scp.trial);
-        self.scp.stage.load(
-            &self.fixed.problem,
-            &self.prediction.goals,
-            controls,
-            &self.scp.trial,
-            trust,
-            rho,
-        );
+        ev.ensure_gradient(&self.candidate, &mut self.scp.trial);
+        let goals = &self.prediction.goals;
+        let (problem, e) = (&self.fixed.problem, &self.scp.trial);
+        self.scp
+            .stage
+            .load(problem, goals, &self.candidate, e, trust, rho);
         Ok(&self.scp.stage)
     }
 
