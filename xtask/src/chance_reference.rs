@@ -1,5 +1,6 @@
 //! `cargo xtask chance-reference [--check]`: high-precision reference values of the exact
-//! collision probability, `data/chance/reference.csv`, by a method independent of the
+//! collision probability, `crates/thaus-chance/data/reference.csv` (which
+//! `data/chance/reference.csv` links to), by a method independent of the
 //! crate's quadrature and of every error-function implementation.
 //!
 //! Method: polar coordinates about the *mean*, in whitened coordinates. With Σ = LLᵀ
@@ -276,7 +277,7 @@ pub fn run(args: &[String]) -> Result<()> {
         [a] if a == "--check" => true,
         _ => bail!("usage: cargo xtask chance-reference [--check]"),
     };
-    let path = crate::root().join("data/chance/reference.csv");
+    let path = crate::root().join("crates/thaus-chance/data/reference.csv");
     let cases = cases();
     let start = std::time::Instant::now();
     let values = compute(&cases)?;

@@ -1,7 +1,9 @@
-//! `cargo xtask kappa-table [--check]`: regenerates `data/chance/kappa_table.csv` from the
-//! exact collision probability (see `thaus_chance::table`), or with `--check` regenerates
-//! it in memory and fails if the committed file differs by more than [`TOLERANCE`] in any
-//! node value r* = √κ or cell margin.
+//! `cargo xtask kappa-table [--check]`: regenerates `crates/thaus-chance/data/kappa_table.csv`
+//! (the table the crate embeds, inside it so that the packaged crate carries it;
+//! `data/chance/kappa_table.csv` links to it) from the exact collision probability (see
+//! `thaus_chance::table`), or with `--check` regenerates it in memory and fails if the
+//! committed file differs by more than [`TOLERANCE`] in any node value r* = √κ or cell
+//! margin.
 
 use std::time::Instant;
 
@@ -20,7 +22,7 @@ pub fn run(args: &[String]) -> Result<()> {
         [a] if a == "--check" => true,
         _ => bail!("usage: cargo xtask kappa-table [--check]"),
     };
-    let path = crate::root().join("data/chance/kappa_table.csv");
+    let path = crate::root().join("crates/thaus-chance/data/kappa_table.csv");
     let threads = std::thread::available_parallelism()
         .map(|n| n.get())
         .unwrap_or(2);

@@ -10,7 +10,7 @@
 //!   relative error ≤ 2x²·2⁻⁵³ of a value ≤ erfc(1.25)·e^{−(x²−1.5625)}, which is below
 //!   3e-16 absolutely for every x (checked against the Taylor series and the continued
 //!   fraction in the tests below; statrs 0.19's erfc is itself off by up to 5e-11 near
-//!   |x| = 0.5). It builds the table below and serves Φ (`disc::norm_cdf`), the line
+//!   |x| = 0.5). It builds the table below and serves Φ ([`norm_cdf`], tests only), the line
 //!   limit and the slow cross-checks.
 //! * [`ErfcTable`], the quadrature's integrand: erfc on [0, 6) as 96 Taylor polynomials
 //!   of degree 8 about the centres x_c of intervals of width 1/16, no `exp` and no
@@ -216,6 +216,21 @@ impl ErfcTable {
         };
         if x < 0.0 { 2.0 - v } else { v }
     }
+}
+
+pub(crate) const FRAC_1_SQRT_2PI: f64 = 0.398_942_280_401_432_7;
+
+/// Φ(z), the standard normal distribution function, accurate in absolute terms for all z.
+#[cfg(test)]
+#[inline]
+pub(crate) fn norm_cdf(z: f64) -> f64 {
+    0.5 * erfc(-z * std::f64::consts::FRAC_1_SQRT_2)
+}
+
+/// φ(z), the standard normal density.
+#[inline]
+pub(crate) fn norm_pdf(z: f64) -> f64 {
+    FRAC_1_SQRT_2PI * (-0.5 * z * z).exp()
 }
 
 #[cfg(test)]

@@ -12,8 +12,10 @@ use std::f64::consts::FRAC_PI_2;
 use nalgebra::{Matrix2, Vector2};
 use statrs::function::erf::erfc_inv;
 
-use crate::disc::{Eigen2, probability_eigenframe};
-use crate::{ChanceError, check_cov, check_delta, check_radius};
+use crate::disc::probability_eigenframe;
+use crate::eigen::Eigen2;
+use crate::error::{ChanceError, check_cov, check_delta, check_radius};
+use crate::range::{certify, compact};
 
 /// Φ⁻¹(1 − δ), the one-sided normal quantile of δ.
 #[inline]
@@ -33,6 +35,12 @@ pub struct SmallObjectKappa {
 
 /// κ = −2 ln(δ·√det(2πΣ_C)/(πR²)): exact only as R → 0 (the density is then constant over
 /// the disc); E8 shows it under-estimates κ once R/σ ≳ 0.5.
+///
+/// # Errors
+/// [`ChanceError::Input`] for δ outside (0, 0.5), a radius that is not finite and
+/// positive or a covariance that is not symmetric positive definite;
+/// [`ChanceError::OutOfRange`] naming `radius` where κ is not finite (R/σ so large
+/// that the log argument underflows).
 pub fn small_object_kappa(
     delta: f64,
     radius: f64,
@@ -42,11 +50,18 @@ pub fn small_object_kappa(
     check_radius(radius)?;
     check_cov(cov)?;
     let e = Eigen2::new(cov);
-    Ok(small_object_normalised(
-        delta,
-        radius / e.l1.sqrt(),
-        (e.l2 / e.l1).sqrt(),
-    ))
+    let k = small_object_normalised(delta, radius / e.l1.sqrt(), (e.l2 / e.l1).sqrt());
+    if !k.kappa.is_finite() {
+        return Err(ChanceError::OutOfRange {
+            field: "radius",
+            value: compact(radius),
+            reason: format!(
+                "the small-object κ is not finite (R/σ_max = {})",
+                compact(radius / e.l1.sqrt())
+            ),
+        });
+    }
+    Ok(k)
 }
 
 /// [`small_object_kappa`] in normalised form: √det(2πΣ) = 2π·a for Σ = diag(1, a²).
@@ -69,10 +84,16 @@ pub fn small_object_normalised(delta: f64, rho: f64, a: f64) -> SmallObjectKappa
 ///
 /// With v = Σ_C⁻¹d/‖Σ_C⁻¹d‖ every point y = d + e of the disc has vᵀy ≤ R, so
 /// P ≤ Φ((R − vᵀd)/√(vᵀΣ_Cv)) ≤ Φ(R/σ_min − √(dᵀΣ_C⁻¹d)), which is ≤ δ once dᵀΣ_C⁻¹d ≥ κ_hp.
+///
+/// # Errors
+/// As [`KappaLookup::kappa`](crate::KappaLookup::kappa): [`ChanceError::Input`] for bad
+/// arguments, [`ChanceError::OutOfRange`] outside the certified range, where the bound's
+/// margin is below the rounding of R/σ_min.
 pub fn half_plane_kappa(delta: f64, radius: f64, cov: &Matrix2<f64>) -> Result<f64, ChanceError> {
     check_delta(delta)?;
     check_radius(radius)?;
     check_cov(cov)?;
+    certify(radius, cov)?;
     let e = Eigen2::new(cov);
     Ok((radius / e.l2.sqrt() + upper_quantile(delta)).powi(2))
 }
@@ -194,6 +215,10 @@ fn golden_max(f: impl Fn(f64) -> f64, lo: f64, hi: f64, iters: usize) -> (f64, f
 
 /// The worst-bearing exact collision probability on the ellipse dᵀΣ_C⁻¹d = κ, and the
 /// offset d where it is reached (in the world frame).
+///
+/// # Errors
+/// [`ChanceError::Input`] for a κ that is not finite and ≥ 0, a radius that is not finite
+/// and positive or a covariance that is not symmetric positive definite.
 pub fn worst_bearing(
     kappa: f64,
     radius: f64,
@@ -213,10 +238,15 @@ pub fn worst_bearing(
 
 /// The exact κ: the smallest κ with worst-bearing probability ≤ δ on the ellipse
 /// dᵀΣ_C⁻¹d = κ (slow: a root search over worst-bearing maximisations).
+///
+/// # Errors
+/// As [`KappaLookup::kappa`](crate::KappaLookup::kappa): [`ChanceError::Input`] for bad
+/// arguments, [`ChanceError::OutOfRange`] outside the certified range.
 pub fn exact_kappa(delta: f64, radius: f64, cov: &Matrix2<f64>) -> Result<f64, ChanceError> {
     check_delta(delta)?;
     check_radius(radius)?;
     check_cov(cov)?;
+    certify(radius, cov)?;
     let e = Eigen2::new(cov);
     Ok(exact_radius_normalised(delta, radius / e.l1.sqrt(), (e.l2 / e.l1).sqrt()).powi(2))
 }

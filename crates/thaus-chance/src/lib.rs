@@ -19,7 +19,7 @@
 //! G(c) = Φ((c − m₁)/s₁) − Φ((−c − m₁)/s₁),
 //!
 //! the outer variable along the *minor* axis so that the inner, closed-form factor G is the
-//! smoother one. Evaluation ([`disc::probability_eigenframe`]):
+//! smoother one. Evaluation (`disc::probability_eigenframe`):
 //! * Certain cases (rigorous, any magnitudes): P = 0 when ‖d‖ − R ≥ 38σ_max (the disc
 //!   lies in the half-plane ûᵀy ≤ R, û = d/‖d‖, so P ≤ Φ(−38) ≤ ½e^{−722} < 1e-313);
 //!   P = 1 when R − ‖d‖ ≥ 38σ_max (the disc contains the disc of radius R − ‖d‖ about d,
@@ -60,7 +60,7 @@
 //!     width in z × the largest G on it (G grows with the chord, so at the point nearest
 //!     x₂ = 0) — bounds its integral. A piece with B ≤ 1e-13 is skipped (at most 36 of
 //!     them: < 3.6e-12). Otherwise its rule is the first entry of its class's table
-//!     (`RULES_Z`, `RULES_U`, `RULES_T` in module `disc`) whose limit exceeds B, from
+//!     (`RULES_Z`, `RULES_U`, `RULES_T` in module `disc::panels`) whose limit exceeds B, from
 //!     2 points for B < 3e-12 (any rule with positive weights errs by at most B) to 12 (z,
 //!     t) or 14 (u) points.
 //!   - *Error bound* (a priori per piece, rigorous): for an integrand f analytic inside
@@ -92,11 +92,11 @@
 //!   - *Error budget*: quadrature ≤ 5e-11 + truncation 1e-13 + skipped pieces 3.6e-12 +
 //!     G's table erfc ≤ 2e-15 (module `erf`; the Gaussian factor integrates to ≤ 1) +
 //!     erfc terms below erfc(6)/2 not evaluated ≤ 2.2e-17: < 6e-11 < 1e-10. Measured:
-//!     against the independent reference values of `data/chance/reference.csv` (whitened
+//!     against the independent reference values of `data/reference.csv` of this crate (whitened
 //!     polar integral, `cargo xtask chance-reference`): largest difference 1.6e-13
 //!     (`matches_reference_values_to_1e_10`); against the adaptive Gauss–Kronrod
-//!     quadrature at tolerance 1e-15 in the same coordinates (kept as
-//!     [`disc::quadrature_diagnostics`]) over random cases with axis ratios to 10⁻³ and
+//!     quadrature at tolerance 1e-15 in the same coordinates (the test-only module
+//!     `disc::adaptive`) over random cases with axis ratios to 10⁻³ and
 //!     R/σ_max from 0.02 to 100 (`panels_match_the_adaptive_quadrature`): 2.2e-13.
 //!   - *Thin ellipses*: against the line limit to second order in s₂, P = L(m₂) +
 //!     (s₂²/2)L″(m₂) + O(s₂⁴) with L(x) = G(√(R² − x²)), for axis ratios 1e-6 to 1e-9 and
@@ -197,6 +197,31 @@
 //! In the grid the smaller of the table value and the half-plane bound is returned (both
 //! are upper bounds). Nothing is extrapolated.
 //!
+//! # The certified range
+//! κ is certified conservative — every offset with dᵀΣ_C⁻¹d ≥ κ has exact collision
+//! probability ≤ δ — on
+//!
+//! | quantity | certified range | why |
+//! |---|---|---|
+//! | δ | (0, 0.5) | table on [10⁻⁴, 10^−0.5], its edge above, the half-plane bound below |
+//! | R/σ_max | (0, ∞), within the bound on R/σ_min | table on [10^−1.375, 10^1.75], its edge below, the half-plane bound above |
+//! | σ_min/σ_max | [10⁻⁴, 1] ([`MIN_AXIS_RATIO`]) | table on [0.01, 1], the half-plane bound below |
+//! | R/σ_min | ≤ 10⁶ ([`MAX_RADIUS_RATIO`]) | the half-plane bound's margin over the exact κ stays far above rounding |
+//!
+//! In the grid the table's margins certify it (above, and the property test
+//! `conservative_on_the_ellipse_at_every_bearing`); at the edges monotonicity does; in
+//! the half-plane region the bound is rigorous, and the property test
+//! `conservative_on_the_whole_certified_range` checks the floating-point values against
+//! the exact probability (P ≤ δ(1 + 10⁻⁶) + 10⁻¹², with rotated Σ_C, axis ratios to 10⁻⁴
+//! and R/σ_min to 10⁶). Outside the range the half-plane bound is the only candidate and
+//! fails in floating point: at R/σ_min = 10¹⁷, (R/σ_min + Φ⁻¹(1 − δ))² rounds to
+//! (R/σ_min)², the ellipse through the disc's edge, where P = ½. So outside it
+//! [`KappaLookup::kappa`], [`half_plane_kappa`] and [`exact_kappa`] refuse the query with
+//! [`ChanceError::OutOfRange`], which names `radius` or `cov` and states the range, and
+//! the unchecked look-ups of the planner's hot loop return κ = ∞, flagged
+//! [`KappaSource::Uncertified`] (no offset meets it: conservative). No κ is ever infinite
+//! or NaN without that flag or that error.
+//!
 //! *Tightness* (measured by `cargo xtask repro`, section "Tightness of the κ table", and
 //! by the test `tight_at_the_worst_bearing`): over 2000 quasi-random points of the range
 //! with κ_exact > 0, the worst-bearing probability on the table's ellipse is between
@@ -217,82 +242,25 @@
 //! ```
 
 pub mod disc;
+mod eigen;
 mod erf;
+mod error;
 pub mod kappa;
 pub mod linear;
+#[cfg(test)]
 mod quad;
+mod range;
 pub mod table;
-
-use nalgebra::Matrix2;
-use thaus_core::InputError;
 
 /// The linear-algebra crate of the API (so that callers need not pin it themselves).
 pub use nalgebra;
 
 pub use disc::{collision_probability, collision_probability_unchecked};
+pub use error::ChanceError;
 pub use kappa::{
     SmallObjectKappa, WorstBearing, exact_kappa, half_plane_kappa, small_object_kappa,
     worst_bearing,
 };
 pub use linear::{LinearChance, LinearValue};
+pub use range::{MAX_RADIUS_RATIO, MIN_AXIS_RATIO};
 pub use table::{Kappa, KappaLookup, KappaSource, KappaTable};
-
-/// Errors of this crate.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[non_exhaustive]
-pub enum ChanceError {
-    /// Bad input (names the argument and its value).
-    #[error(transparent)]
-    Input(#[from] InputError),
-    /// A κ table file that cannot be read.
-    #[error("kappa table, line {line}: {reason}")]
-    Table {
-        /// 1-based line number (0: the file as a whole).
-        line: usize,
-        /// What is wrong.
-        reason: String,
-    },
-}
-
-/// δ ∈ (0, 0.5): a collision bound of one half or more is no constraint at all.
-pub(crate) fn check_delta(delta: f64) -> Result<f64, ChanceError> {
-    Ok(thaus_core::validate::open_interval(
-        "delta", delta, 0.0, 0.5,
-    )?)
-}
-
-/// R > 0 and finite.
-pub(crate) fn check_radius(radius: f64) -> Result<f64, ChanceError> {
-    Ok(thaus_core::validate::positive("radius", radius)?)
-}
-
-/// Σ_C finite, symmetric and positive definite, checked without allocating; only a
-/// failing matrix goes through `thaus_core::validate::pd` to build the error.
-pub(crate) fn check_cov(cov: &Matrix2<f64>) -> Result<(), ChanceError> {
-    let (a, b, c, d) = (cov[(0, 0)], cov[(0, 1)], cov[(1, 0)], cov[(1, 1)]);
-    let finite = a.is_finite() && b.is_finite() && c.is_finite() && d.is_finite();
-    let sym = (b - c).abs() <= 1e-9 * (1.0 + cov.amax());
-    let sb = 0.5 * (b + c);
-    let ad = a * d;
-    // Where a·d over- or underflows, compare |b| with √a·√d instead (no overflow).
-    let det = ad - sb * sb;
-    let pd = if ad.is_finite() && ad >= 1e-290 {
-        det > 0.0
-    } else {
-        sb.abs() < a.sqrt() * d.sqrt()
-    };
-    // Where the determinant over- or underflows, the eigen-decomposition (scaled, with the
-    // Schur complement) decides, so that every accepted matrix has λ₂ > 0 there too.
-    let pd = pd && (det.is_finite() && det >= 1e-290 || disc::Eigen2::new(cov).l2 > 0.0);
-    if finite && sym && a > 0.0 && d > 0.0 && pd {
-        return Ok(());
-    }
-    thaus_core::validate::pd("cov", cov)?;
-    let e = disc::Eigen2::new(cov);
-    Err(InputError::NotPositive {
-        field: "cov".into(),
-        kind: "definite",
-        min_eigenvalue: e.l2,
-    }
-    .into())
-}

@@ -7,7 +7,7 @@
 use nalgebra::{SMatrix, SVector};
 use statrs::distribution::{ContinuousCDF, Normal};
 
-use crate::ChanceError;
+use crate::error::ChanceError;
 
 /// The tightening of linear chance constraints at level β, with Φ⁻¹(β) computed once.
 ///

@@ -12,11 +12,13 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 
 use nalgebra::Matrix2;
 
+use crate::error::{ChanceError, check_cov, check_delta, check_radius};
 use crate::kappa::{exact_radius_normalised, probability_on_ellipse, upper_quantile};
-use crate::{ChanceError, check_cov, check_delta, check_radius};
+use crate::range::{MAX_RADIUS_RATIO, MIN_AXIS_RATIO, out_of_range};
 
-/// The committed table, `data/chance/kappa_table.csv`.
-const BUILTIN: &str = include_str!("../../../data/chance/kappa_table.csv");
+/// The committed table, `data/kappa_table.csv` of this crate (inside it, so that the
+/// packaged crate carries it).
+const BUILTIN: &str = include_str!("../data/kappa_table.csv");
 
 /// Safety factor on the largest interpolation error found at a cell's check points.
 pub const MARGIN_FACTOR: f64 = 1.25;
@@ -189,6 +191,11 @@ pub enum KappaSource {
     /// axis ratio below 0.01), and whenever it is smaller than the table's value (both are
     /// upper bounds of the exact κ).
     HalfPlane,
+    /// The query is outside the certified range: R/σ_min above [`MAX_RADIUS_RATIO`] or
+    /// σ_min/σ_max below [`MIN_AXIS_RATIO`] (or not finite). κ = ∞, the threshold no offset
+    /// meets, which is conservative. Only the unchecked look-ups return it;
+    /// [`KappaLookup::kappa`] refuses such a query with [`ChanceError::OutOfRange`].
+    Uncertified,
 }
 
 /// A κ and where it came from.
@@ -316,7 +323,7 @@ impl KappaTable {
         kappa_from_y(self.interpolate_y_raw(delta, rho, a)).sqrt()
     }
 
-    /// Serialises the table (the format of `data/chance/kappa_table.csv`).
+    /// Serialises the table (the format of this crate's `data/kappa_table.csv`).
     pub fn to_text(&self) -> String {
         let g = &self.grid;
         let mut s = String::new();
@@ -714,14 +721,25 @@ impl KappaLookup<'_> {
     /// // E8: isotropic, δ = 0.01, R/σ = 1 needs κ ≈ 9.19 (the small-object κ is 7.82).
     /// assert!(k.kappa >= 9.19 && k.kappa < 9.3);
     /// ```
+    ///
+    /// # Errors
+    /// [`ChanceError::Input`] for a radius that is not finite and positive or a covariance
+    /// that is not symmetric positive definite; [`ChanceError::OutOfRange`] for a query
+    /// outside the certified range (R/σ_min above [`MAX_RADIUS_RATIO`], σ_min/σ_max below
+    /// [`MIN_AXIS_RATIO`]), naming `radius` or `cov`.
     pub fn kappa(&self, radius: f64, cov: &Matrix2<f64>) -> Result<Kappa, ChanceError> {
         check_radius(radius)?;
         check_cov(cov)?;
-        Ok(self.kappa_unchecked(radius, cov))
+        let k = self.kappa_unchecked(radius, cov);
+        if k.source == KappaSource::Uncertified {
+            return Err(out_of_range(radius, cov));
+        }
+        Ok(k)
     }
 
     /// [`Self::kappa`] without validation (R > 0 and Σ_C symmetric positive definite are
-    /// the caller's promise).
+    /// the caller's promise). Outside the certified range it returns κ = ∞, flagged
+    /// [`KappaSource::Uncertified`].
     #[inline]
     pub fn kappa_unchecked(&self, radius: f64, cov: &Matrix2<f64>) -> Kappa {
         // Only ρ = R/σ_max, 1/a = σ_max/σ_min and q = R/σ_min are needed:
@@ -740,15 +758,16 @@ impl KappaLookup<'_> {
 
     /// [`Self::kappa_unchecked`] where the squares of R or of Σ_C's entries over- or
     /// underflow: ρ, 1/a and q from the scaled eigen-decomposition. q = R/σ_min may still
-    /// be infinite (κ = ∞: no finite κ exists in f64).
+    /// be infinite, which is outside the certified range.
     #[cold]
     fn kappa_scaled(&self, radius: f64, cov: &Matrix2<f64>) -> Kappa {
-        let e = crate::disc::Eigen2::new(cov);
+        let e = crate::eigen::Eigen2::new(cov);
         let (s1, s2) = (e.l1.sqrt(), e.l2.max(0.0).sqrt());
         self.kappa_inv(radius / s1, (s1 / s2).max(1.0), radius / s2)
     }
 
-    /// κ for ρ = R/σ_max, a = σ_min/σ_max and q = R/σ_min (= ρ/a).
+    /// κ for ρ = R/σ_max, a = σ_min/σ_max and q = R/σ_min (= ρ/a), unchecked like
+    /// [`Self::kappa_unchecked`].
     #[inline]
     pub fn kappa_normalised(&self, rho: f64, a: f64, q: f64) -> Kappa {
         self.kappa_inv(rho, 1.0 / a, q)
@@ -757,6 +776,15 @@ impl KappaLookup<'_> {
     /// κ from ρ, 1/a and q = ρ/a.
     #[inline]
     fn kappa_inv(&self, rho: f64, inv_a: f64, q: f64) -> Kappa {
+        // Also catches q = ∞ and NaN. The grid and its conservative edges lie inside
+        // (q ≤ 10^1.75/0.01, a ≥ 0.01), so only the half-plane region is cut.
+        if !(q <= MAX_RADIUS_RATIO && inv_a <= 1.0 / MIN_AXIS_RATIO) {
+            return Kappa {
+                kappa: f64::INFINITY,
+                source: KappaSource::Uncertified,
+                in_grid: false,
+            };
+        }
         let table = self.table;
         let r_hp = q + self.z;
         let k_hp = r_hp * r_hp;

@@ -1,5 +1,5 @@
 //! The exact collision probability against the independent reference values of
-//! `data/chance/reference.csv` (`cargo xtask chance-reference`) and against Monte Carlo.
+//! `data/reference.csv` of this crate (`cargo xtask chance-reference`) and against Monte Carlo.
 
 use nalgebra::{Matrix2, Vector2};
 use rand::SeedableRng;
@@ -8,7 +8,7 @@ use rand_distr::{Distribution, StandardNormal};
 use thaus_chance::disc::probability_isotropic;
 use thaus_chance::{ChanceError, collision_probability};
 
-const REFERENCE: &str = include_str!("../../../data/chance/reference.csv");
+const REFERENCE: &str = include_str!("../data/reference.csv");
 
 fn reference() -> Vec<[f64; 7]> {
     REFERENCE

@@ -59,6 +59,7 @@ fn source_name(s: KappaSource) -> &'static str {
         KappaSource::Table => "table",
         KappaSource::TableEdge => "table_edge",
         KappaSource::HalfPlane => "half_plane",
+        KappaSource::Uncertified => "uncertified",
     }
 }
 

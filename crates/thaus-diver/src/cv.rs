@@ -4,8 +4,9 @@ use nalgebra::{Matrix2, Matrix2x4, Matrix4, Vector2};
 use rand::Rng;
 use thaus_core::validate;
 
+use crate::error::DiverError;
+use crate::model::{DiverModel, DiverState, c_d, f_d};
 use crate::noise::{DiverNoise, NoiseFactors, check_dt};
-use crate::{DiverError, DiverModel, DiverState, c_d, f_d};
 
 /// The constant-velocity diver (paper eqs. 24–25):
 /// x^D_i = A_D x^D_{i−1} + F_D ω^D_{i−1}, y^D_i = C_D x^D_i + γ^D_i, with

@@ -4,8 +4,9 @@ use nalgebra::{Matrix2, Matrix2x4, Matrix4, Vector2};
 use rand::Rng;
 use thaus_core::validate;
 
+use crate::error::DiverError;
+use crate::model::{DiverModel, DiverState, c_d, f_d};
 use crate::noise::{DiverNoise, NoiseFactors, check_dt};
-use crate::{DiverError, DiverModel, DiverState, c_d, f_d};
 
 /// Default nominal swimming speed v_nom (m/s): the speed of the moving diver of S4.
 pub const DEFAULT_NOMINAL_SPEED: f64 = 0.25;

@@ -3,7 +3,7 @@
 use nalgebra::Vector2;
 use thaus_core::angle::wrap;
 
-use crate::DiverState;
+use crate::model::DiverState;
 
 /// Speed below which a diver keeps its previous heading (spec §1), m/s.
 pub const HEADING_MIN_SPEED: f64 = 1e-6;

@@ -6,7 +6,8 @@ use rand::Rng;
 use rand_distr::{Distribution, StandardNormal};
 use thaus_core::{Gaussian, params, validate};
 
-use crate::{DiverError, DiverState};
+use crate::error::DiverError;
+use crate::model::{DiverState, c_d};
 
 /// The noise of a diver model as spec §3 states it: per-step covariances at the
 /// reference step [`params::DT_REF`] = 0.25 s.
@@ -81,7 +82,7 @@ impl NoiseFactors {
     /// A position measurement of the true state `x`.
     #[inline]
     pub fn sample_measurement<R: Rng + ?Sized>(&self, x: &DiverState, rng: &mut R) -> Vector2<f64> {
-        crate::c_d() * x + self.v_sqrt * standard_normal::<2, R>(rng)
+        c_d() * x + self.v_sqrt * standard_normal::<2, R>(rng)
     }
 }
 

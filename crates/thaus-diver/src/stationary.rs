@@ -4,8 +4,9 @@ use nalgebra::{Matrix2, Matrix2x4, Matrix4, Matrix4x2, Vector2};
 use rand::Rng;
 use thaus_core::{params, validate};
 
+use crate::error::DiverError;
+use crate::model::{DiverModel, DiverState, c_d};
 use crate::noise::{DiverNoise, NoiseFactors, check_dt};
-use crate::{DiverError, DiverModel, DiverState, c_d};
 
 /// The default position jitter of a working diver per step at the reference step 0.25 s:
 /// DT_REF²·W_D = diag(0.025², 0.025²) m², the position spread that one step of the

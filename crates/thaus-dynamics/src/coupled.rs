@@ -130,7 +130,7 @@ use rand::Rng;
 use rand_distr::{Distribution, StandardNormal};
 use thaus_core::{InputError, angle, params, validate};
 
-use crate::DynamicsError;
+use crate::error::DynamicsError;
 
 /// The state μ = (x, y, ψ, u, v, r): world pose and body velocities.
 pub type State = Vector6<f64>;

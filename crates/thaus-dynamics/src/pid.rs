@@ -38,8 +38,8 @@ use thaus_core::angle;
 use thaus_core::params;
 use thaus_core::validate::{finite, non_negative, positive};
 
-use crate::DynamicsError;
 use crate::channel::{Channel, ChannelState, FirstOrderPlant, IntegratedChannel, StepMetrics};
+use crate::error::DynamicsError;
 
 /// PID gains (K_p, K_i, K_d), each finite and ≥ 0, in joystick units per m (or per rad),
 /// per m·s, and per m/s.

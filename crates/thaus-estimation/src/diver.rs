@@ -4,8 +4,8 @@
 use nalgebra::{Matrix2, Matrix2x4, Matrix4, SMatrix, SVector};
 use thaus_diver::{DiverModel, DiverState};
 
-use crate::Model;
-use crate::filter::congruence;
+use crate::kernels::congruence;
+use crate::model::Model;
 
 /// A diver position measurement y^D = (x, y) (m).
 pub type DiverMeasurement = nalgebra::Vector2<f64>;

@@ -255,6 +255,8 @@
 mod diver;
 mod error;
 mod filter;
+mod kernels;
+mod measurement;
 mod model;
 mod propagate;
 mod robot;

@@ -4,9 +4,10 @@
 use nalgebra::{SMatrix, SVector};
 use thaus_core::Gaussian;
 
-use crate::filter::pcl_posterior;
-use crate::model::MeasurementMap;
-use crate::{EstimationError, Model};
+use crate::error::EstimationError;
+use crate::kernels::pcl_posterior;
+use crate::measurement::MeasurementMap;
+use crate::model::Model;
 
 /// How future measurements are anticipated over the horizon.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -157,7 +158,7 @@ impl<const N: usize, const U: usize> BeliefPropagator<N, U> {
         }
         let m = inputs.len();
         let w = model.process_cov();
-        let c = MeasurementMap::of(model);
+        let c = MeasurementMap::new(model.measurement_matrix());
         let v = model.measurement_cov();
         let mut mean = initial.mean;
         let mut cov = initial.cov;
@@ -274,7 +275,8 @@ impl<const N: usize> BeliefPropagator<N, 0> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::{Ekf, FilterSettings, RobotModel};
+    use crate::filter::{Ekf, FilterSettings};
+    use crate::robot::RobotModel;
     use nalgebra::{Matrix3, Matrix6, Vector3, Vector6};
     use thaus_core::testing::assert_close;
 
@@ -470,7 +472,9 @@ mod generic_path_tests {
     //! `predicted_cov`, the leading-block measurement map) against the generic path.
     use super::tests::plan;
     use super::*;
-    use crate::{Ekf, FilterSettings, LinearModel, RobotModel};
+    use crate::filter::{Ekf, FilterSettings};
+    use crate::model::LinearModel;
+    use crate::robot::RobotModel;
     use nalgebra::{Matrix2, Matrix2x4, Matrix3, Matrix3x6, Matrix4, Matrix6, Matrix6x3};
     use nalgebra::{Vector3, Vector4, Vector6};
     use thaus_core::testing::assert_close;
@@ -554,7 +558,7 @@ mod generic_path_tests {
         assert_eq!(got, got.transpose());
         assert_matrices_close(&(a * b0.cov * a.transpose() + w), &got);
         // Bit for bit the dense product (the same sums in the same order).
-        assert_eq!(crate::filter::congruence(&a, &b0.cov, &w), got);
+        assert_eq!(crate::kernels::congruence(&a, &b0.cov, &w), got);
         for mode in [Propagation::OpenLoop, Propagation::PartiallyClosedLoop] {
             let mut fast = BeliefPropagator::<6, 3>::new(mode, 20).unwrap();
             let mut slow = BeliefPropagator::<6, 3>::new(mode, 20).unwrap();
@@ -596,7 +600,7 @@ mod generic_path_tests {
         assert_eq!(got, got.transpose());
         assert_matrices_close(&(a * d0.cov * a.transpose() + w), &got);
         // Bit for bit the dense product (the same sums in the same order).
-        assert_eq!(crate::filter::congruence(&a, &d0.cov, &w), got);
+        assert_eq!(crate::kernels::congruence(&a, &d0.cov, &w), got);
         // Any other Jacobian takes the dense product.
         let mut other = a;
         other[(2, 0)] = 0.1;

@@ -5,7 +5,8 @@ use nalgebra::{Matrix3, Matrix3x6, Matrix6, Matrix6x3, Vector3};
 use thaus_core::{angle, params, validate};
 use thaus_dynamics::coupled::{CoupledModel, Input, State};
 
-use crate::{EstimationError, Model};
+use crate::error::EstimationError;
+use crate::model::Model;
 
 /// A robot pose measurement y = (x, y, ψ) (m, m, rad).
 pub type PoseMeasurement = Vector3<f64>;
@@ -359,7 +360,7 @@ impl Model<6, 3, 3> for RobotModel {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::{Ekf, FilterSettings, UpdateOutcome};
+    use crate::filter::{Ekf, FilterSettings, UpdateOutcome};
     use std::f64::consts::PI;
     use thaus_core::testing::assert_close;
     use thaus_core::{Gaussian, InputError};

@@ -5,8 +5,10 @@ use nalgebra::{Vector2, Vector3};
 use thaus_core::InputError;
 use thaus_core::validate::positive;
 
+use crate::error::ReactiveError;
 use crate::field::error;
-use crate::{DiverState, Goal, PotentialField, ReactiveError, ReactiveSettings, RobotState};
+use crate::field::{DiverState, Goal, PotentialField, RobotState};
+use crate::settings::ReactiveSettings;
 
 /// What the controller sees at one step: the robot's pose and body velocity, the divers
 /// (position, velocity, heading), and which diver the goal is relative to.

@@ -3,7 +3,8 @@
 use nalgebra::{Vector2, Vector3};
 use thaus_core::angle::{diff, port_of, wrap};
 
-use crate::{ReactiveError, ReactiveSettings};
+use crate::error::ReactiveError;
+use crate::settings::ReactiveSettings;
 
 /// Diver speed below which a diver keeps its last heading (spec §1), in m/s.
 pub const HEADING_SPEED_THRESHOLD: f64 = 1e-6;

@@ -4,7 +4,7 @@ use thaus_core::InputError;
 use thaus_core::params;
 use thaus_core::validate::{finite, non_negative, out_of_range, positive};
 
-use crate::ReactiveError;
+use crate::error::ReactiveError;
 
 /// Names of the three channels, in the order of every `[f64; 3]` of [`ReactiveSettings`].
 pub const CHANNELS: [&str; 3] = ["x", "y", "yaw"];
