@@ -13,9 +13,21 @@
 //!   of every crate.
 //!
 //! ```
-//! use thaus_core::angle::wrap;
-//! let a = wrap(3.0 * std::f64::consts::PI);
-//! assert!((-std::f64::consts::PI..std::f64::consts::PI).contains(&a));
+//! use std::f64::consts::PI;
+//! use thaus_core::Gaussian;
+//! use thaus_core::angle::{diff, wrap};
+//!
+//! // Every angle lives in [−π, π): 3π is −π, and two headings either side of the cut
+//! // differ by a small angle, not by almost 2π.
+//! assert!((wrap(3.0 * PI) + PI).abs() < 1e-12);
+//! assert!((diff(-PI + 0.1, PI - 0.1) - 0.2).abs() < 1e-12);
+//!
+//! // A belief is checked when it is built, and a bad entry is named.
+//! let b = Gaussian::<2>::from_std("diver", [1.0, 2.0].into(), [0.1, 0.2].into())?;
+//! assert_eq!(b.cov[(1, 1)], 0.2 * 0.2);
+//! let err = Gaussian::<2>::from_std("diver", [f64::NAN, 0.0].into(), [0.1, 0.1].into());
+//! assert_eq!(err.unwrap_err().field(), "diver.mean[0]");
+//! # Ok::<(), thaus_core::InputError>(())
 //! ```
 
 pub mod angle;

@@ -11,6 +11,35 @@
 //!   damping that opposes motion (E2); μᵢ = f_d(μᵢ₋₁, τᵢ₋₁) + ω (eq. 22) with f_d classic
 //!   RK4 under zero-order hold, A = ∂f_d/∂μ and B = ∂f_d/∂τ exact, input saturation and
 //!   seeded process noise ω ~ 𝒩(0, W).
+//!
+//! # Example
+//!
+//! ```
+//! use nalgebra::{Vector3, Vector6};
+//! use thaus_dynamics::CoupledModel;
+//!
+//! // The reference model (Table IV, dt = 0.25 s): from rest, a surge force X = 10 N
+//! // moves the robot forward, along +x at ψ = 0.
+//! let model = CoupledModel::reference();
+//! let x0 = Vector6::zeros();
+//! let tau = Vector3::new(10.0, 0.0, 0.0);
+//! let (x1, a, b) = model.step_with_jacobians(&x0, &tau);
+//! assert!(x1[0] > 0.0 && x1[3] > 0.0); // x and u
+//! assert_eq!(x1, model.step(&x0, &tau));
+//!
+//! // B = ∂f_d/∂τ is exact: a central difference of f_d agrees with it.
+//! let h = Vector3::new(1e-4, 0.0, 0.0);
+//! let fd = (model.step(&x0, &(tau + h)) - model.step(&x0, &(tau - h))) / 2e-4;
+//! assert!((b.column(0) - fd).amax() < 1e-9);
+//! // ∂x/∂u = dt to first order: the position integrates the surge velocity.
+//! assert!((a[(0, 3)] - 0.25).abs() < 0.01);
+//!
+//! // Inputs are clamped to the limits |X|, |Y| ≤ 30 N, |N| ≤ 3 N·m.
+//! assert_eq!(
+//!     model.saturate(&Vector3::new(100.0, 0.0, -5.0)),
+//!     Vector3::new(30.0, 0.0, -3.0)
+//! );
+//! ```
 
 pub mod channel;
 pub mod coupled;

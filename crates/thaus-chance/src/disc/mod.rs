@@ -1,7 +1,7 @@
 //! The exact probability that a 2-D Gaussian falls in a disc.
 //!
 //! P(‖d + e‖ ≤ R) with e ~ 𝒩(0, Σ_C): the isotropic case in closed form (the noncentral
-//! χ² distribution with two degrees of freedom, 1 − Q₁ of Marcum, [`isotropic`]), the
+//! χ² distribution with two degrees of freedom, 1 − Q₁ of Marcum, [`probability_isotropic`]), the
 //! general case as a one-dimensional integral in the eigenframe of Σ_C (`frame`,
 //! `panels`). See the crate documentation for the derivation and the error bound.
 
