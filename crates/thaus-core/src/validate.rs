@@ -7,7 +7,7 @@ use nalgebra::SMatrix;
 #[non_exhaustive]
 pub enum InputError {
     /// A number that must be finite is NaN or infinite.
-    #[error("{field} = {value}: must be a finite number")]
+    #[error("{field} = {}: must be a finite number", compact(*.value))]
     NotFinite {
         /// The field, as a path such as `robot.mass`.
         field: String,
@@ -15,7 +15,7 @@ pub enum InputError {
         value: f64,
     },
     /// A number outside its allowed range.
-    #[error("{field} = {value}: must be {expected}")]
+    #[error("{field} = {}: must be {expected}", compact(*.value))]
     OutOfRange {
         /// The field.
         field: String,
@@ -25,7 +25,11 @@ pub enum InputError {
         expected: String,
     },
     /// A matrix that is not symmetric.
-    #[error("{field}: not symmetric (entry ({row}, {col}) = {a} but ({col}, {row}) = {b})")]
+    #[error(
+        "{field}: not symmetric (entry ({row}, {col}) = {} but ({col}, {row}) = {})",
+        compact(*.a),
+        compact(*.b)
+    )]
     NotSymmetric {
         /// The field.
         field: String,
@@ -85,6 +89,18 @@ impl InputError {
             | Self::Invalid { field, .. } => *field = renamed,
         }
         self
+    }
+}
+
+/// `value` as a message shows it: the shortest decimal that reads back as `value`, in
+/// exponent form outside [1e-5, 1e16) so that a number stays short (`1e-320` and `1e300`,
+/// not their 300-odd digit expansions; `0.25`, not `2.5e-1`).
+pub fn compact(value: f64) -> String {
+    let magnitude = value.abs();
+    if value == 0.0 || !value.is_finite() || (1e-5..1e16).contains(&magnitude) {
+        format!("{value}")
+    } else {
+        format!("{value:e}")
     }
 }
 

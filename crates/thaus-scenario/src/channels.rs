@@ -10,7 +10,7 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::Deserialize;
 use thaus_core::InputError;
-use thaus_core::validate::{finite, non_negative, out_of_range, positive};
+use thaus_core::validate::{compact, finite, non_negative, out_of_range, positive};
 use thaus_dynamics::DynamicsError;
 use thaus_dynamics::channel::{
     Channel, FirstOrderPlant, PositionExperiment, PositionRoundTrip, VelocityExperiment,
@@ -20,6 +20,8 @@ use thaus_dynamics::pid::{
     AntiWindup, Coordinate, PidConfig, PidGains, SetpointSchedule, StationKeepingRun,
     simulate_station_keeping,
 };
+
+use crate::fields::{missing, prefixed};
 
 /// A first-order plant `gain/(s + pole)` (joystick units), as in Tables I and II.
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
@@ -80,10 +82,13 @@ pub struct IdentificationSpec {
     /// Length of the position records after the step (s).
     pub position_duration: f64,
     /// Surge.
+    #[serde(deserialize_with = "crate::de::table")]
     pub surge: IdentificationChannelSpec,
     /// Sway.
+    #[serde(deserialize_with = "crate::de::table")]
     pub sway: IdentificationChannelSpec,
     /// Yaw.
+    #[serde(deserialize_with = "crate::de::table")]
     pub yaw: IdentificationChannelSpec,
 }
 
@@ -92,8 +97,10 @@ pub struct IdentificationSpec {
 #[serde(deny_unknown_fields)]
 pub struct IdentificationChannelSpec {
     /// The known plant of the velocity round trip (Table I).
+    #[serde(deserialize_with = "crate::de::table")]
     pub velocity_plant: PlantSpec,
     /// The known plant of the position round trip (Table II).
+    #[serde(deserialize_with = "crate::de::table")]
     pub position_plant: PlantSpec,
     /// Velocity step magnitude K_j (joystick units, ≠ 0), eq. 2.
     pub k_j: f64,
@@ -270,10 +277,13 @@ pub struct StationKeepingSpec {
     /// Tracking time T_t of back-calculation (s, > 0); only with `back_calculation`.
     pub tracking_time: Option<f64>,
     /// Surge.
+    #[serde(deserialize_with = "crate::de::table")]
     pub surge: StationKeepingChannelSpec,
     /// Sway.
+    #[serde(deserialize_with = "crate::de::table")]
     pub sway: StationKeepingChannelSpec,
     /// Yaw.
+    #[serde(deserialize_with = "crate::de::table")]
     pub yaw: StationKeepingChannelSpec,
 }
 
@@ -292,11 +302,14 @@ pub struct StationKeepingChannelSpec {
     /// Time constant of the filter on the measured rate (s, ≥ 0; 0 for none).
     pub derivative_filter: f64,
     /// The velocity-model plant (Table I), integrated to position.
+    #[serde(deserialize_with = "crate::de::table")]
     pub velocity_plant: PlantSpec,
     /// The position-model plant (Table II), integrated to position.
+    #[serde(deserialize_with = "crate::de::table")]
     pub position_plant: PlantSpec,
     /// Setpoint schedule: `[time (s), value]` pairs, the first at t = 0, times
     /// increasing; the value holds until the next pair.
+    #[serde(deserialize_with = "crate::de::exact_vec")]
     pub schedule: Vec<[f64; 2]>,
     /// Unit of the schedule values.
     pub schedule_unit: ScheduleUnit,
@@ -330,24 +343,31 @@ impl StationKeepingSpec {
         positive(&format!("{path}.dt"), self.dt)?;
         positive(&format!("{path}.duration"), self.duration)?;
         let steps = self.duration / self.dt;
+        if steps.round() < 1.0 {
+            return Err(out_of_range(
+                &format!("{path}.duration"),
+                self.duration,
+                &format!(">= dt = {} (at least one step)", compact(self.dt)),
+            ));
+        }
         if steps > thaus_dynamics::channel::MAX_SAMPLES as f64 {
-            return Err(InputError::Invalid {
-                field: format!("{path}.duration"),
-                value: self.duration.to_string(),
-                reason: format!(
-                    "gives {steps:.0} steps at dt = {}; at most {}",
-                    self.dt,
-                    thaus_dynamics::channel::MAX_SAMPLES
+            return Err(out_of_range(
+                &format!("{path}.duration"),
+                self.duration,
+                &format!(
+                    "at most {} steps of dt = {} (here {})",
+                    thaus_dynamics::channel::MAX_SAMPLES,
+                    compact(self.dt),
+                    compact(steps.round())
                 ),
-            });
+            ));
         }
         match (self.anti_windup, self.tracking_time) {
             (AntiWindupKind::BackCalculation, None) => {
-                return Err(InputError::Invalid {
-                    field: format!("{path}.tracking_time"),
-                    value: "missing".into(),
-                    reason: "is required with anti_windup = \"back_calculation\"".into(),
-                });
+                return Err(missing(
+                    &format!("{path}.tracking_time"),
+                    "is required with anti_windup = \"back_calculation\"",
+                ));
             }
             (AntiWindupKind::BackCalculation, Some(t)) => {
                 positive(&format!("{path}.tracking_time"), t)?;
@@ -355,7 +375,7 @@ impl StationKeepingSpec {
             (_, Some(t)) => {
                 return Err(InputError::Invalid {
                     field: format!("{path}.tracking_time"),
-                    value: t.to_string(),
+                    value: compact(t),
                     reason: "is only used with anti_windup = \"back_calculation\"".into(),
                 });
             }
@@ -402,14 +422,18 @@ impl StationKeepingSpec {
                     return Err(out_of_range(
                         &format!("{p}.schedule[{i}][0]"),
                         *t,
-                        &format!("> schedule[{}][0] = {}", i - 1, c.schedule[i - 1][0]),
+                        &format!(
+                            "> schedule[{}][0] = {}",
+                            i - 1,
+                            compact(c.schedule[i - 1][0])
+                        ),
                     ));
                 }
                 if *t > self.duration {
                     return Err(out_of_range(
                         &format!("{p}.schedule[{i}][0]"),
                         *t,
-                        &format!("<= duration = {}", self.duration),
+                        &format!("<= duration = {}", compact(self.duration)),
                     ));
                 }
             }
@@ -498,39 +522,4 @@ fn nonzero(field: &str, value: f64) -> Result<f64, InputError> {
         return Err(out_of_range(field, value, "!= 0"));
     }
     Ok(value)
-}
-
-/// A dynamics error raised while converting the section at `path`, with the field
-/// renamed to its full key path.
-fn prefixed(path: &str, e: DynamicsError) -> InputError {
-    let full = |f: String| format!("{path}.{f}");
-    match e {
-        DynamicsError::Input(InputError::NotFinite { field, value }) => InputError::NotFinite {
-            field: full(field),
-            value,
-        },
-        DynamicsError::Input(InputError::OutOfRange {
-            field,
-            value,
-            expected,
-        }) => InputError::OutOfRange {
-            field: full(field),
-            value,
-            expected,
-        },
-        DynamicsError::Input(InputError::Invalid {
-            field,
-            value,
-            reason,
-        }) => InputError::Invalid {
-            field: full(field),
-            value,
-            reason,
-        },
-        other => InputError::Invalid {
-            field: path.to_owned(),
-            value: String::new(),
-            reason: other.to_string(),
-        },
-    }
 }

@@ -8,12 +8,32 @@
 //! [`ScenarioError`] that names the file, the key and the value.
 //!
 //! Loading never panics on any input, and builds nothing half way: a scenario is either
-//! wholly valid or rejected. Beyond each key's own range, a few limits refuse numbers that
-//! can only be typos — [`MAX_DT`], [`MAX_SUBSTEPS`], [`MIN_STD`]/[`MAX_STD`],
-//! [`MAX_RADIUS`], [`MAX_DIVER_STEPS`], and the planner's `thaus_rhc::MAX_HORIZON` —
-//! so that no valid file overflows a variance or asks for more memory or time than a run
-//! can have (docs/fuzzing.md).
+//! wholly valid or rejected. A fixed-length array must have exactly its length
+//! (`q = [1.0, 1.0, nan]` for the two weights of `q` is an error, not `[1, 1]`), and a
+//! section or inline table must be written with named keys (`walls = [-2, 8, -4, 4]` is an
+//! error). Beyond each key's own range, a few limits refuse numbers that can only be typos
+//! or that bound the work — [`MAX_FILE_BYTES`], [`MAX_DT`], [`MAX_SUBSTEPS`],
+//! [`MIN_STD`]/[`MAX_STD`], [`MAX_PRIOR_RATIO`], [`MAX_RADIUS`], [`MAX_DIVERS`],
+//! [`MAX_DIVER_STEPS`], and the planner's `thaus_rhc::MAX_HORIZON` — so that no valid file
+//! overflows a variance, fails in a filter, or asks for more memory or time than a run can
+//! have (docs/fuzzing.md). Every message names the file, the key and the value.
+//!
+//! ```
+//! let text = r#"
+//! name = "S2-mini"
+//! description = "PID station keeping on the surge channel alone"
+//! "#;
+//! let s = thaus_scenario::parse(std::path::Path::new("mini.toml"), text)?;
+//! assert_eq!(s.name, "S2-mini");
+//! assert!(s.world.is_none() && s.planning.is_none());
+//!
+//! let bad = text.replace("name = \"S2-mini\"", "name = \"\"");
+//! let e = thaus_scenario::parse(std::path::Path::new("mini.toml"), &bad).unwrap_err();
+//! assert!(e.to_string().starts_with("mini.toml: name = \"\": "));
+//! # Ok::<(), thaus_scenario::ScenarioError>(())
+//! ```
 
+use std::io::Read;
 use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
@@ -21,11 +41,22 @@ use thaus_core::InputError;
 
 pub mod channels;
 pub use channels::{IdentificationSpec, StationKeepingSpec};
+mod de;
+mod fields;
 pub mod world;
 pub use world::{ClosedLoop, ControllerSpec, DiverSpec, MetricsSpec, WorldSpec};
 pub mod planning;
 pub use planning::PlanningSpec;
 
+/// The largest scenario file read (bytes): the shipped files are under 10 kB, and a file
+/// of [`MAX_DIVERS`] divers in each list stays far below it. [`load`] reads at most this
+/// many bytes (and one more, to tell), so that a device such as `/dev/zero` is refused
+/// instead of read without end.
+pub const MAX_FILE_BYTES: u64 = 1 << 20;
+/// The most divers of a list, `[[divers]]` of a closed loop or `[[planning.divers]]`:
+/// every diver adds a chance constraint at every stage of a plan and a filter to every
+/// step of a run, so that thousands of divers make `thaus plan` run for minutes.
+pub const MAX_DIVERS: usize = 16;
 /// The longest step accepted for `world.dt` and `planning.dt` (s). The vehicle's time
 /// constants are 0.4–4.6 s (Tables I, II); a step of minutes is a unit slip (ms for s).
 pub const MAX_DT: f64 = 60.0;
@@ -37,6 +68,14 @@ pub const MIN_STD: f64 = 1e-9;
 /// The largest standard deviation accepted (any unit): its square stays far from
 /// overflow after scaling with dt.
 pub const MAX_STD: f64 = 1e9;
+/// The widest initial belief of `[planning]` accepted, relative to its measurement: the
+/// initial standard deviation of each measured component (the robot's x, y and ψ, a
+/// diver's x and y) at most this many times the measurement's. A Kalman update of a prior
+/// of standard deviation σ₀ by a measurement of σ_m computes the updated variance as a
+/// difference of terms σ₀²/σ_m² times larger, so with ratios of 1e9 and more the
+/// partially closed-loop propagation failed on "innovation covariance is not positive
+/// definite" (a diver of std 1e9 measured at 0.1 m; a robot of 1e3 measured at 1e-7).
+pub const MAX_PRIOR_RATIO: f64 = 1e6;
 /// The largest robot or diver radius accepted (m): the bodies are a metre across; a
 /// radius of kilometres is a unit slip, and far outside κ's table.
 pub const MAX_RADIUS: f64 = 100.0;
@@ -44,25 +83,6 @@ pub const MAX_RADIUS: f64 = 100.0;
 /// number of `[[divers]]`, at least 1): a run keeps its whole log in memory, about
 /// 1.2 kB per step with one diver, so 10⁶ (69 h at 0.25 s) is about 1.2 GB.
 pub const MAX_DIVER_STEPS: f64 = 1e6;
-
-/// A standard deviation: finite, `>= 0` (or `> 0` unless `zero_ok`), and if non-zero
-/// between [`MIN_STD`] and [`MAX_STD`].
-pub(crate) fn std_dev(field: &str, s: f64, zero_ok: bool) -> Result<f64, InputError> {
-    if zero_ok {
-        thaus_core::validate::non_negative(field, s)?;
-    } else {
-        thaus_core::validate::positive(field, s)?;
-    }
-    if s != 0.0 && !(MIN_STD..=MAX_STD).contains(&s) {
-        let zero = if zero_ok { "0 or " } else { "" };
-        return Err(thaus_core::validate::out_of_range(
-            field,
-            s,
-            &format!("{zero}in [{MIN_STD:e}, {MAX_STD:e}] (a standard deviation)"),
-        ));
-    }
-    Ok(s)
-}
 
 /// A problem with a scenario file.
 #[derive(Debug, thiserror::Error)]
@@ -75,6 +95,14 @@ pub enum ScenarioError {
         path: PathBuf,
         /// The I/O error.
         error: std::io::Error,
+    },
+    /// The file is larger than [`MAX_FILE_BYTES`].
+    #[error("{path}: larger than {limit} bytes (the most a scenario file may have)")]
+    TooLarge {
+        /// The file.
+        path: PathBuf,
+        /// [`MAX_FILE_BYTES`].
+        limit: u64,
     },
     /// The TOML is malformed, has an unknown key, a wrong type or a missing field.
     #[error("{path}: {message}")]
@@ -103,18 +131,25 @@ pub struct Scenario {
     /// One sentence saying what the scenario is for.
     pub description: String,
     /// S1: identification round trips of the decoupled channels.
+    #[serde(default, deserialize_with = "crate::de::table_opt")]
     pub identification: Option<IdentificationSpec>,
     /// S2: PID station keeping on the decoupled channels.
+    #[serde(default, deserialize_with = "crate::de::table_opt")]
     pub station_keeping: Option<StationKeepingSpec>,
     /// S3, S4: the true world of a closed-loop run (`[world]`).
+    #[serde(default, deserialize_with = "crate::de::table_opt")]
     pub world: Option<WorldSpec>,
     /// S3, S4: the divers of the true world (`[[divers]]`).
+    #[serde(default, deserialize_with = "crate::de::table_vec_opt")]
     pub divers: Option<Vec<DiverSpec>>,
     /// S3, S4: the controllers to run (`[[controllers]]`).
+    #[serde(default, deserialize_with = "crate::de::table_vec_opt")]
     pub controllers: Option<Vec<ControllerSpec>>,
     /// S3, S4: how a run is judged (`[metrics]`).
+    #[serde(default, deserialize_with = "crate::de::table_opt")]
     pub metrics: Option<MetricsSpec>,
     /// S5, B1: a receding-horizon planning problem (`[planning]`).
+    #[serde(default, deserialize_with = "crate::de::table_opt")]
     pub planning: Option<PlanningSpec>,
 }
 
@@ -144,6 +179,11 @@ impl Scenario {
 }
 
 /// Parses and validates scenario text; `path` is used in messages only.
+///
+/// # Errors
+/// The text is not TOML, has an unknown key, a missing key or a value of the wrong type
+/// or length ([`ScenarioError::Parse`]), or a value is out of range or inconsistent
+/// ([`ScenarioError::Invalid`]).
 pub fn parse(path: &Path, text: &str) -> Result<Scenario, ScenarioError> {
     let scenario: Scenario = toml::from_str(text).map_err(|e| ScenarioError::Parse {
         path: path.to_owned(),
@@ -159,12 +199,33 @@ pub fn parse(path: &Path, text: &str) -> Result<Scenario, ScenarioError> {
     Ok(scenario)
 }
 
-/// Reads, parses and validates a scenario file.
+/// Reads, parses and validates a scenario file of at most [`MAX_FILE_BYTES`] bytes.
+///
+/// # Errors
+/// The file cannot be read or is not UTF-8 ([`ScenarioError::Io`]), is too large
+/// ([`ScenarioError::TooLarge`]), or does not parse or validate (as [`parse`]).
 pub fn load(path: impl AsRef<Path>) -> Result<Scenario, ScenarioError> {
     let path = path.as_ref();
-    let text = std::fs::read_to_string(path).map_err(|error| ScenarioError::Io {
+    let io = |error| ScenarioError::Io {
         path: path.to_owned(),
         error,
+    };
+    let mut bytes = Vec::new();
+    std::fs::File::open(path)
+        .and_then(|f| f.take(MAX_FILE_BYTES + 1).read_to_end(&mut bytes))
+        .map_err(io)?;
+    if bytes.len() as u64 > MAX_FILE_BYTES {
+        return Err(ScenarioError::TooLarge {
+            path: path.to_owned(),
+            limit: MAX_FILE_BYTES,
+        });
+    }
+    let text = String::from_utf8(bytes).map_err(|e| {
+        let at = e.utf8_error().valid_up_to();
+        io(std::io::Error::new(
+            std::io::ErrorKind::InvalidData,
+            format!("not UTF-8 text (an invalid byte at offset {at})"),
+        ))
     })?;
     parse(path, &text)
 }

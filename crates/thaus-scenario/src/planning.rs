@@ -14,13 +14,14 @@
 //! diver_radius = 0.5   # m
 //! walls = { x_min = -2.0, x_max = 8.0, y_min = -4.0, y_max = 4.0 }
 //! ```
-//! with sub-tables `cost`, `goal`, `robot`, `solver` and an array `divers`; see
+//! with sub-tables `cost`, `goal`, `robot`, `solver` and an array `divers` (at most
+//! [`MAX_DIVERS`](crate::MAX_DIVERS)); see
 //! `data/scenarios/s5_rendezvous.toml` for every key.
 
-use nalgebra::{
-    Matrix2, Matrix3, Matrix4, Matrix6, SMatrix, SVector, Vector2, Vector3, Vector4, Vector6,
-};
+use crate::fields::{count, diag, divers_count, finite_all, missing, prefixed, std_devs, step};
+use nalgebra::{Matrix2, Matrix3, Matrix4, Matrix6, SMatrix, Vector2, Vector3, Vector4, Vector6};
 use serde::Deserialize;
+use thaus_core::validate::compact;
 use thaus_core::{Gaussian, InputError, params, validate};
 use thaus_diver::{ConstantVelocity, Diver, DiverNoise, GoalDirected, GoalParams, Stationary};
 use thaus_dynamics::coupled::{CoupledModel, VehicleParams};
@@ -107,6 +108,7 @@ pub struct WallsSpec {
 #[serde(deny_unknown_fields)]
 pub struct HalfPlaneSpec {
     /// The normal α.
+    #[serde(deserialize_with = "crate::de::exact")]
     pub alpha: [f64; 6],
     /// The bound χ.
     pub chi: f64,
@@ -117,10 +119,13 @@ pub struct HalfPlaneSpec {
 #[serde(deny_unknown_fields)]
 pub struct CostSpec {
     /// Diagonal of the stage weight Q on the position error.
+    #[serde(deserialize_with = "crate::de::exact")]
     pub q: [f64; 2],
     /// Diagonal of the terminal weight Q_m.
+    #[serde(deserialize_with = "crate::de::exact")]
     pub q_terminal: [f64; 2],
     /// Diagonal of the input weight R (X, Y, N).
+    #[serde(deserialize_with = "crate::de::exact")]
     pub r: [f64; 3],
 }
 
@@ -142,16 +147,21 @@ pub struct GoalSpecFile {
 #[serde(deny_unknown_fields)]
 pub struct RobotSpec {
     /// Initial mean (x, y, ψ, u, v, r).
+    #[serde(deserialize_with = "crate::de::exact")]
     pub mean: [f64; 6],
     /// Initial standard deviations (a diagonal covariance); or give `cov`.
+    #[serde(default, deserialize_with = "crate::de::exact_opt")]
     pub std: Option<[f64; 6]>,
     /// Initial covariance, 36 numbers row-major; or give `std`.
     pub cov: Option<Vec<f64>>,
     /// Process-noise standard deviations per step at dt = 0.25 s (scaled with dt).
+    #[serde(deserialize_with = "crate::de::exact")]
     pub process_std: [f64; 6],
     /// Pose measurement standard deviations (x, y, ψ).
+    #[serde(deserialize_with = "crate::de::exact")]
     pub measurement_std: [f64; 3],
     /// Input limits (X, Y, N).
+    #[serde(deserialize_with = "crate::de::exact")]
     pub tau_max: [f64; 3],
     /// RK4 substeps per dt.
     #[serde(default = "one")]
@@ -181,8 +191,10 @@ pub struct PlanningDiverSpec {
     /// The model.
     pub kind: PlanningDiverKind,
     /// Initial mean (x, y, ẋ, ẏ).
+    #[serde(deserialize_with = "crate::de::exact")]
     pub mean: [f64; 4],
     /// Initial standard deviations; or give `cov`.
+    #[serde(default, deserialize_with = "crate::de::exact_opt")]
     pub std: Option<[f64; 4]>,
     /// Initial covariance, 16 numbers row-major; or give `std`.
     pub cov: Option<Vec<f64>>,
@@ -190,10 +202,13 @@ pub struct PlanningDiverSpec {
     #[serde(default)]
     pub heading: f64,
     /// Velocity process-noise standard deviations per step at dt = 0.25 s.
+    #[serde(deserialize_with = "crate::de::exact")]
     pub process_std: [f64; 2],
     /// Position measurement standard deviations.
+    #[serde(deserialize_with = "crate::de::exact")]
     pub measurement_std: [f64; 2],
     /// Goal point, for `goal_directed` divers.
+    #[serde(default, deserialize_with = "crate::de::exact_opt")]
     pub goal: Option<[f64; 2]>,
 }
 
@@ -242,40 +257,28 @@ pub struct PlanningSpec {
     /// Diver radius (m).
     pub diver_radius: f64,
     /// Tank walls.
+    #[serde(default, deserialize_with = "crate::de::table_opt")]
     pub walls: Option<WallsSpec>,
     /// Further half-planes.
     #[serde(default)]
+    #[serde(deserialize_with = "crate::de::table_vec")]
     pub linear: Vec<HalfPlaneSpec>,
     /// Cost weights.
+    #[serde(deserialize_with = "crate::de::table")]
     pub cost: CostSpec,
     /// Goal.
+    #[serde(deserialize_with = "crate::de::table")]
     pub goal: GoalSpecFile,
     /// Robot.
+    #[serde(deserialize_with = "crate::de::table")]
     pub robot: RobotSpec,
     /// Divers.
+    #[serde(deserialize_with = "crate::de::table_vec")]
     pub divers: Vec<PlanningDiverSpec>,
     /// SCP settings.
     #[serde(default)]
+    #[serde(deserialize_with = "crate::de::table")]
     pub solver: SolverSpec,
-}
-
-fn finite_all(path: &str, v: &[f64]) -> Result<(), InputError> {
-    for (i, x) in v.iter().enumerate() {
-        validate::finite(&format!("{path}[{i}]"), *x)?;
-    }
-    Ok(())
-}
-
-/// Standard deviations, each 0 (if `zero_ok`) or in [`crate::MIN_STD`, `crate::MAX_STD`].
-fn std_all(path: &str, v: &[f64], zero_ok: bool) -> Result<(), InputError> {
-    for (i, x) in v.iter().enumerate() {
-        crate::std_dev(&format!("{path}[{i}]"), *x, zero_ok)?;
-    }
-    Ok(())
-}
-
-fn diag<const N: usize>(std: &[f64; N]) -> SMatrix<f64, N, N> {
-    SMatrix::from_diagonal(&SVector::from_iterator(std.iter().map(|s| s * s)))
 }
 
 /// A covariance from exactly one of `std` (diagonal) and `cov` (row-major), checked
@@ -287,7 +290,7 @@ fn covariance<const N: usize>(
 ) -> Result<SMatrix<f64, N, N>, InputError> {
     let m = match (std, cov) {
         (Some(s), None) => {
-            std_all(&format!("{path}.std"), s, true)?;
+            std_devs(&format!("{path}.std"), s, true)?;
             diag(s)
         }
         (None, Some(c)) => {
@@ -308,16 +311,42 @@ fn covariance<const N: usize>(
                 reason: "give one of std and cov".into(),
             });
         }
-        (None, None) => {
-            return Err(InputError::Invalid {
-                field: format!("{path}.std"),
-                value: "missing".into(),
-                reason: "give std or cov".into(),
-            });
-        }
+        (None, None) => return Err(missing(&format!("{path}.std"), "give std or cov")),
     };
     validate::psd(&format!("{path}.cov"), &m)?;
     Ok(m)
+}
+
+/// The initial belief at `path` (given by `std` or by `cov`) no wider than
+/// [`MAX_PRIOR_RATIO`](crate::MAX_PRIOR_RATIO) times the measurement in each measured
+/// component (the first `P` of the state: the position, and the heading of the robot).
+fn measured_prior<const N: usize, const P: usize>(
+    path: &str,
+    std: &Option<[f64; N]>,
+    cov: &SMatrix<f64, N, N>,
+    measurement_std: &[f64; P],
+) -> Result<(), InputError> {
+    for (k, m) in measurement_std.iter().enumerate() {
+        let bound = crate::MAX_PRIOR_RATIO * m;
+        let (field, value, limit) = match std {
+            Some(s) => (format!("{path}.std[{k}]"), s[k], bound),
+            None => (format!("{path}.cov[{k}][{k}]"), cov[(k, k)], bound * bound),
+        };
+        if value > limit {
+            return Err(validate::out_of_range(
+                &field,
+                value,
+                &format!(
+                    "<= {} (the measurement_std[{k}] {} times {}: a Kalman update of a prior \
+                     wider than that loses its positive definiteness in double precision)",
+                    compact(limit),
+                    compact(*m),
+                    compact(crate::MAX_PRIOR_RATIO)
+                ),
+            ));
+        }
+    }
+    Ok(())
 }
 
 impl PlanningSpec {
@@ -332,47 +361,22 @@ impl PlanningSpec {
     /// The planning problem.
     pub fn problem(&self, path: &str) -> Result<Problem, InputError> {
         let p = |k: &str| format!("{path}.{k}");
-        validate::positive(&p("dt"), self.dt)?;
-        if self.dt > crate::MAX_DT {
-            return Err(validate::out_of_range(
-                &p("dt"),
-                self.dt,
-                &format!("<= {} s", crate::MAX_DT),
-            ));
-        }
-        if self.horizon == 0 || self.horizon > MAX_HORIZON {
-            return Err(validate::out_of_range(
-                &p("horizon"),
-                self.horizon as f64,
-                &format!("an integer in [1, {MAX_HORIZON}]"),
-            ));
-        }
+        step(&p("dt"), self.dt)?;
+        count(&p("horizon"), self.horizon, MAX_HORIZON)?;
         let r = &self.robot;
         finite_all(&p("robot.mean"), &r.mean)?;
-        std_all(&p("robot.process_std"), &r.process_std, true)?;
-        std_all(&p("robot.measurement_std"), &r.measurement_std, false)?;
+        std_devs(&p("robot.process_std"), &r.process_std, true)?;
+        std_devs(&p("robot.measurement_std"), &r.measurement_std, false)?;
         for (i, s) in r.tau_max.iter().enumerate() {
             validate::positive(&format!("{}[{i}]", p("robot.tau_max")), *s)?;
         }
-        if r.substeps == 0 || r.substeps > crate::MAX_SUBSTEPS {
-            return Err(validate::out_of_range(
-                &p("robot.substeps"),
-                r.substeps as f64,
-                &format!("an integer in [1, {}]", crate::MAX_SUBSTEPS),
-            ));
-        }
+        count(&p("robot.substeps"), r.substeps, crate::MAX_SUBSTEPS)?;
         let w = diag(&r.process_std) * (self.dt / params::DT_REF);
         let model = CoupledModel::new(VehicleParams::table_iv(), self.dt, r.substeps)
             .and_then(|m| m.with_tau_max(Vector3::from(r.tau_max)))
             .and_then(|m| m.with_process_noise(w))
-            .map_err(|e| match e {
-                thaus_dynamics::DynamicsError::Input(e) => prefix(&p("robot"), e),
-                e => InputError::Invalid {
-                    field: p("robot"),
-                    value: String::new(),
-                    reason: e.to_string(),
-                },
-            })?;
+            .map_err(|e| prefixed(&p("robot"), e))?;
+        divers_count(&p("divers"), self.divers.len())?;
         let mut divers = Vec::with_capacity(self.divers.len());
         for (k, d) in self.divers.iter().enumerate() {
             divers.push(self.diver_model(&format!("{path}.divers[{k}]"), d)?);
@@ -490,13 +494,13 @@ impl PlanningSpec {
             open_loop_stages: self.open_loop_stages,
         };
         // The problem's own validation names its fields without the section prefix.
-        problem.validate().map_err(|e| prefix(path, e))?;
+        problem.validate().map_err(|e| prefixed(path, e))?;
         Ok(problem)
     }
 
     fn diver_model(&self, path: &str, d: &PlanningDiverSpec) -> Result<Diver, InputError> {
-        std_all(&format!("{path}.process_std"), &d.process_std, true)?;
-        std_all(
+        std_devs(&format!("{path}.process_std"), &d.process_std, true)?;
+        std_devs(
             &format!("{path}.measurement_std"),
             &d.measurement_std,
             false,
@@ -505,14 +509,7 @@ impl PlanningSpec {
             w_d: diag(&d.process_std),
             v_d: diag(&d.measurement_std),
         };
-        let wrap = |e: thaus_diver::DiverError| match e {
-            thaus_diver::DiverError::Input(e) => prefix(path, e),
-            e => InputError::Invalid {
-                field: path.to_owned(),
-                value: String::new(),
-                reason: e.to_string(),
-            },
-        };
+        let wrap = |e: thaus_diver::DiverError| prefixed(path, e);
         Ok(match d.kind {
             PlanningDiverKind::ConstantVelocity => {
                 if d.goal.is_some() {
@@ -530,11 +527,10 @@ impl PlanningSpec {
             ),
             PlanningDiverKind::GoalDirected => {
                 let Some(g) = d.goal else {
-                    return Err(InputError::Invalid {
-                        field: format!("{path}.goal"),
-                        value: "missing".into(),
-                        reason: "a goal_directed diver needs a goal [x, y]".into(),
-                    });
+                    return Err(missing(
+                        &format!("{path}.goal"),
+                        "a goal_directed diver needs a goal [x, y]",
+                    ));
                 };
                 finite_all(&format!("{path}.goal"), &g)?;
                 let params = GoalParams::toward(Vector2::from(g));
@@ -547,11 +543,18 @@ impl PlanningSpec {
     pub fn beliefs(&self, path: &str) -> Result<(Gaussian<6>, Vec<DiverBelief>), InputError> {
         let r = &self.robot;
         let robot_cov: Matrix6<f64> = covariance(&format!("{path}.robot"), &r.std, &r.cov)?;
+        measured_prior(
+            &format!("{path}.robot"),
+            &r.std,
+            &robot_cov,
+            &r.measurement_std,
+        )?;
         let robot = Gaussian::new(&format!("{path}.robot"), Vector6::from(r.mean), robot_cov)?;
         let mut divers = Vec::with_capacity(self.divers.len());
         for (k, d) in self.divers.iter().enumerate() {
             let dp = format!("{path}.divers[{k}]");
             let cov: Matrix4<f64> = covariance(&dp, &d.std, &d.cov)?;
+            measured_prior(&dp, &d.std, &cov, &d.measurement_std)?;
             let belief = Gaussian::new(&dp, Vector4::from(d.mean), cov)?;
             validate::finite(&format!("{dp}.heading"), d.heading)?;
             divers.push(DiverBelief {
@@ -589,7 +592,7 @@ impl PlanningSpec {
         };
         settings
             .validate()
-            .map_err(|e| prefix(&format!("{path}.solver"), rename_scp(e)))?;
+            .map_err(|e| prefixed(&format!("{path}.solver"), rename_scp(e)))?;
         Ok(settings)
     }
 }
@@ -597,9 +600,4 @@ impl PlanningSpec {
 /// `scp.x` → `x`, for messages under `planning.solver`.
 fn rename_scp(e: InputError) -> InputError {
     e.map_field(|f| f.strip_prefix("scp.").unwrap_or(f).to_owned())
-}
-
-/// Prefixes the field of an error with the section path.
-fn prefix(path: &str, e: InputError) -> InputError {
-    e.map_field(|f| format!("{path}.{f}"))
 }

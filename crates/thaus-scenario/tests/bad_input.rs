@@ -488,8 +488,8 @@ fn limits_accept_what_they_document() {
     );
     ok(
         "s5_rendezvous.toml",
-        "measurement_std = [0.2, 0.2, 0.05]",
-        "measurement_std = [1e-9, 1e9, 0.05]",
+        "process_std = [0.2, 0.2, 0.01, 0.1, 0.1, 0.01]",
+        "process_std = [1e-9, 1e9, 0.01, 0.1, 0.1, 0.01]",
     );
     let t = text("s3_static_diver.toml")
         .replacen("dt = 0.25", "dt = 60.0", 1)
@@ -512,5 +512,251 @@ fn a_lone_carriage_return_or_an_escape_stays_out_of_the_message() {
             .to_string();
         assert!(msg.starts_with("cr.toml: "), "{msg:?}");
         assert!(!msg.chars().any(char::is_control), "{msg:?}");
+    }
+}
+
+/// `text` with `from` (which must occur once) replaced by `to`, rejected by `parse` (and
+/// not panicking when exercised); the message.
+fn refused(name: &str, t: &str) -> String {
+    let path = Path::new("refused").join(name);
+    exercise(&path, t, DEPTH).unwrap();
+    let msg = thaus_scenario::parse(&path, t)
+        .expect_err(&format!("{name} was accepted"))
+        .to_string();
+    assert!(!msg.contains('\n'), "{msg}");
+    msg
+}
+
+/// Issue 18, "Inputs it should refuse": each input that passed before, with what its
+/// message must say (the key, the value, and the limit or the expected form).
+#[test]
+fn inputs_it_should_refuse_are_refused_naming_the_key_and_the_value() {
+    let cases: &[(&str, &str, &str, &[&str])] = &[
+        // Fixed-length arrays with one element too many (the extra was ignored).
+        (
+            "s5_rendezvous.toml",
+            "q = [1.0, 1.0]",
+            "q = [1.0, 1.0, nan]",
+            &[
+                "q = [1.0, 1.0, nan]",
+                "invalid length 3",
+                "exactly 2 numbers",
+            ],
+        ),
+        (
+            "s3_static_diver.toml",
+            "initial_robot = [0.3, 2.5, 0.0, 0.0, 0.0, 0.0]",
+            "initial_robot = [0.3, 2.5, 0.0, 0.0, 0.0, 0.0, 7.0]",
+            &[
+                "initial_robot = [0.3, 2.5, 0.0, 0.0, 0.0, 0.0, 7.0]",
+                "exactly 6 numbers",
+            ],
+        ),
+        (
+            "s5_rendezvous.toml",
+            "tau_max = [30.0, 30.0, 3.0]",
+            "tau_max = [30, 30, 3, -5]",
+            &[
+                "tau_max = [30, 30, 3, -5]",
+                "invalid length 4",
+                "exactly 3 numbers",
+            ],
+        ),
+        // One too few was refused already; it stays so, with the same wording.
+        (
+            "s5_rendezvous.toml",
+            "tau_max = [30.0, 30.0, 3.0]",
+            "tau_max = [30, 30]",
+            &[
+                "tau_max = [30, 30]",
+                "invalid length 2",
+                "exactly 3 numbers",
+            ],
+        ),
+        // A list of fixed-length arrays: each must have its length.
+        (
+            "s3_static_diver.toml",
+            "dropouts = []\n\n[[divers]]",
+            "dropouts = [[1.0, 2.0, 3.0]]\n\n[[divers]]",
+            &["dropouts = [[1.0, 2.0, 3.0]]", "exactly 2 numbers"],
+        ),
+        // A table written as a positional array.
+        (
+            "s5_rendezvous.toml",
+            "walls = { x_min = -2.0, x_max = 8.0, y_min = -4.0, y_max = 4.0 }",
+            "walls = [-2.0, 8.0, -4.0, 4.0]",
+            &["walls = [-2.0, 8.0, -4.0, 4.0]", "table of named keys"],
+        ),
+        // A duration shorter than one step (inf and NaN in the results before).
+        (
+            "s3_static_diver.toml",
+            "duration = 90.0",
+            "duration = 1e-10",
+            &["world.duration = 1e-10", "at least one step"],
+        ),
+        (
+            "s2_station_keeping.toml",
+            "duration = 120.0",
+            "duration = 1e-10",
+            &["station_keeping.duration = 1e-10", "at least one step"],
+        ),
+        // An initial belief far wider than its measurement (the partially closed-loop
+        // propagation failed on a non-positive-definite innovation covariance).
+        (
+            "s5_rendezvous.toml",
+            "std = [0.1, 0.1, 0.05, 0.05]",
+            "std = [1e9, 1e9, 1e9, 1e9]",
+            &[
+                "planning.divers[0].std[0] = 1000000000:",
+                "<= 100000 (the measurement_std[0] 0.1 times",
+            ],
+        ),
+        (
+            "s5_rendezvous.toml",
+            "std = [0.1, 0.1, 0.05, 0.05, 0.05, 0.01]",
+            "std = [0.1, 0.1, 1e5, 0.05, 0.05, 0.01]",
+            &[
+                "planning.robot.std[2] = 100000:",
+                "<= 50000 (the measurement_std[2] 0.05 times",
+            ],
+        ),
+        // Numbers in messages are compact: 1e-320, not its 300-odd digit expansion.
+        (
+            "s5_rendezvous.toml",
+            "measurement_std = [0.2, 0.2, 0.05]",
+            "measurement_std = [1e-320, 0.2, 0.05]",
+            &["planning.robot.measurement_std[0] = 1e-320:", "in [1e-9, "],
+        ),
+        (
+            "s3_static_diver.toml",
+            "duration = 90.0",
+            "duration = 1e300",
+            &["world.duration = 1e300:"],
+        ),
+    ];
+    for (file, from, to, needles) in cases {
+        let t = text(file);
+        assert_eq!(t.matches(from).count(), 1, "{file}: {from}");
+        let msg = refused(file, &t.replacen(from, to, 1));
+        for n in *needles {
+            assert!(msg.contains(n), "{to}: {n:?} not in {msg}");
+        }
+        assert!(msg.len() < 400, "{to}: {} characters: {msg}", msg.len());
+    }
+}
+
+/// `[[planning.divers]]` and `[[divers]]` hold at most `MAX_DIVERS` divers each: one more
+/// is refused with the key, the count and the limit; the limit itself is accepted.
+#[test]
+fn the_number_of_divers_is_bounded() {
+    let max = thaus_scenario::MAX_DIVERS;
+    // The planning problem: the S5 diver repeated.
+    let s5 = text("s5_rendezvous.toml");
+    let block = s5
+        .split("[[planning.divers]]")
+        .nth(1)
+        .unwrap()
+        .split("[planning.solver]")
+        .next()
+        .unwrap();
+    let divers = |n: usize| {
+        s5.replacen(
+            &format!("[[planning.divers]]{block}"),
+            &format!("[[planning.divers]]{block}").repeat(n),
+            1,
+        )
+    };
+    thaus_scenario::parse(Path::new("s5"), &divers(max)).unwrap();
+    let msg = refused("s5_rendezvous.toml", &divers(max + 1));
+    let want = format!("planning.divers = {} divers: at most {max} divers", max + 1);
+    assert!(msg.contains(&want), "{msg}");
+    // The closed loop's divers: the S3 diver repeated.
+    let s3 = text("s3_static_diver.toml");
+    let start = s3.find("[[divers]]").unwrap();
+    let end = s3[start..].find("[[controllers]]").unwrap() + start;
+    let one = &s3[start..end];
+    let many = |n: usize| s3.replacen(one, &one.repeat(n), 1);
+    thaus_scenario::parse(Path::new("s3"), &many(max)).unwrap();
+    let msg = refused("s3_static_diver.toml", &many(max + 1));
+    let want = format!("divers = {} divers: at most {max} divers", max + 1);
+    assert!(msg.contains(&want), "{msg}");
+}
+
+/// `load` reads at most `MAX_FILE_BYTES`: a larger file, and a device without end, are
+/// refused with the limit, without reading them whole; a file at the limit is read.
+#[test]
+fn the_file_size_is_bounded() {
+    let max = thaus_scenario::MAX_FILE_BYTES as usize;
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("scenario-file-size");
+    std::fs::create_dir_all(&dir).unwrap();
+    let s1 = text("s1_identification.toml");
+    let padded = |n: usize| format!("{s1}\n{}", "#".repeat(n - s1.len() - 1));
+    let at = dir.join("at_limit.toml");
+    std::fs::write(&at, padded(max)).unwrap();
+    thaus_scenario::load(&at).unwrap();
+    let over = dir.join("over_limit.toml");
+    std::fs::write(&over, padded(max + 1)).unwrap();
+    let too_large = |path: &Path| {
+        let e = thaus_scenario::load(path).unwrap_err();
+        assert!(
+            matches!(e, thaus_scenario::ScenarioError::TooLarge { .. }),
+            "{e}"
+        );
+        let msg = e.to_string();
+        assert!(
+            msg.starts_with(&format!("{}: ", path.display()))
+                && msg.contains(&format!("larger than {max} bytes")),
+            "{msg}"
+        );
+    };
+    too_large(&over);
+    let zero = Path::new("/dev/zero");
+    if zero.exists() {
+        too_large(zero);
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// At the widest initial belief accepted (`MAX_PRIOR_RATIO` times the measurement, for the
+/// smallest, a middle and the largest measurement standard deviation), the partially
+/// closed-loop planner step runs: its propagation keeps the covariances positive definite.
+#[test]
+fn the_widest_prior_accepted_plans_in_closed_loop_mode() {
+    let ratio = thaus_scenario::MAX_PRIOR_RATIO;
+    let s5 = text("s5_rendezvous.toml");
+    for m in [thaus_scenario::MIN_STD, 0.1, 1e3] {
+        let p = m * ratio;
+        let t = s5
+            .replacen(
+                "std = [0.1, 0.1, 0.05, 0.05]",
+                &format!("std = [{p:e}, {p:e}, 0.05, 0.05]"),
+                1,
+            )
+            .replacen(
+                "measurement_std = [0.1, 0.1]",
+                &format!("measurement_std = [{m:e}, {m:e}]"),
+                1,
+            )
+            .replacen(
+                "std = [0.1, 0.1, 0.05, 0.05, 0.05, 0.01]",
+                &format!("std = [{p:e}, {p:e}, {p:e}, 0.05, 0.05, 0.01]"),
+                1,
+            )
+            .replacen(
+                "measurement_std = [0.2, 0.2, 0.05]",
+                &format!("measurement_std = [{m:e}, {m:e}, {m:e}]"),
+                1,
+            );
+        let s = thaus_scenario::parse(Path::new("wide.toml"), &t)
+            .unwrap_or_else(|e| panic!("measurement std {m:e}: {e}"));
+        let planning = s.planning.unwrap();
+        assert_eq!(planning.mode, thaus_scenario::planning::ModeSpec::Pcl);
+        let problem = planning.problem("planning").unwrap();
+        let (robot, divers) = planning.beliefs("planning").unwrap();
+        let settings = planning.settings("planning").unwrap();
+        let mut planner = thaus_rhc::Planner::new(problem, settings).unwrap();
+        if let Err(e) = planner.step(&robot, &divers) {
+            panic!("measurement std {m:e}, prior {p:e}: {e}");
+        }
     }
 }

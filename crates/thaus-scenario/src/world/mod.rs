@@ -1,0 +1,58 @@
+//! Closed-loop scenarios (S3, S4, spec §5): the sections `[world]`, `[[divers]]`,
+//! `[[controllers]]` and `[metrics]`, and their conversion into `thaus-sim` types.
+//!
+//! The file structs are in `spec.rs`; `build.rs` checks them and builds the true world,
+//! `controllers.rs` the controllers, each error naming the full key path.
+//!
+//! Units are SI (m, s, rad, N, N·m) except `metrics.heading_tolerance_deg`. Every
+//! process-noise standard deviation is per step at the reference step 0.25 s and scales
+//! with dt (spec §3: variance ∝ dt); measurement standard deviations belong to the
+//! sensors and do not scale.
+//!
+//! * `[world]`: `seed`, `dt`, `duration`, `vehicle` (`"coupled"`: Table IV; or
+//!   `"decoupled"`: the Table I channel models driven per world axis, see
+//!   [`thaus_sim::DecoupledPlant`]), `substeps` (RK4 substeps of the coupled model),
+//!   `noise` (on/off), `process_std` (x, y, ψ, u, v, r), `initial_robot`
+//!   (x, y, ψ, u, v, r), and `[world.robot_sensor]` with `period` (steps), `std`
+//!   (x, y, ψ), `dropouts` (a list of `[start, end)` times) and, optionally, outliers:
+//!   `outlier_probability` (per measurement, in [0, 1]) with `outlier_sigma` (the
+//!   spike's length in standard deviations, > 0), both or neither
+//!   ([`thaus_sim::Outliers`]).
+//! * `[[divers]]` (at most [`MAX_DIVERS`](crate::MAX_DIVERS)): `kind` (`cv`, `stationary`, `goal`, `scripted`), `initial`
+//!   (x, y, ẋ, ẏ), `heading`, `[divers.sensor]` (`period`, `std` (x, y), `dropouts`, and
+//!   the optional `outlier_probability`, `outlier_sigma`), and per kind: `process_std`
+//!   (cv, goal: W_D on the velocity), `position_jitter_std` (stationary), `goal`,
+//!   `nominal_speed`, `relax_time`, `arrival_radius` (goal), `segments` (scripted:
+//!   `{ start, end, velocity = [vx, vy] }`, zero velocity outside), and for a `cv` diver
+//!   an optional `[divers.manoeuvre]` (`kind` = `"stop"`, `"turn_left"`, `"turn_right"`
+//!   or `"sprint"`, `at` in s within the run, `speed` in m/s for a sprint only;
+//!   [`thaus_sim::Manoeuvre`]). A key that does not belong to the kind is an error.
+//! * `[[controllers]]`: `name`, `kind` (`potential_field`, `pid` or `rhc`), `[controllers.estimator]`
+//!   (the controller's own filters: `robot_process_std`, `diver_process_std`,
+//!   `robot_velocity_std`, `diver_velocity_std`, `heading_speed_threshold`,
+//!   `gate_probability`; the measurement covariances are the sensors'), and the section
+//!   of its kind: `[controllers.potential_field]` (every field of
+//!   `thaus_reactive::ReactiveSettings` plus `reference_diver`), `[controllers.pid]`
+//!   (`setpoint`, and `x`, `y`, `yaw` each with `kp`, `ki`, `kd`, `u_max`,
+//!   `derivative_filter`) or `[controllers.rhc]` (`kind = "rhc"`: `mode` = `"ol"` or
+//!   `"pcl"`, optional `max_iterations`; the problem is the file's `[planning]`
+//!   section, whose `dt` and number of divers must match `[world]` and `[[divers]]`;
+//!   S5-CL).
+//! * `[metrics]`: the goal geometry the run is judged against (`reference_diver`,
+//!   `goal_port_offset`, `goal_lookahead`), `final_window` (s), `position_tolerance` (m),
+//!   `heading_tolerance_deg`, `settle_by` (s), and for a swimming reference diver
+//!   `return_band` (m) and `swim_window` (s).
+
+mod build;
+mod controllers;
+mod spec;
+#[cfg(test)]
+mod tests;
+
+pub use build::ClosedLoop;
+pub(crate) use build::validate_sections;
+pub use spec::{
+    ControllerKind, ControllerSpec, DiverKind, DiverSpec, EstimatorSpec, ManoeuvreKindSpec,
+    ManoeuvreSpec, MetricsSpec, PidAxisSpec, PidSpec, PoseSensorSpec, PositionSensorSpec,
+    PotentialFieldSpec, RhcSpec, SegmentSpec, VehicleKind, WorldSpec,
+};

@@ -1,0 +1,345 @@
+//! The file structs of the closed-loop sections, as serde reads them: every key, its unit
+//! and its meaning. They are checked and converted in `build.rs` and `controllers.rs`.
+
+use serde::Deserialize;
+use thaus_sim::reactive::ReactiveSettings;
+
+/// The vehicle plant of the truth.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum VehicleKind {
+    /// The coupled model of Table IV.
+    Coupled,
+    /// The decoupled channel models of Table I.
+    Decoupled,
+}
+
+/// `[world]`.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WorldSpec {
+    /// Seed of every noise stream.
+    pub seed: u64,
+    /// Step (s).
+    pub dt: f64,
+    /// Length of the run (s); a whole number of steps.
+    pub duration: f64,
+    /// The plant.
+    pub vehicle: VehicleKind,
+    /// RK4 substeps of the coupled model per step.
+    pub substeps: usize,
+    /// Whether noise is drawn.
+    pub noise: bool,
+    /// Process-noise standard deviations of (x, y, ψ, u, v, r) per step at 0.25 s.
+    #[serde(deserialize_with = "crate::de::exact")]
+    pub process_std: [f64; 6],
+    /// Initial robot state (x, y, ψ, u, v, r).
+    #[serde(deserialize_with = "crate::de::exact")]
+    pub initial_robot: [f64; 6],
+    /// The pose sensor.
+    #[serde(deserialize_with = "crate::de::table")]
+    pub robot_sensor: PoseSensorSpec,
+}
+
+/// `[world.robot_sensor]`.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PoseSensorSpec {
+    /// Steps between measurements.
+    pub period: usize,
+    /// Noise standard deviations of (x, y, ψ).
+    #[serde(deserialize_with = "crate::de::exact")]
+    pub std: [f64; 3],
+    /// `[start, end)` intervals without measurements (s).
+    #[serde(deserialize_with = "crate::de::exact_vec")]
+    pub dropouts: Vec<[f64; 2]>,
+    /// Probability that a measurement is an outlier (fault injection).
+    pub outlier_probability: Option<f64>,
+    /// Length of an outlier spike in standard deviations of the noise.
+    pub outlier_sigma: Option<f64>,
+}
+
+/// `[divers.sensor]`.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PositionSensorSpec {
+    /// Steps between measurements.
+    pub period: usize,
+    /// Noise standard deviations of (x, y).
+    #[serde(deserialize_with = "crate::de::exact")]
+    pub std: [f64; 2],
+    /// `[start, end)` intervals without measurements (s).
+    #[serde(deserialize_with = "crate::de::exact_vec")]
+    pub dropouts: Vec<[f64; 2]>,
+    /// Probability that a measurement is an outlier (fault injection).
+    pub outlier_probability: Option<f64>,
+    /// Length of an outlier spike in standard deviations of the noise.
+    pub outlier_sigma: Option<f64>,
+}
+
+/// What a diver does at its manoeuvre.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ManoeuvreKindSpec {
+    /// Stops and holds still.
+    Stop,
+    /// Turns 90° to its left.
+    TurnLeft,
+    /// Turns 90° to its right.
+    TurnRight,
+    /// Swims at `speed` along its direction.
+    Sprint,
+}
+
+/// `[divers.manoeuvre]`: a sudden change of a `cv` diver's true velocity (fault
+/// injection; the robot's models stay constant velocity).
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ManoeuvreSpec {
+    /// What the diver does.
+    pub kind: ManoeuvreKindSpec,
+    /// When (s), in [0, world.duration].
+    pub at: f64,
+    /// sprint: the new speed (m/s).
+    pub speed: Option<f64>,
+}
+
+/// The kind of a diver.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum DiverKind {
+    /// Constant velocity (eqs. 24–25).
+    Cv,
+    /// Working in place.
+    Stationary,
+    /// Swimming toward a goal.
+    Goal,
+    /// A velocity schedule.
+    Scripted,
+}
+
+/// One velocity segment of a scripted diver.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SegmentSpec {
+    /// Start (s).
+    pub start: f64,
+    /// End (s).
+    pub end: f64,
+    /// Velocity (m/s).
+    #[serde(deserialize_with = "crate::de::exact")]
+    pub velocity: [f64; 2],
+}
+
+/// `[[divers]]`.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DiverSpec {
+    /// The model.
+    pub kind: DiverKind,
+    /// Initial state (x, y, ẋ, ẏ).
+    #[serde(deserialize_with = "crate::de::exact")]
+    pub initial: [f64; 4],
+    /// Initial heading (rad).
+    pub heading: f64,
+    /// The robot's sensor of this diver.
+    #[serde(deserialize_with = "crate::de::table")]
+    pub sensor: PositionSensorSpec,
+    /// cv, goal: W_D standard deviations on the velocity per step at 0.25 s.
+    #[serde(default, deserialize_with = "crate::de::exact_opt")]
+    pub process_std: Option<[f64; 2]>,
+    /// stationary: position jitter standard deviations per step at 0.25 s.
+    #[serde(default, deserialize_with = "crate::de::exact_opt")]
+    pub position_jitter_std: Option<[f64; 2]>,
+    /// goal: the goal point.
+    #[serde(default, deserialize_with = "crate::de::exact_opt")]
+    pub goal: Option<[f64; 2]>,
+    /// goal: nominal speed (m/s).
+    pub nominal_speed: Option<f64>,
+    /// goal: relaxation time (s).
+    pub relax_time: Option<f64>,
+    /// goal: arrival radius (m).
+    pub arrival_radius: Option<f64>,
+    /// scripted: the velocity segments.
+    #[serde(default, deserialize_with = "crate::de::table_vec_opt")]
+    pub segments: Option<Vec<SegmentSpec>>,
+    /// cv: a manoeuvre (fault injection).
+    #[serde(default, deserialize_with = "crate::de::table_opt")]
+    pub manoeuvre: Option<ManoeuvreSpec>,
+}
+
+/// The kind of a controller.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ControllerKind {
+    /// The potential field of Sec. IV.
+    PotentialField,
+    /// PID station keeping.
+    Pid,
+    /// Receding-horizon planning, OLRHC or PCLRHC, on the `[planning]` problem.
+    Rhc,
+}
+
+/// `[controllers.rhc]`: the receding-horizon controller. Its problem (model, horizon,
+/// cost, goal, chance constraints, solver) is the file's `[planning]` section, with
+/// the mode and optionally the iteration budget replaced by these keys.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RhcSpec {
+    /// `"ol"` (OLRHC) or `"pcl"` (PCLRHC).
+    pub mode: crate::planning::ModeSpec,
+    /// SCP iteration budget per step, replacing `planning.solver.max_iterations`.
+    pub max_iterations: Option<usize>,
+}
+
+/// `[controllers.estimator]`: the controller's filters.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EstimatorSpec {
+    /// The robot EKF's process-noise standard deviations (x, y, ψ, u, v, r) per step at
+    /// 0.25 s (the filter's own W: it also covers model error).
+    #[serde(deserialize_with = "crate::de::exact")]
+    pub robot_process_std: [f64; 6],
+    /// The diver filters' W_D standard deviations per step at 0.25 s.
+    #[serde(deserialize_with = "crate::de::exact")]
+    pub diver_process_std: [f64; 2],
+    /// Prior standard deviations of (u, v, r) at the first pose measurement.
+    #[serde(deserialize_with = "crate::de::exact")]
+    pub robot_velocity_std: [f64; 3],
+    /// Prior standard deviation of a diver's velocity at its first measurement.
+    pub diver_velocity_std: f64,
+    /// Estimated speed below which a diver's estimated heading is kept (m/s).
+    pub heading_speed_threshold: f64,
+    /// Probability of the χ² innovation gate, in (0, 1).
+    pub gate_probability: f64,
+}
+
+/// `[controllers.potential_field]`: [`ReactiveSettings`] and the reference diver.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+#[allow(missing_docs)]
+pub struct PotentialFieldSpec {
+    /// Index of the diver the goal is relative to.
+    pub reference_diver: usize,
+    #[serde(deserialize_with = "crate::de::exact")]
+    pub zeta: [f64; 3],
+    pub eta: f64,
+    pub q_star: f64,
+    pub attractive_off_radius: f64,
+    pub integral_off_radius: f64,
+    pub min_distance: f64,
+    pub goal_port_offset: f64,
+    pub goal_lookahead: f64,
+    #[serde(deserialize_with = "crate::de::exact")]
+    pub damping: [f64; 3],
+    #[serde(deserialize_with = "crate::de::exact")]
+    pub zeta_v: [f64; 3],
+    #[serde(deserialize_with = "crate::de::exact")]
+    pub zeta_int: [f64; 3],
+    #[serde(deserialize_with = "crate::de::exact")]
+    pub integral_limit: [f64; 3],
+    #[serde(deserialize_with = "crate::de::exact")]
+    pub tau_max: [f64; 3],
+}
+
+impl PotentialFieldSpec {
+    /// The settings.
+    pub fn settings(&self) -> ReactiveSettings {
+        ReactiveSettings {
+            zeta: self.zeta,
+            eta: self.eta,
+            q_star: self.q_star,
+            attractive_off_radius: self.attractive_off_radius,
+            integral_off_radius: self.integral_off_radius,
+            min_distance: self.min_distance,
+            goal_port_offset: self.goal_port_offset,
+            goal_lookahead: self.goal_lookahead,
+            damping: self.damping,
+            zeta_v: self.zeta_v,
+            zeta_int: self.zeta_int,
+            integral_limit: self.integral_limit,
+            tau_max: self.tau_max,
+        }
+    }
+}
+
+/// One PID axis of `[controllers.pid]` (force units: N/m, N/(m·s), N·s/m; N·m per rad
+/// for yaw).
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PidAxisSpec {
+    /// Proportional gain.
+    pub kp: f64,
+    /// Integral gain.
+    pub ki: f64,
+    /// Derivative gain.
+    pub kd: f64,
+    /// Output limit.
+    pub u_max: f64,
+    /// Derivative filter time constant (s).
+    pub derivative_filter: f64,
+}
+
+/// `[controllers.pid]`.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PidSpec {
+    /// The pose held (x, y, ψ).
+    #[serde(deserialize_with = "crate::de::exact")]
+    pub setpoint: [f64; 3],
+    /// World x.
+    #[serde(deserialize_with = "crate::de::table")]
+    pub x: PidAxisSpec,
+    /// World y.
+    #[serde(deserialize_with = "crate::de::table")]
+    pub y: PidAxisSpec,
+    /// Yaw.
+    #[serde(deserialize_with = "crate::de::table")]
+    pub yaw: PidAxisSpec,
+}
+
+/// `[[controllers]]`.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ControllerSpec {
+    /// Name, unique in the file (`thaus run --controller NAME`).
+    pub name: String,
+    /// Which controller.
+    pub kind: ControllerKind,
+    /// Its filters.
+    #[serde(deserialize_with = "crate::de::table")]
+    pub estimator: EstimatorSpec,
+    /// For `kind = "potential_field"`.
+    #[serde(default, deserialize_with = "crate::de::table_opt")]
+    pub potential_field: Option<PotentialFieldSpec>,
+    /// For `kind = "pid"`.
+    #[serde(default, deserialize_with = "crate::de::table_opt")]
+    pub pid: Option<PidSpec>,
+    /// For `kind = "rhc"`.
+    #[serde(default, deserialize_with = "crate::de::table_opt")]
+    pub rhc: Option<RhcSpec>,
+}
+
+/// `[metrics]`.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MetricsSpec {
+    /// The diver the goal is relative to.
+    pub reference_diver: usize,
+    /// Goal distance to the diver's port side (m).
+    pub goal_port_offset: f64,
+    /// Distance ahead of the diver the goal heading looks at (m).
+    pub goal_lookahead: f64,
+    /// Window at the end over which the final errors are averaged (s).
+    pub final_window: f64,
+    /// Position tolerance (m).
+    pub position_tolerance: f64,
+    /// Heading tolerance (degrees).
+    pub heading_tolerance_deg: f64,
+    /// Time by which the run must have settled (s).
+    pub settle_by: f64,
+    /// Band of "returned" after a diver starts swimming (m).
+    pub return_band: f64,
+    /// Window at the end of a swim over which the mean error is taken (s).
+    pub swim_window: f64,
+}
