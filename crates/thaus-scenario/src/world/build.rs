@@ -14,7 +14,7 @@ use thaus_sim::{
 use super::controllers::{build_controller, build_tracker, check_planning};
 use super::spec::{
     ControllerKind, ControllerSpec, DiverKind, DiverSpec, ManoeuvreKindSpec, ManoeuvreSpec,
-    VehicleKind, WorldSpec,
+    SensorSpec, VehicleKind, WorldSpec,
 };
 use crate::Scenario;
 use crate::fields::{
@@ -153,6 +153,21 @@ fn dropouts(field: &str, d: &[[f64; 2]]) -> Result<Vec<Interval>, InputError> {
         .collect()
 }
 
+/// The sensor `field` (a period of at least one step, positive standard deviations).
+fn sensor<const N: usize>(field: &str, s: &SensorSpec<N>) -> Result<Sensor<N>, InputError> {
+    if s.period == 0 {
+        return Err(out_of_range(&format!("{field}.period"), 0.0, ">= 1"));
+    }
+    let std = format!("{field}.std");
+    std_devs(&std, &s.std, false)?;
+    Ok(Sensor {
+        period: s.period,
+        noise: GaussianNoise::from_std(&std, s.std)?,
+        dropouts: dropouts(field, &s.dropouts)?,
+        outliers: outliers(field, s.outlier_probability, s.outlier_sigma)?,
+    })
+}
+
 /// The outliers of the sensor `field` (`field.outlier_probability` with
 /// `field.outlier_sigma`): both or neither.
 fn outliers(
@@ -182,17 +197,7 @@ fn outliers(
 fn build_diver(f: &str, d: &DiverSpec, dt: f64, duration: f64) -> Result<DiverConfig, InputError> {
     finite_all(&format!("{f}.initial"), &d.initial)?;
     finite(&format!("{f}.heading"), d.heading)?;
-    let sf = format!("{f}.sensor");
-    if d.sensor.period == 0 {
-        return Err(out_of_range(&format!("{sf}.period"), 0.0, ">= 1"));
-    }
-    std_devs(&format!("{sf}.std"), &d.sensor.std, false)?;
-    let sensor = Sensor {
-        period: d.sensor.period,
-        noise: GaussianNoise::from_std(&format!("{sf}.std"), d.sensor.std)?,
-        dropouts: dropouts(&sf, &d.sensor.dropouts)?,
-        outliers: outliers(&sf, d.sensor.outlier_probability, d.sensor.outlier_sigma)?,
-    };
+    let sensor = sensor(&format!("{f}.sensor"), &d.sensor)?;
     let kind = match d.kind {
         DiverKind::Cv => "cv",
         DiverKind::Stationary => "stationary",
@@ -379,11 +384,6 @@ fn build_world(w: &WorldSpec, divers: &[DiverSpec]) -> Result<WorldConfig, Input
     finite_all("world.initial_robot", &w.initial_robot)?;
     let model = CoupledModel::new(VehicleParams::table_iv(), w.dt, w.substeps)
         .map_err(|e| prefixed("world", e))?;
-    let rs = &w.robot_sensor;
-    if rs.period == 0 {
-        return Err(out_of_range("world.robot_sensor.period", 0.0, ">= 1"));
-    }
-    std_devs("world.robot_sensor.std", &rs.std, false)?;
     let mut initial = State::from(w.initial_robot);
     initial[2] = thaus_core::angle::wrap(initial[2]);
     let world = WorldConfig {
@@ -393,16 +393,7 @@ fn build_world(w: &WorldSpec, divers: &[DiverSpec]) -> Result<WorldConfig, Input
         noise: w.noise,
         process_noise: process("world.process_std", w.process_std, w.dt)?,
         initial_robot: initial,
-        robot_sensor: Sensor {
-            period: rs.period,
-            noise: GaussianNoise::from_std("world.robot_sensor.std", rs.std)?,
-            dropouts: dropouts("world.robot_sensor", &rs.dropouts)?,
-            outliers: outliers(
-                "world.robot_sensor",
-                rs.outlier_probability,
-                rs.outlier_sigma,
-            )?,
-        },
+        robot_sensor: sensor("world.robot_sensor", &w.robot_sensor)?,
         divers: divers
             .iter()
             .enumerate()

@@ -60,6 +60,8 @@ pub(super) fn build_controller(
     planning: Option<&PlanningSpec>,
 ) -> Result<Box<dyn Controller>, SimError> {
     let tracker = build_tracker(c, world)?;
+    // An error of a lower crate about the value of `key`, under that key.
+    let under = |key: &'static str| move |e: SimError| SimError::Input(prefixed(key, e));
     Ok(match c.kind {
         ControllerKind::PotentialField => {
             let p = c.potential_field.as_ref().ok_or_else(|| {
@@ -67,7 +69,7 @@ pub(super) fn build_controller(
             })?;
             Box::new(
                 PotentialFieldController::new(&c.name, p.settings(), p.reference_diver, tracker)
-                    .map_err(|e| SimError::Input(prefixed("potential_field", e)))?,
+                    .map_err(under("potential_field"))?,
             )
         }
         ControllerKind::Pid => {
@@ -92,15 +94,12 @@ pub(super) fn build_controller(
                 Ok(cfg)
             };
             let axes = [
-                axis(&p.x, Coordinate::Linear).map_err(|e| SimError::Input(prefixed("x", e)))?,
-                axis(&p.y, Coordinate::Linear).map_err(|e| SimError::Input(prefixed("y", e)))?,
-                axis(&p.yaw, Coordinate::Angle).map_err(|e| SimError::Input(prefixed("yaw", e)))?,
+                axis(&p.x, Coordinate::Linear).map_err(under("x"))?,
+                axis(&p.y, Coordinate::Linear).map_err(under("y"))?,
+                axis(&p.yaw, Coordinate::Angle).map_err(under("yaw"))?,
             ];
             let sp = nalgebra::Vector3::from(p.setpoint);
-            Box::new(
-                PidStationKeeping::new(&c.name, axes, sp, tracker)
-                    .map_err(|e| SimError::Input(prefixed("pid", e)))?,
-            )
+            Box::new(PidStationKeeping::new(&c.name, axes, sp, tracker).map_err(under("pid"))?)
         }
         ControllerKind::Rhc => {
             let r = c

@@ -54,5 +54,5 @@ pub(crate) use build::validate_sections;
 pub use spec::{
     ControllerKind, ControllerSpec, DiverKind, DiverSpec, EstimatorSpec, ManoeuvreKindSpec,
     ManoeuvreSpec, MetricsSpec, PidAxisSpec, PidSpec, PoseSensorSpec, PositionSensorSpec,
-    PotentialFieldSpec, RhcSpec, SegmentSpec, VehicleKind, WorldSpec,
+    PotentialFieldSpec, RhcSpec, SegmentSpec, SensorSpec, VehicleKind, WorldSpec,
 };

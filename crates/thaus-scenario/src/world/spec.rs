@@ -41,15 +41,16 @@ pub struct WorldSpec {
     pub robot_sensor: PoseSensorSpec,
 }
 
-/// `[world.robot_sensor]`.
+/// A sensor measuring `N` coordinates: `[world.robot_sensor]` (x, y, ψ) and
+/// `[divers.sensor]` (x, y).
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct PoseSensorSpec {
+pub struct SensorSpec<const N: usize> {
     /// Steps between measurements.
     pub period: usize,
-    /// Noise standard deviations of (x, y, ψ).
+    /// Noise standard deviations of the coordinates.
     #[serde(deserialize_with = "crate::de::exact")]
-    pub std: [f64; 3],
+    pub std: [f64; N],
     /// `[start, end)` intervals without measurements (s).
     #[serde(deserialize_with = "crate::de::exact_vec")]
     pub dropouts: Vec<[f64; 2]>,
@@ -59,23 +60,11 @@ pub struct PoseSensorSpec {
     pub outlier_sigma: Option<f64>,
 }
 
-/// `[divers.sensor]`.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct PositionSensorSpec {
-    /// Steps between measurements.
-    pub period: usize,
-    /// Noise standard deviations of (x, y).
-    #[serde(deserialize_with = "crate::de::exact")]
-    pub std: [f64; 2],
-    /// `[start, end)` intervals without measurements (s).
-    #[serde(deserialize_with = "crate::de::exact_vec")]
-    pub dropouts: Vec<[f64; 2]>,
-    /// Probability that a measurement is an outlier (fault injection).
-    pub outlier_probability: Option<f64>,
-    /// Length of an outlier spike in standard deviations of the noise.
-    pub outlier_sigma: Option<f64>,
-}
+/// `[world.robot_sensor]`: the pose sensor, (x, y, ψ).
+pub type PoseSensorSpec = SensorSpec<3>;
+
+/// `[divers.sensor]`: the robot's sensor of a diver's position, (x, y).
+pub type PositionSensorSpec = SensorSpec<2>;
 
 /// What a diver does at its manoeuvre.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
