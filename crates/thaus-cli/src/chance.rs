@@ -40,13 +40,38 @@ fn numbers<const N: usize>(name: &str, text: &str, what: &str) -> Result<[f64; N
     if parts.len() != N {
         bail!("--{name} {text}: expected {N} comma-separated numbers {what}");
     }
-    let mut out = [0.0; N];
+    let mut out = [0.0_f64; N];
     for (o, p) in out.iter_mut().zip(&parts) {
         *o = p
             .parse()
             .with_context(|| format!("--{name} {text}: `{p}` is not a number"))?;
     }
     Ok(out)
+}
+
+/// `x` of argument `name` if finite and inside `range` (in words), else one line naming
+/// the argument and its value.
+fn checked(name: &str, x: f64, ok: bool, range: &str) -> Result<f64> {
+    if !x.is_finite() || !ok {
+        bail!("--{name} = {}: must be {range}", crate::compact(x));
+    }
+    Ok(x)
+}
+
+/// Every number of a command's JSON result, checked finite: a result the formulas cannot
+/// give for these arguments is refused, naming the arguments, rather than printed as
+/// `inf` or `null`.
+fn all_finite(args: &str, results: &[(&str, f64)]) -> Result<()> {
+    for (k, x) in results {
+        if !x.is_finite() {
+            bail!(
+                "{args}: {k} is {}, not a finite number; these arguments are outside the \
+                 range the formulas cover (R/σ too large or too small?)",
+                crate::compact(*x)
+            );
+        }
+    }
+    Ok(())
 }
 
 fn cov(text: &str) -> Result<Matrix2<f64>> {
@@ -65,11 +90,25 @@ fn source_name(s: KappaSource) -> &'static str {
 /// `thaus kappa`: the table κ, the small-object κ, the half-plane κ, and the worst-bearing
 /// exact collision probability on each ellipse.
 pub fn kappa(args: &KappaArgs) -> Result<()> {
+    checked(
+        "delta",
+        args.delta,
+        args.delta > 0.0 && args.delta < 0.5,
+        "in (0, 0.5)",
+    )?;
+    checked(
+        "radius",
+        args.radius,
+        args.radius > 0.0,
+        "a finite number > 0",
+    )?;
     let c = cov(&args.cov)?;
     let ctx = || {
         format!(
             "--delta {} --radius {} --cov {}",
-            args.delta, args.radius, args.cov
+            crate::compact(args.delta),
+            crate::compact(args.radius),
+            args.cov
         )
     };
     let table = KappaTable::builtin()?;
@@ -78,6 +117,18 @@ pub fn kappa(args: &KappaArgs) -> Result<()> {
     let hp = chance::half_plane_kappa(args.delta, args.radius, &c).with_context(ctx)?;
     let (p_table, d_table) = chance::worst_bearing(k.kappa, args.radius, &c)?;
     let (p_small, _) = chance::worst_bearing(small.kappa, args.radius, &c)?;
+    all_finite(
+        &ctx(),
+        &[
+            ("kappa_table", k.kappa),
+            ("kappa_small_object", small.kappa),
+            ("kappa_half_plane", hp),
+            ("p_exact_worst_at_kappa", p_table),
+            ("worst_offset_at_kappa", d_table.x),
+            ("worst_offset_at_kappa", d_table.y),
+            ("p_exact_worst_at_small_object", p_small),
+        ],
+    )?;
     let out = serde_json::json!({
         "delta": args.delta,
         "radius": args.radius,
@@ -99,6 +150,12 @@ pub fn kappa(args: &KappaArgs) -> Result<()> {
 /// `thaus collision-probability`: P(‖d + e‖ ≤ R), e ~ 𝒩(0, Σ_C).
 pub fn collision_probability(args: &CollisionArgs) -> Result<()> {
     let [dx, dy] = numbers::<2>("offset", &args.offset, "DX,DY")?;
+    checked(
+        "radius",
+        args.radius,
+        args.radius > 0.0,
+        "a finite number > 0",
+    )?;
     let c = cov(&args.cov)?;
     let p = chance::collision_probability(&Vector2::new(dx, dy), args.radius, &c).with_context(
         || {
@@ -107,6 +164,15 @@ pub fn collision_probability(args: &CollisionArgs) -> Result<()> {
                 args.offset, args.radius, args.cov
             )
         },
+    )?;
+    all_finite(
+        &format!(
+            "--offset {} --radius {} --cov {}",
+            args.offset,
+            crate::compact(args.radius),
+            args.cov
+        ),
+        &[("p_exact", p)],
     )?;
     let out = serde_json::json!({
         "offset": [dx, dy],

@@ -7,6 +7,8 @@
 
 mod campaign;
 mod chance;
+mod journal;
+mod out;
 mod plan;
 mod run;
 
@@ -38,8 +40,8 @@ enum Command {
     /// One receding-horizon solve of a scenario's planning problem, as JSON.
     Plan(plan::PlanArgs),
     /// Run N closed-loop episodes per controller in parallel; write episodes.csv,
-    /// timing.csv, summary.json.
-    Campaign(campaign::CampaignArgs),
+    /// timing.csv, summary.json, records.jsonl. `campaign merge` pools shards.
+    Campaign(campaign::CampaignCommand),
 }
 
 #[derive(Debug, Subcommand)]
@@ -51,19 +53,91 @@ enum ScenarioCommand {
     },
 }
 
-fn run(cli: Cli) -> Result<()> {
+/// Runs the command; `Some(status)` for a command that stopped early on a signal.
+fn run(cli: Cli) -> Result<Option<u8>> {
     match cli.command {
         Command::Scenario(ScenarioCommand::Check { file }) => {
             let s = thaus::scenario::load(&file)?;
             println!("{}: ok ({}: {})", file.display(), s.name, s.description);
-            Ok(())
+            Ok(None)
         }
-        Command::Kappa(args) => chance::kappa(&args),
-        Command::CollisionProbability(args) => chance::collision_probability(&args),
-        Command::Run(args) => run::run(&args),
-        Command::Plan(args) => plan::plan(&args),
-        Command::Campaign(args) => campaign::campaign(&args),
+        Command::Kappa(args) => chance::kappa(&args).map(|()| None),
+        Command::CollisionProbability(args) => chance::collision_probability(&args).map(|()| None),
+        Command::Run(args) => run::run(&args).map(|()| None),
+        Command::Plan(args) => plan::plan(&args).map(|()| None),
+        Command::Campaign(cmd) => campaign::command(&cmd),
     }
+}
+
+/// The longest message printed: a scenario file's line can be megabytes long, and an
+/// error that quotes it shows only its start and end.
+const MAX_MESSAGE: usize = 600;
+
+/// `s` cut to at most [`MAX_MESSAGE`] characters, keeping its start and end.
+fn excerpt(s: &str) -> String {
+    let n = s.chars().count();
+    if n <= MAX_MESSAGE {
+        return s.to_owned();
+    }
+    let head: String = s.chars().take(MAX_MESSAGE * 2 / 3).collect();
+    let tail: String = s.chars().skip(n - MAX_MESSAGE / 3).collect();
+    format!(
+        "{head} … [{} characters left out] … {tail}",
+        n - head.chars().count() - tail.chars().count()
+    )
+}
+
+/// clap's error on one line: its message, the usage line it shows and its tip, without
+/// the blank lines and the help pointer.
+fn clap_line(text: &str) -> String {
+    let mut out = String::new();
+    for l in text
+        .lines()
+        .map(str::trim)
+        .filter(|l| !l.is_empty() && !l.starts_with("For more information"))
+    {
+        if !out.is_empty() {
+            out.push_str(if out.ends_with(':') { " " } else { "; " });
+        }
+        out.push_str(l);
+    }
+    out
+}
+
+/// `x` in a compact form: Rust's shortest round-trip decimal where that is short, else
+/// scientific notation (1e-320, not 321 digits).
+pub fn compact(x: f64) -> String {
+    let plain = x.to_string();
+    if plain.len() <= 16 {
+        plain
+    } else {
+        format!("{x:e}")
+    }
+}
+
+/// `s` with every long run of digits that reads as a number (a float's full decimal
+/// expansion, as a lower crate's message prints it) in [`compact`] form.
+fn compact_numbers(s: &str) -> String {
+    let mut out = String::with_capacity(s.len());
+    let mut run = String::new();
+    let flush = |run: &mut String, out: &mut String| {
+        let digits = run.chars().filter(char::is_ascii_digit).count();
+        match run.parse::<f64>() {
+            Ok(x) if digits > 24 => out.push_str(&compact(x)),
+            _ => out.push_str(run),
+        }
+        run.clear();
+    };
+    for c in s.chars() {
+        if c.is_ascii_digit() || c == '.' || (c == '-' && run.is_empty()) {
+            run.push(c);
+        } else {
+            flush(&mut run, &mut out);
+            out.push(c);
+        }
+    }
+    flush(&mut run, &mut out);
+    out
 }
 
 /// `s` on one line: line breaks become spaces, other control characters are escaped.
@@ -88,21 +162,26 @@ fn main() -> ExitCode {
                 let _ = e.print();
                 return ExitCode::SUCCESS;
             }
-            let text = e.to_string();
-            let first = text
-                .lines()
-                .find(|l| !l.trim().is_empty())
-                .unwrap_or("bad arguments");
-            eprintln!("{}", one_line(first.trim()));
+            let line = clap_line(&e.render().to_string());
+            let line = if line.is_empty() {
+                "error: bad arguments".to_owned()
+            } else {
+                line
+            };
+            eprintln!("{}", excerpt(&compact_numbers(&one_line(&line))));
             return ExitCode::from(2);
         }
     };
     match run(cli) {
-        Ok(()) => ExitCode::SUCCESS,
+        Ok(None) => ExitCode::SUCCESS,
+        Ok(Some(status)) => ExitCode::from(status),
         Err(e) => {
             // `{:#}` joins the causes on one line; a file name or a value may still hold
             // a line break or a control character.
-            eprintln!("error: {}", one_line(&format!("{e:#}")));
+            eprintln!(
+                "error: {}",
+                excerpt(&compact_numbers(&one_line(&format!("{e:#}"))))
+            );
             ExitCode::from(2)
         }
     }

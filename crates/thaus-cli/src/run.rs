@@ -20,19 +20,26 @@
 //! row without a plan) and `fallback` empty or `previous_tail`, `stop_and_keep_clear`,
 //! `last_iterate`, `brake`.
 //!
-//! The scenario is validated and the run simulated in memory before anything is
-//! written; each file is written to a temporary name and renamed, so a failure leaves no
-//! partial output.
+//! `DIR` is checked before the run (it must not exist, or be empty, unless `--force`);
+//! the run is simulated in memory, every file is written into one temporary directory
+//! beside `DIR`, and that directory is renamed onto `DIR` (see `out.rs`): a failure
+//! leaves nothing new behind, and a replaced `DIR` never mixes old and new files. A
+//! result that is not a finite number is an error naming it, never `NaN` or `null` in a
+//! file.
 
 use std::fmt::Write as _;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use anyhow::{Context, Result, anyhow};
 use clap::{Args, ValueEnum};
 use plotters::prelude::*;
 use serde_json::json;
+
+use crate::out::{Staged, Temp};
 use thaus::scenario::world::{ClosedLoop, VehicleKind};
-use thaus::sim::campaign::{OutcomeCounts, episode_metrics, percentile};
+use thaus::sim::campaign::{
+    NonFinite, OutcomeCounts, csv_bytes, episode_metrics, finite, percentile,
+};
 use thaus::sim::{
     EpisodeMetrics, Summary, TrackingMetrics, Trajectory, run as simulate, summarize,
     tracking_metrics,
@@ -43,9 +50,14 @@ use thaus::sim::{
 pub struct RunArgs {
     /// The scenario file (with `[world]`, `[[divers]]`, `[[controllers]]`, `[metrics]`).
     pub scenario: PathBuf,
-    /// Output directory (created if needed).
+    /// Output directory: created (with its parents) if missing; an existing non-empty one
+    /// is refused unless --force.
     #[arg(long)]
     pub out: PathBuf,
+    /// Replace an existing non-empty --out as a whole (its old files are removed, never
+    /// mixed with the new ones).
+    #[arg(long)]
+    pub force: bool,
     /// Which `[[controllers]]` entry to run (default: the first).
     #[arg(long)]
     pub controller: Option<String>,
@@ -66,6 +78,7 @@ pub enum Vehicle {
 /// Runs the command.
 pub fn run(args: &RunArgs) -> Result<()> {
     let scenario = thaus::scenario::load(&args.scenario)?;
+    let staged = Staged::prepare("--out", &args.out, args.force, Temp::Private)?;
     let cl = scenario.closed_loop()?.ok_or_else(|| {
         anyhow!(
             "{}: not a closed-loop scenario (no [world] section)",
@@ -96,8 +109,8 @@ pub fn run(args: &RunArgs) -> Result<()> {
     };
     let episode = episode_metrics(&traj, &cl.goal, cl.collision_radius())?;
     let mut files = vec![
-        ("truth.csv", truth_csv(&traj)),
-        ("divers.csv", divers_csv(&traj)),
+        ("truth.csv", truth_csv(&traj)?),
+        ("divers.csv", divers_csv(&traj)?),
         (
             "summary.json",
             summary_json(
@@ -108,143 +121,177 @@ pub fn run(args: &RunArgs) -> Result<()> {
                 &summary,
                 tracking.as_ref(),
                 &episode,
-            ),
+            )?
+            .into_bytes(),
         ),
-        ("paths.svg", paths_svg(&scenario.name, &traj, &cl)?),
+        (
+            "paths.svg",
+            paths_svg(&scenario.name, &traj, &cl)?.into_bytes(),
+        ),
     ];
     if traj.robot_beliefs.iter().any(Option::is_some) {
-        files.push(("beliefs.csv", beliefs_csv(&traj)));
+        files.push(("beliefs.csv", beliefs_csv(&traj)?));
     }
     if traj.planner.iter().any(Option::is_some) {
-        files.push(("planner.csv", planner_csv(&traj)));
+        files.push(("planner.csv", planner_csv(&traj)?));
     }
-    write_all(&args.out, &files)?;
+    for (name, bytes) in &files {
+        staged.write(name, bytes)?;
+    }
+    staged.commit()?;
+    let f = |k: &str, x: f64| finite(|| format!("summary.json: {k}"), x);
     println!(
         "{}",
         serde_json::to_string(&json!({
             "out": args.out.display().to_string(),
-            "min_separation": summary.min_separation,
-            "final_goal_error": summary.final_goal_error,
-            "final_heading_error": summary.final_heading_error,
+            "min_separation": f("min_separation", summary.min_separation)?,
+            "final_goal_error": f("final_goal_error", summary.final_goal_error)?,
+            "final_heading_error": f("final_heading_error", summary.final_heading_error)?,
             "steps": summary.steps,
         }))?
     );
     Ok(())
 }
 
-fn write_all(dir: &Path, files: &[(&str, String)]) -> Result<()> {
-    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-    for (name, text) in files {
-        let path = dir.join(name);
-        let tmp = dir.join(format!(".{name}.tmp"));
-        std::fs::write(&tmp, text).with_context(|| format!("writing {}", tmp.display()))?;
-        std::fs::rename(&tmp, &path).with_context(|| format!("writing {}", path.display()))?;
-    }
-    Ok(())
+/// The numbers of one CSV row, each checked finite and written in Rust's shortest
+/// round-trip form; `what` names the file and the row for the error.
+fn nums(what: impl Fn() -> String, cols: &[&str], xs: &[f64]) -> Result<Vec<String>, NonFinite> {
+    xs.iter()
+        .zip(cols)
+        .map(|(x, c)| finite(|| format!("{} column {c}", what()), *x).map(|x| x.to_string()))
+        .collect()
 }
 
-fn truth_csv(t: &Trajectory) -> String {
-    let mut s = String::from("t,x,y,psi,u,v,r,X,Y,N\n");
+fn truth_csv(t: &Trajectory) -> Result<Vec<u8>, NonFinite> {
+    const COLS: [&str; 10] = ["t", "x", "y", "psi", "u", "v", "r", "X", "Y", "N"];
+    let mut rows = Vec::with_capacity(t.times.len());
     for k in 0..t.times.len() {
         let r = &t.robot[k];
         let c = &t.commands[k];
-        let _ = writeln!(
-            s,
-            "{},{},{},{},{},{},{},{},{},{}",
-            t.times[k], r[0], r[1], r[2], r[3], r[4], r[5], c[0], c[1], c[2]
-        );
+        rows.push(nums(
+            || format!("truth.csv row {}", k + 1),
+            &COLS,
+            &[
+                t.times[k], r[0], r[1], r[2], r[3], r[4], r[5], c[0], c[1], c[2],
+            ],
+        )?);
     }
-    s
+    Ok(csv_bytes(&COLS.join(","), rows))
 }
 
-fn divers_csv(t: &Trajectory) -> String {
-    let mut s = String::from("t,diver,x,y,vx,vy\n");
+fn divers_csv(t: &Trajectory) -> Result<Vec<u8>, NonFinite> {
+    let mut rows = Vec::new();
     for k in 0..t.times.len() {
         for (i, d) in t.divers.iter().enumerate() {
             let x = &d[k].state;
-            let _ = writeln!(
-                s,
-                "{},{},{},{},{},{}",
-                t.times[k], i, x[0], x[1], x[2], x[3]
-            );
+            let mut row = nums(
+                || format!("divers.csv row of t = {} diver {i}", t.times[k]),
+                &["t"],
+                &[t.times[k]],
+            )?;
+            row.push(i.to_string());
+            row.extend(nums(
+                || format!("divers.csv row of t = {} diver {i}", t.times[k]),
+                &["x", "y", "vx", "vy"],
+                &[x[0], x[1], x[2], x[3]],
+            )?);
+            rows.push(row);
         }
     }
-    s
+    Ok(csv_bytes("t,diver,x,y,vx,vy", rows))
 }
 
-fn beliefs_csv(t: &Trajectory) -> String {
-    let mut s = String::from("t,x,y,psi,std_x,std_y");
+fn beliefs_csv(t: &Trajectory) -> Result<Vec<u8>, NonFinite> {
+    let mut header = String::from("t,x,y,psi,std_x,std_y");
     for i in 0..t.diver_beliefs.len() {
-        let _ = write!(s, ",d{i}_x,d{i}_y,d{i}_vx,d{i}_vy,d{i}_std_x,d{i}_std_y");
+        let _ = write!(
+            header,
+            ",d{i}_x,d{i}_y,d{i}_vx,d{i}_vy,d{i}_std_x,d{i}_std_y"
+        );
     }
-    s.push('\n');
+    let mut rows = Vec::with_capacity(t.times.len());
     for k in 0..t.times.len() {
-        let _ = write!(s, "{}", t.times[k]);
+        let what = || format!("beliefs.csv row {}", k + 1);
+        let mut row = nums(what, &["t"], &[t.times[k]])?;
         match t.robot_beliefs.get(k).copied().flatten() {
             Some(b) => {
                 let m = b.mean;
-                let _ = write!(
-                    s,
-                    ",{},{},{},{},{}",
-                    m[0],
-                    m[1],
-                    m[2],
-                    b.cov[(0, 0)].sqrt(),
-                    b.cov[(1, 1)].sqrt()
-                );
+                row.extend(nums(
+                    what,
+                    &["x", "y", "psi", "std_x", "std_y"],
+                    &[m[0], m[1], m[2], b.cov[(0, 0)].sqrt(), b.cov[(1, 1)].sqrt()],
+                )?);
             }
-            None => s.push_str(",,,,,"),
+            None => row.extend(std::iter::repeat_n(String::new(), 5)),
         }
-        for d in &t.diver_beliefs {
+        for (i, d) in t.diver_beliefs.iter().enumerate() {
             match d.get(k).copied().flatten() {
                 Some(b) => {
                     let m = b.mean;
-                    let _ = write!(
-                        s,
-                        ",{},{},{},{},{},{}",
-                        m[0],
-                        m[1],
-                        m[2],
-                        m[3],
-                        b.cov[(0, 0)].sqrt(),
-                        b.cov[(1, 1)].sqrt()
-                    );
+                    let cols =
+                        ["x", "y", "vx", "vy", "std_x", "std_y"].map(|c| format!("d{i}_{c}"));
+                    let cols: Vec<&str> = cols.iter().map(String::as_str).collect();
+                    row.extend(nums(
+                        what,
+                        &cols,
+                        &[
+                            m[0],
+                            m[1],
+                            m[2],
+                            m[3],
+                            b.cov[(0, 0)].sqrt(),
+                            b.cov[(1, 1)].sqrt(),
+                        ],
+                    )?);
                 }
-                None => s.push_str(",,,,,,"),
+                None => row.extend(std::iter::repeat_n(String::new(), 6)),
             }
         }
-        s.push('\n');
+        rows.push(row);
     }
-    s
+    Ok(csv_bytes(&header, rows))
 }
 
-fn planner_csv(t: &Trajectory) -> String {
-    let mut s = String::from(
-        "t,status,fallback,iterations,solve_time_us,cost,max_violation,collision_violation,linear_violation\n",
-    );
+fn planner_csv(t: &Trajectory) -> Result<Vec<u8>, NonFinite> {
+    let mut rows = Vec::with_capacity(t.times.len());
     for k in 0..t.times.len() {
+        let what = || format!("planner.csv row {}", k + 1);
+        let mut row = nums(what, &["t"], &[t.times[k]])?;
         match t.planner.get(k).copied().flatten() {
             Some(p) => {
-                let _ = writeln!(
-                    s,
-                    "{},{},{},{},{:.1},{},{},{},{}",
-                    t.times[k],
-                    p.outcome.name(),
-                    p.fallback.map_or("", |f| f.name()),
-                    p.iterations,
-                    p.solve_time.as_secs_f64() * 1e6,
-                    p.cost,
-                    p.max_violation,
-                    p.collision_violation,
-                    p.linear_violation
-                );
+                row.extend([
+                    p.outcome.name().to_owned(),
+                    p.fallback.map_or("", |f| f.name()).to_owned(),
+                    p.iterations.to_string(),
+                    format!("{:.1}", p.solve_time.as_secs_f64() * 1e6),
+                ]);
+                row.extend(nums(
+                    what,
+                    &[
+                        "cost",
+                        "max_violation",
+                        "collision_violation",
+                        "linear_violation",
+                    ],
+                    &[
+                        p.cost,
+                        p.max_violation,
+                        p.collision_violation,
+                        p.linear_violation,
+                    ],
+                )?);
             }
             None => {
-                let _ = writeln!(s, "{},none,,,,,,,", t.times[k]);
+                row.push("none".into());
+                row.extend(std::iter::repeat_n(String::new(), 7));
             }
         }
+        rows.push(row);
     }
-    s
+    Ok(csv_bytes(
+        "t,status,fallback,iterations,solve_time_us,cost,max_violation,collision_violation,linear_violation",
+        rows,
+    ))
 }
 
 /// The planner block of `summary.json`: outcome counts and solve-time statistics.
@@ -273,7 +320,8 @@ fn summary_json(
     s: &Summary,
     tracking: Option<&TrackingMetrics>,
     episode: &EpisodeMetrics,
-) -> String {
+) -> Result<String> {
+    let f = |k: &str, x: f64| finite(|| format!("summary.json: {k}"), x);
     let mut v = json!({
         "scenario": scenario,
         "controller": controller,
@@ -281,18 +329,18 @@ fn summary_json(
         "seed": cl.world.seed,
         "steps": s.steps,
         "dt": cl.world.dt,
-        "min_separation": s.min_separation,
-        "min_separation_time": s.min_separation_time,
-        "final_goal_error": s.final_goal_error,
-        "final_heading_error": s.final_heading_error,
+        "min_separation": f("min_separation", s.min_separation)?,
+        "min_separation_time": f("min_separation_time", s.min_separation_time)?,
+        "final_goal_error": f("final_goal_error", s.final_goal_error)?,
+        "final_heading_error": f("final_heading_error", s.final_heading_error)?,
         "final_window": cl.summary.final_window,
-        "last_goal_error": s.last_goal_error,
-        "last_heading_error": s.last_heading_error,
-        "settling_time": s.settling_time,
+        "last_goal_error": f("last_goal_error", s.last_goal_error)?,
+        "last_heading_error": f("last_heading_error", s.last_heading_error)?,
+        "settling_time": s.settling_time.map(|x| f("settling_time", x)).transpose()?,
         "collision_radius": cl.collision_radius(),
         "collision_steps": episode.collision_steps,
-        "tracking_median": episode.tracking_median,
-        "tracking_p95": episode.tracking_p95,
+        "tracking_median": f("tracking_median", episode.tracking_median)?,
+        "tracking_p95": f("tracking_p95", episode.tracking_p95)?,
     });
     if !episode.solve_times_us.is_empty() {
         let mut t = episode.solve_times_us.clone();
@@ -301,14 +349,14 @@ fn summary_json(
         v["planner"] = planner_json(&episode.outcomes, Some(stats));
     }
     if let Some(m) = tracking {
-        v["peak_error"] = json!(m.peak_error);
-        v["peak_time"] = json!(m.peak_time);
-        v["return_time"] = json!(m.return_time);
-        v["swim_mean_error"] = json!(m.swim_mean_error);
+        v["peak_error"] = json!(f("peak_error", m.peak_error)?);
+        v["peak_time"] = json!(f("peak_time", m.peak_time)?);
+        v["return_time"] = json!(m.return_time.map(|x| f("return_time", x)).transpose()?);
+        v["swim_mean_error"] = json!(f("swim_mean_error", m.swim_mean_error)?);
     }
-    let mut text = serde_json::to_string_pretty(&v).unwrap_or_default();
+    let mut text = serde_json::to_string_pretty(&v)?;
     text.push('\n');
-    text
+    Ok(text)
 }
 
 fn register_font() {

@@ -586,7 +586,7 @@ fn bad_arguments_name_the_argument_and_write_nothing() {
         // The limit is on the episodes of one invocation, its shard.
         (
             vec![
-                "campaign", &s5cl, "--runs", "2000002", "--seed", "1", "--shard", "0/2", "--out",
+                "campaign", &s5cl, "--runs", "2000002", "--seed", "1", "--shard", "1/2", "--out",
                 &o,
             ],
             vec!["1000001 episodes"],

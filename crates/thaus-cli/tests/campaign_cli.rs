@@ -117,7 +117,7 @@ fn union_of_shards_equals_the_unsharded_campaign() {
         &[&["--runs", "5"][..], &pf].concat(),
     ));
     let mut merged: Vec<(u64, String)> = Vec::new();
-    for i in 0..2 {
+    for i in 1..=2 {
         let out = dir.join(format!("shard{i}"));
         let shard = format!("{i}/2");
         ok(&campaign(
@@ -154,12 +154,20 @@ fn bad_campaign_arguments_exit_2_with_one_line_and_write_nothing() {
     };
     fails(campaign(&file, &out, &["--runs", "0"]), "--runs");
     fails(
-        campaign(&file, &out, &["--runs", "3", "--shard", "2/2"]),
-        "2/2",
+        campaign(&file, &out, &["--runs", "3", "--shard", "3/2"]),
+        "--shard = 3/2",
+    );
+    fails(
+        campaign(&file, &out, &["--runs", "3", "--shard", "0/2"]),
+        "between 1 and K",
     );
     fails(
         campaign(&file, &out, &["--runs", "3", "--shard", "1/0"]),
-        "1/0",
+        "--shard = 1/0",
+    );
+    fails(
+        campaign(&file, &out, &["--runs", "3", "--shard", "1/0"]),
+        "the shard count K in I/K must be at least 1",
     );
     fails(
         campaign(&file, &out, &["--runs", "3", "--shard", "a/b"]),
@@ -255,5 +263,38 @@ fn run_logs_beliefs_and_planner_outcomes_for_s5cl() {
     assert!(t["median"].as_f64().unwrap() <= t["p99"].as_f64().unwrap());
     assert!(t["p99"].as_f64().unwrap() <= t["max"].as_f64().unwrap());
     assert_eq!(s["collision_radius"].as_f64(), Some(1.0));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_controller_name_with_a_comma_quote_or_line_break_keeps_the_columns() {
+    let dir = scratch("csv-names");
+    let file = short_s5cl(&dir);
+    let text = std::fs::read_to_string(&file).unwrap();
+    let from = "name = \"potential_field\"";
+    assert_eq!(text.matches(from).count(), 1);
+    let odd = dir.join("odd.toml");
+    // A TOML basic string: `pf, "fast"` and `line` on two lines.
+    std::fs::write(
+        &odd,
+        text.replacen(from, r#"name = "pf, \"fast\"\nline""#, 1),
+    )
+    .unwrap();
+    let out = dir.join("out");
+    ok(&campaign(
+        &odd,
+        &out,
+        &["--runs", "2", "--controller", "pf, \"fast\"\nline"],
+    ));
+    for (f, cols, name_col) in [("episodes.csv", 17, 2), ("timing.csv", 7, 1)] {
+        let mut r = csv::Reader::from_path(out.join(f)).unwrap();
+        assert_eq!(r.headers().unwrap().len(), cols, "{f}");
+        let rows: Vec<csv::StringRecord> = r.records().map(Result::unwrap).collect();
+        assert_eq!(rows.len(), 2, "{f}");
+        for row in rows {
+            assert_eq!(row.len(), cols, "{f}: {row:?}");
+            assert_eq!(&row[name_col], "pf, \"fast\"\nline", "{f}");
+        }
+    }
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -18,9 +18,18 @@
 //! Each (episode, controller) pair is one job with its own freshly built controller, so
 //! no state crosses jobs; rayon runs the jobs and collects them in (episode, controller)
 //! order, which makes the results bit-for-bit identical for any number of threads.
-//! Shard I of K ([`Shard`]) runs the episodes k ∈ [0, N) with k ≡ I (mod K): the union of
-//! the K shards' rows, sorted by episode, is exactly the unsharded campaign, so a large
-//! campaign can be spread over machines by any batch scheduler.
+//! Shard I of K ([`Shard`], numbered 1..=K) runs the episodes k ∈ [0, N) with
+//! k ≡ I − 1 (mod K): the union of the K shards' rows, sorted by episode, is exactly the
+//! unsharded campaign, so a large campaign can be spread over machines by any batch
+//! scheduler.
+//!
+//! # Interruption
+//!
+//! [`run_campaign_with`] hands every finished job to a callback as it finishes (a
+//! journal can stream them to disk), skips the jobs of an earlier, interrupted run, and
+//! starts no new job once its stop flag is set. Since a job depends on (S, k, controller)
+//! alone, a campaign pieced together from several interrupted runs is the uninterrupted
+//! one.
 //!
 //! # Measures (per episode and controller, from the truth)
 //!
@@ -47,6 +56,7 @@
 //!
 //! Percentiles use linear interpolation between order statistics (type 7).
 
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use nalgebra::Vector2;
@@ -68,10 +78,12 @@ pub fn episode_seed(seed: u64, episode: u64) -> u64 {
     z ^ (z >> 31)
 }
 
-/// Shard `index` of `count`: the episodes k with k ≡ index (mod count).
+/// Shard `index` of `count`: the episodes k with k ≡ index (mod count). `index` is
+/// 0-based; on the command line and in files a shard is written 1-based, `index + 1`/`count`
+/// ([`Shard::parse`], [`std::fmt::Display`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Shard {
-    /// I, in [0, K).
+    /// The 0-based index, in [0, K).
     pub index: u64,
     /// K ≥ 1.
     pub count: u64,
@@ -81,7 +93,10 @@ impl Shard {
     /// The whole campaign (0/1).
     pub const ALL: Shard = Shard { index: 0, count: 1 };
 
-    /// Parses `I/K`; the error names `--shard` and the value.
+    /// Parses `I/K` with 1 ≤ I ≤ K, numbered from 1 as cargo-nextest's
+    /// `--partition count:I/K` (and a Slurm job array `--array=1-K`) number them: shard
+    /// `I/K` holds the episodes k with k mod K = I − 1. The error names `--shard`, the
+    /// value and what is wrong with it.
     pub fn parse(text: &str) -> Result<Self, InputError> {
         let bad = |reason: &str| InputError::Invalid {
             field: "--shard".into(),
@@ -90,24 +105,45 @@ impl Shard {
         };
         let (i, k) = text
             .split_once('/')
-            .ok_or_else(|| bad("expected I/K, e.g. 0/4"))?;
-        let index = i.trim().parse().map_err(|_| bad("I is not an integer"))?;
-        let count = k.trim().parse().map_err(|_| bad("K is not an integer"))?;
-        let s = Shard { index, count };
+            .ok_or_else(|| bad("expected I/K with 1 <= I <= K, e.g. 1/4"))?;
+        let i: u64 = i
+            .trim()
+            .parse()
+            .map_err(|_| bad("I in I/K is not a whole number"))?;
+        let count: u64 = k
+            .trim()
+            .parse()
+            .map_err(|_| bad("K in I/K is not a whole number"))?;
+        if count == 0 {
+            return Err(bad("the shard count K in I/K must be at least 1"));
+        }
+        if i == 0 || i > count {
+            return Err(bad(
+                "I in I/K must be between 1 and K (shards are numbered from 1)",
+            ));
+        }
+        let s = Shard {
+            index: i - 1,
+            count,
+        };
         s.validate()?;
         Ok(s)
     }
 
-    /// K ≥ 1 and I < K.
+    /// K ≥ 1 and I < K (the 0-based index).
     pub fn validate(&self) -> Result<(), InputError> {
         if self.count == 0 {
-            return Err(out_of_range("--shard", 0.0, "K >= 1 in I/K"));
+            return Err(InputError::Invalid {
+                field: "--shard".into(),
+                value: format!("{}/0", self.index + 1),
+                reason: "the shard count K in I/K must be at least 1".into(),
+            });
         }
         if self.index >= self.count {
             return Err(InputError::Invalid {
                 field: "--shard".into(),
-                value: format!("{}/{}", self.index, self.count),
-                reason: "I must be below K in I/K".into(),
+                value: self.to_string(),
+                reason: "I in I/K must be between 1 and K (shards are numbered from 1)".into(),
             });
         }
         Ok(())
@@ -116,6 +152,13 @@ impl Shard {
     /// Whether episode `k` belongs to this shard.
     pub fn contains(&self, k: u64) -> bool {
         k % self.count == self.index
+    }
+}
+
+impl std::fmt::Display for Shard {
+    /// `I/K`, 1-based, as [`Shard::parse`] reads it.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}/{}", self.index + 1, self.count)
     }
 }
 
@@ -323,6 +366,49 @@ pub fn run_campaign<F>(
 where
     F: Fn(&str) -> Result<Box<dyn Controller>, SimError> + Sync,
 {
+    let never = AtomicBool::new(false);
+    run_campaign_with(
+        world,
+        controllers,
+        factory,
+        settings,
+        RunControl {
+            done: Vec::new(),
+            on_result: &|_| progress(),
+            stop: &never,
+        },
+    )
+}
+
+/// What a long campaign is given and told while it runs ([`run_campaign_with`]).
+pub struct RunControl<'a> {
+    /// Jobs finished by an earlier, interrupted run of the same campaign: not run again,
+    /// and part of the result.
+    pub done: Vec<EpisodeResult>,
+    /// Called with every newly finished job, from worker threads, as it finishes.
+    pub on_result: &'a (dyn Fn(&EpisodeResult) + Sync),
+    /// Once set, no further job starts; the jobs already running finish and are kept.
+    pub stop: &'a AtomicBool,
+}
+
+/// [`run_campaign`] with a journal's hooks: `control.done` jobs are taken as they are,
+/// every other job of the shard runs and is handed to `control.on_result`, and once
+/// `control.stop` is set the remaining jobs are left out. The result holds the jobs that
+/// finished (done and new), by episode then controller; it is the whole shard exactly
+/// when [`Campaign::is_complete`].
+///
+/// # Errors
+/// As [`run_campaign`]; also a `done` job that is not of this shard or controller list.
+pub fn run_campaign_with<F>(
+    world: &WorldConfig,
+    controllers: &[String],
+    factory: F,
+    settings: &CampaignSettings,
+    control: RunControl<'_>,
+) -> Result<Campaign, SimError>
+where
+    F: Fn(&str) -> Result<Box<dyn Controller>, SimError> + Sync,
+{
     settings.validate()?;
     world.validate()?;
     if controllers.is_empty() {
@@ -336,12 +422,30 @@ where
     for c in controllers {
         factory(c)?;
     }
-    let jobs = episode_count(settings.runs, settings.shard) * controllers.len() as u64;
+    let nc = controllers.len() as u64;
+    let jobs = episode_count(settings.runs, settings.shard) * nc;
+    let mut done = std::collections::HashSet::new();
+    for e in &control.done {
+        if !settings.shard.contains(e.episode)
+            || e.episode >= settings.runs
+            || e.controller >= controllers.len()
+            || !done.insert((e.episode, e.controller))
+        {
+            return Err(InputError::Invalid {
+                field: "journal".into(),
+                value: format!("episode {} controller {}", e.episode, e.controller),
+                reason: "not a job of this campaign, or recorded twice".into(),
+            }
+            .into());
+        }
+    }
     let start = Instant::now();
-    let job = |j: u64| -> EpisodeResult {
-        let nc = controllers.len() as u64;
+    let job = |j: u64| -> Option<EpisodeResult> {
         let k = settings.shard.index + settings.shard.count * (j / nc);
         let c = (j % nc) as usize;
+        if done.contains(&(k, c)) || control.stop.load(Ordering::SeqCst) {
+            return None;
+        }
         let seed = episode_seed(settings.seed, k);
         let t = Instant::now();
         let metrics = factory(&controllers[c]).and_then(|mut ctl| {
@@ -350,16 +454,17 @@ where
             let traj = run(&w, ctl.as_mut())?;
             episode_metrics(&traj, &settings.goal, settings.collision_radius)
         });
-        progress();
-        EpisodeResult {
+        let r = EpisodeResult {
             episode: k,
             seed,
             controller: c,
             metrics: metrics.map_err(|e| e.to_string()),
             wall_time: t.elapsed(),
-        }
+        };
+        (control.on_result)(&r);
+        Some(r)
     };
-    let episodes: Vec<EpisodeResult> = match settings.threads {
+    let new: Vec<Option<EpisodeResult>> = match settings.threads {
         None => (0..jobs).into_par_iter().map(job).collect(),
         Some(t) => rayon::ThreadPoolBuilder::new()
             .num_threads(t)
@@ -371,6 +476,9 @@ where
             })?
             .install(|| (0..jobs).into_par_iter().map(job).collect()),
     };
+    let mut episodes = control.done;
+    episodes.extend(new.into_iter().flatten());
+    episodes.sort_by_key(|e| (e.episode, e.controller));
     Ok(Campaign {
         settings: *settings,
         controllers: controllers.to_vec(),
@@ -394,88 +502,151 @@ pub const EPISODES_CSV_HEADER: &str = "episode,seed,controller,steps,collision_s
 /// The header of [`Campaign::timing_csv`].
 pub const TIMING_CSV_HEADER: &str = "episode,controller,wall_time_us,planned_steps,solve_time_median_us,solve_time_p99_us,solve_time_max_us";
 
+/// A result that is not a finite number where a file needs one: the writers refuse it
+/// rather than write `NaN`, `inf` or a JSON `null`.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{what} is {value}, not a finite number; nothing was written")]
+pub struct NonFinite {
+    /// What the number is (the column or key, with the episode and controller).
+    pub what: String,
+    /// The value.
+    pub value: f64,
+}
+
+/// `x` if it is finite, else the error naming `what`.
+///
+/// # Errors
+/// `x` is NaN or infinite.
+pub fn finite(what: impl Fn() -> String, x: f64) -> Result<f64, NonFinite> {
+    if x.is_finite() {
+        Ok(x)
+    } else {
+        Err(NonFinite {
+            what: what(),
+            value: x,
+        })
+    }
+}
+
+/// The bytes of a CSV file written through the `csv` crate: a field holding the
+/// delimiter, a quote or a line break is quoted, so no name or message can shift the
+/// columns; every other field is written as it is given.
+pub fn csv_bytes<R, I, F>(header: &str, rows: R) -> Vec<u8>
+where
+    R: IntoIterator<Item = I>,
+    I: IntoIterator<Item = F>,
+    F: AsRef<[u8]>,
+{
+    let mut w = csv::WriterBuilder::new()
+        .flexible(false)
+        .from_writer(Vec::new());
+    // The header is written as raw bytes: it holds no field that needs quoting.
+    let mut out = Vec::new();
+    out.extend_from_slice(header.as_bytes());
+    out.push(b'\n');
+    for row in rows {
+        // Writing to a Vec cannot fail, and every row has the header's field count
+        // (checked by the tests that parse the files).
+        let _ = w.write_record(row);
+    }
+    match w.into_inner() {
+        Ok(body) => out.extend_from_slice(&body),
+        Err(e) => out.extend_from_slice(e.into_inner().get_ref()),
+    }
+    out
+}
+
 impl Campaign {
+    /// Whether every job of the shard is in [`Campaign::episodes`] (false after a stop).
+    pub fn is_complete(&self) -> bool {
+        self.episodes.len() as u64
+            == episode_count(self.settings.runs, self.settings.shard)
+                * self.controllers.len() as u64
+    }
+
     /// `episodes.csv`: one row per (episode, controller), by episode then controller,
     /// with every measure that is a function of the seed alone — bit-for-bit the same
     /// for any thread count, and the union of the shards' rows is the unsharded file.
     /// Numbers are written in Rust's shortest round-trip form. A failed job has empty
-    /// measures and its error (commas replaced) in `error`.
-    pub fn episodes_csv(&self) -> String {
-        use std::fmt::Write as _;
-        let mut s = String::from(EPISODES_CSV_HEADER);
-        s.push('\n');
+    /// measures and its error in `error`. A controller name or an error holding a comma,
+    /// a quote or a line break is quoted (RFC 4180), so the columns never shift.
+    ///
+    /// # Errors
+    /// A measure of a job that ran is not finite.
+    pub fn episodes_csv(&self) -> Result<Vec<u8>, NonFinite> {
+        let mut rows = Vec::with_capacity(self.episodes.len());
         for e in &self.episodes {
             let name = &self.controllers[e.controller];
-            let _ = write!(s, "{},{},{},", e.episode, e.seed, name);
+            let mut row = vec![e.episode.to_string(), e.seed.to_string(), name.clone()];
             match &e.metrics {
                 Ok(m) => {
                     let o = &m.outcomes;
-                    let _ = writeln!(
-                        s,
-                        "{},{},{},{},{},{},{},{},{},{},{},{},{},",
-                        m.steps,
-                        m.collision_steps,
-                        m.min_separation,
-                        m.tracking_median,
-                        m.tracking_p95,
-                        o.converged,
-                        o.budget,
-                        o.infeasible,
-                        o.failed,
-                        o.fallback,
-                        o.no_estimate,
-                        o.scp_iterations,
-                        o.qp_iterations
+                    let num = |col: &str, x: f64| {
+                        finite(
+                            || format!("episodes.csv: {col} of episode {} of {name}", e.episode),
+                            x,
+                        )
+                        .map(|x| x.to_string())
+                    };
+                    row.extend([
+                        m.steps.to_string(),
+                        m.collision_steps.to_string(),
+                        num("min_separation", m.min_separation)?,
+                        num("tracking_median", m.tracking_median)?,
+                        num("tracking_p95", m.tracking_p95)?,
+                    ]);
+                    row.extend(
+                        [
+                            o.converged,
+                            o.budget,
+                            o.infeasible,
+                            o.failed,
+                            o.fallback,
+                            o.no_estimate,
+                            o.scp_iterations,
+                            o.qp_iterations,
+                        ]
+                        .map(|n| n.to_string()),
                     );
+                    row.push(String::new());
                 }
                 Err(msg) => {
-                    let _ = writeln!(s, ",,,,,,,,,,,,,{}", csv_text(msg));
+                    row.extend(std::iter::repeat_n(String::new(), 13));
+                    row.push(msg.clone());
                 }
             }
+            rows.push(row);
         }
-        s
+        Ok(csv_bytes(EPISODES_CSV_HEADER, rows))
     }
 
     /// `timing.csv`: the machine-dependent numbers of every job (wall time, solve-time
     /// statistics of its planned steps), kept out of `episodes.csv` so that file stays
     /// reproducible.
-    pub fn timing_csv(&self) -> String {
-        use std::fmt::Write as _;
-        let mut s = String::from(TIMING_CSV_HEADER);
-        s.push('\n');
-        for e in &self.episodes {
-            let name = &self.controllers[e.controller];
-            let _ = write!(
-                s,
-                "{},{},{:.0},",
-                e.episode,
-                name,
-                e.wall_time.as_secs_f64() * 1e6
-            );
+    pub fn timing_csv(&self) -> Vec<u8> {
+        let rows = self.episodes.iter().map(|e| {
+            let mut row = vec![
+                e.episode.to_string(),
+                self.controllers[e.controller].clone(),
+                format!("{:.0}", e.wall_time.as_secs_f64() * 1e6),
+            ];
             match &e.metrics {
                 Ok(m) if !m.solve_times_us.is_empty() => {
                     let mut t = m.solve_times_us.clone();
                     t.sort_by(f64::total_cmp);
-                    let _ = writeln!(
-                        s,
-                        "{},{:.1},{:.1},{:.1}",
-                        t.len(),
-                        percentile(&t, 50.0),
-                        percentile(&t, 99.0),
-                        t[t.len() - 1]
-                    );
+                    row.extend([
+                        t.len().to_string(),
+                        format!("{:.1}", percentile(&t, 50.0)),
+                        format!("{:.1}", percentile(&t, 99.0)),
+                        format!("{:.1}", t[t.len() - 1]),
+                    ]);
                 }
-                _ => {
-                    let _ = writeln!(s, "0,,,");
-                }
+                _ => row.extend(["0".into(), String::new(), String::new(), String::new()]),
             }
-        }
-        s
+            row
+        });
+        csv_bytes(TIMING_CSV_HEADER, rows)
     }
-}
-
-fn csv_text(s: &str) -> String {
-    s.replace([',', '\n', '\r'], ";")
 }
 
 /// A two-sided interval (lower, upper).
@@ -719,10 +890,23 @@ mod tests {
             assert_eq!(total, runs);
         }
         assert_eq!(episode_count(2, Shard { index: 3, count: 4 }), 0);
-        assert_eq!(Shard::parse("1/4").unwrap(), Shard { index: 1, count: 4 });
-        for bad in ["4/4", "1/0", "x/2", "3", "-1/2"] {
+        // Numbered from 1, as cargo-nextest's --partition count:M/N.
+        assert_eq!(Shard::parse("1/4").unwrap(), Shard { index: 0, count: 4 });
+        assert_eq!(Shard::parse("4/4").unwrap(), Shard { index: 3, count: 4 });
+        assert_eq!(Shard::parse("2/3").unwrap().to_string(), "2/3");
+        for (bad, why) in [
+            ("5/4", "between 1 and K"),
+            ("0/4", "between 1 and K"),
+            ("1/0", "K in I/K must be at least 1"),
+            ("x/2", "not a whole number"),
+            ("3", "expected I/K"),
+            ("-1/2", "not a whole number"),
+        ] {
             let e = Shard::parse(bad).unwrap_err().to_string();
-            assert!(e.contains("--shard"), "{bad}: {e}");
+            assert!(
+                e.contains(&format!("--shard = {bad}")) && e.contains(why),
+                "{bad}: {e}"
+            );
         }
     }
 

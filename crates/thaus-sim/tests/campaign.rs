@@ -2,14 +2,22 @@
 //! the loop, determinism across thread counts, shard unions, and the summary.
 
 use nalgebra::{Matrix2, Matrix3, Matrix6, Vector4};
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use thaus_core::params;
 use thaus_diver::{ConstantVelocity, Diver};
 use thaus_dynamics::CoupledModel;
 use thaus_dynamics::coupled::State;
 use thaus_estimation::{FilterSettings, RobotModel};
 use thaus_rhc::{Mode, Problem, ScpSettings};
-use thaus_sim::campaign::{EPISODES_CSV_HEADER, episode_count};
+
+use thaus_sim::campaign::{EPISODES_CSV_HEADER, RunControl, episode_count, run_campaign_with};
 use thaus_sim::*;
+
+/// `episodes.csv` of `c` as text.
+fn csv_text(c: &Campaign) -> String {
+    String::from_utf8(c.episodes_csv().unwrap()).unwrap()
+}
 
 fn diag<const N: usize>(std: [f64; N]) -> nalgebra::SMatrix<f64, N, N> {
     nalgebra::SMatrix::from_diagonal(&nalgebra::SVector::from(std.map(|s| s * s)))
@@ -152,8 +160,8 @@ fn campaign_is_bit_identical_for_one_and_two_threads() {
     let ctl = names(&["pf", "pcl"]);
     let a = run_campaign(&w, &ctl, factory, &settings(3, 1, Shard::ALL), &|| {}).unwrap();
     let b = run_campaign(&w, &ctl, factory, &settings(3, 2, Shard::ALL), &|| {}).unwrap();
-    assert_eq!(a.episodes_csv(), b.episodes_csv());
-    let csv = a.episodes_csv();
+    assert_eq!(csv_text(&a), csv_text(&b));
+    let csv = csv_text(&a);
     assert_eq!(csv.lines().next(), Some(EPISODES_CSV_HEADER));
     assert_eq!(csv.lines().count(), 1 + 3 * 2);
     let fields = EPISODES_CSV_HEADER.split(',').count();
@@ -191,15 +199,14 @@ fn union_of_shards_is_the_unsharded_campaign() {
         let part = run_campaign(&w, &ctl, factory, &settings(runs, 1, shard), &|| {}).unwrap();
         assert_eq!(part.episodes.len() as u64, episode_count(runs, shard));
         assert!(part.episodes.iter().all(|e| e.episode % 3 == index));
-        for line in part.episodes_csv().lines().skip(1) {
+        for line in csv_text(&part).lines().skip(1) {
             let k: u64 = line.split(',').next().unwrap().parse().unwrap();
             rows.push((k, line.to_owned()));
         }
     }
     rows.sort_by_key(|r| r.0);
     let merged: Vec<String> = rows.into_iter().map(|r| r.1).collect();
-    let expected: Vec<String> = whole
-        .episodes_csv()
+    let expected: Vec<String> = csv_text(&whole)
         .lines()
         .skip(1)
         .map(str::to_owned)
@@ -296,4 +303,82 @@ fn bad_settings_and_unknown_controllers_are_refused_before_running() {
     );
     assert!(e.unwrap_err().to_string().contains("--threads"));
     assert_eq!(ran.load(std::sync::atomic::Ordering::Relaxed), 0);
+}
+
+#[test]
+fn a_stopped_campaign_resumed_from_its_finished_jobs_is_the_whole_campaign() {
+    let w = world(4);
+    let ctl = names(&["pf", "pcl"]);
+    let runs = 5;
+    let s = settings(runs, 1, Shard::ALL);
+    let whole = run_campaign(&w, &ctl, factory, &s, &|| {}).unwrap();
+    assert!(whole.is_complete());
+    // Stop after three jobs: the journal holds exactly the jobs that were handed over.
+    let stop = AtomicBool::new(false);
+    let seen = AtomicUsize::new(0);
+    let journal = Mutex::new(Vec::new());
+    let on_result = |e: &EpisodeResult| {
+        journal.lock().unwrap().push(e.clone());
+        if seen.fetch_add(1, Ordering::SeqCst) + 1 == 3 {
+            stop.store(true, Ordering::SeqCst);
+        }
+    };
+    let part = run_campaign_with(
+        &w,
+        &ctl,
+        factory,
+        &s,
+        RunControl {
+            done: Vec::new(),
+            on_result: &on_result,
+            stop: &stop,
+        },
+    )
+    .unwrap();
+    assert!(!part.is_complete());
+    assert_eq!(part.episodes.len(), 3);
+    let done = journal.into_inner().unwrap();
+    assert_eq!(done, part.episodes);
+    // Resumed: only the other jobs run, and the result is the uninterrupted campaign.
+    let ran = AtomicUsize::new(0);
+    let never = AtomicBool::new(false);
+    let resumed = run_campaign_with(
+        &w,
+        &ctl,
+        factory,
+        &s,
+        RunControl {
+            done,
+            on_result: &|_| {
+                ran.fetch_add(1, Ordering::SeqCst);
+            },
+            stop: &never,
+        },
+    )
+    .unwrap();
+    assert_eq!(ran.load(Ordering::SeqCst), 2 * runs as usize - 3);
+    assert!(resumed.is_complete());
+    assert_eq!(csv_text(&resumed), csv_text(&whole));
+    // Every statistic but the machine-dependent solve times.
+    let stats = |c: &Campaign| {
+        let mut s = summarize_campaign(c);
+        s.iter_mut().for_each(|c| c.solve_time_us = None);
+        s
+    };
+    assert_eq!(stats(&resumed), stats(&whole));
+    // A job of another shard is refused.
+    let mut foreign = whole.episodes[..1].to_vec();
+    foreign[0].episode = 1;
+    let e = run_campaign_with(
+        &w,
+        &ctl,
+        factory,
+        &settings(runs, 1, Shard { index: 0, count: 2 }),
+        RunControl {
+            done: foreign,
+            on_result: &|_| {},
+            stop: &never,
+        },
+    );
+    assert!(e.unwrap_err().to_string().contains("journal"));
 }

@@ -1,0 +1,321 @@
+//! The record file of a campaign: one JSON line that says which campaign it is, then one
+//! JSON line per finished (episode, controller) job with every measure the statistics
+//! need (the per-step tracking errors and solve times included), so that an interrupted
+//! campaign can go on (`journal.jsonl`, streamed while it runs) and shards can be pooled
+//! and summarised exactly (`records.jsonl`, written in order with the results).
+//!
+//! Numbers that may have a fraction are written as strings in Rust's shortest
+//! round-trip form, which read back bit for bit; a record is one `write` of one line, so
+//! a crash can cut only the last line, which is then ignored.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+use std::time::Duration;
+
+use anyhow::{Context, Result, anyhow, bail};
+use serde_json::{Value, json};
+use thaus::sim::EpisodeResult;
+use thaus::sim::campaign::{EpisodeMetrics, OutcomeCounts, Shard};
+
+/// The first line's format tag; a file without it is no record file of this tool.
+const FORMAT: &str = "thaus-campaign-records-1";
+
+/// Which campaign a record file belongs to: what must agree for its records to be
+/// resumed or pooled, and what its summary repeats.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Header {
+    /// SHA-256 of the scenario file's bytes, lower-case hex.
+    pub scenario_sha256: String,
+    /// The scenario's name.
+    pub scenario: String,
+    /// The scenario file as given.
+    pub file: String,
+    /// Episodes N of the whole campaign.
+    pub runs: u64,
+    /// The campaign seed S.
+    pub seed: u64,
+    /// The shard the file holds.
+    pub shard: Shard,
+    /// The controllers, in campaign order.
+    pub controllers: Vec<String>,
+    /// Steps per episode and the step (s), as the summary reports them.
+    pub steps_per_episode: usize,
+    /// The time step (s).
+    pub dt: f64,
+    /// The combined collision radius R (m).
+    pub collision_radius: f64,
+}
+
+/// SHA-256 of `bytes` as lower-case hex.
+pub fn sha256_hex(bytes: &[u8]) -> String {
+    use sha2::{Digest, Sha256};
+    Sha256::digest(bytes)
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect()
+}
+
+fn num(x: f64) -> Value {
+    Value::String(x.to_string())
+}
+
+fn get<'a>(v: &'a Value, key: &str) -> Result<&'a Value> {
+    v.get(key).ok_or_else(|| anyhow!("no `{key}`"))
+}
+
+fn get_u64(v: &Value, key: &str) -> Result<u64> {
+    get(v, key)?
+        .as_u64()
+        .ok_or_else(|| anyhow!("`{key}` is not a whole number"))
+}
+
+fn get_str<'a>(v: &'a Value, key: &str) -> Result<&'a str> {
+    get(v, key)?
+        .as_str()
+        .ok_or_else(|| anyhow!("`{key}` is not a string"))
+}
+
+fn get_f64(v: &Value, key: &str) -> Result<f64> {
+    parse_f64(get(v, key)?).with_context(|| format!("`{key}`"))
+}
+
+fn parse_f64(v: &Value) -> Result<f64> {
+    v.as_str()
+        .and_then(|s| s.parse().ok())
+        .ok_or_else(|| anyhow!("{v} is not a number in a string"))
+}
+
+impl Header {
+    /// The first line of the file (with its line break).
+    pub fn line(&self) -> String {
+        let v = json!({
+            "format": FORMAT,
+            "scenario_sha256": self.scenario_sha256,
+            "scenario": self.scenario,
+            "file": self.file,
+            "runs": self.runs,
+            "seed": self.seed,
+            "shard": self.shard.to_string(),
+            "controllers": self.controllers,
+            "steps_per_episode": self.steps_per_episode,
+            "dt": num(self.dt),
+            "collision_radius": num(self.collision_radius),
+        });
+        format!("{v}\n")
+    }
+
+    fn parse(line: &str) -> Result<Header> {
+        let v: Value = serde_json::from_str(line)?;
+        if v.get("format").and_then(Value::as_str) != Some(FORMAT) {
+            bail!("not a record file of `thaus campaign` (no format `{FORMAT}`)");
+        }
+        let controllers = get(&v, "controllers")?
+            .as_array()
+            .ok_or_else(|| anyhow!("`controllers` is not a list"))?
+            .iter()
+            .map(|c| c.as_str().map(str::to_owned))
+            .collect::<Option<Vec<_>>>()
+            .ok_or_else(|| anyhow!("`controllers` holds a non-string"))?;
+        Ok(Header {
+            scenario_sha256: get_str(&v, "scenario_sha256")?.to_owned(),
+            scenario: get_str(&v, "scenario")?.to_owned(),
+            file: get_str(&v, "file")?.to_owned(),
+            runs: get_u64(&v, "runs")?,
+            seed: get_u64(&v, "seed")?,
+            shard: Shard::parse(get_str(&v, "shard")?)?,
+            controllers,
+            steps_per_episode: get_u64(&v, "steps_per_episode")? as usize,
+            dt: get_f64(&v, "dt")?,
+            collision_radius: get_f64(&v, "collision_radius")?,
+        })
+    }
+
+    /// Why records of `other` cannot be taken as records of `self`, or `None` when they
+    /// are of the same campaign. `same_shard` also asks
+    /// for the same shard (resuming) rather than the same shard count (pooling).
+    pub fn mismatch(&self, other: &Header, same_shard: bool) -> Option<String> {
+        if other.scenario_sha256 != self.scenario_sha256 {
+            return Some(format!(
+                "its scenario file differs (SHA-256 {} from {}, not {} from {})",
+                short(&other.scenario_sha256),
+                other.file,
+                short(&self.scenario_sha256),
+                self.file
+            ));
+        }
+        if other.seed != self.seed {
+            return Some(format!("it is of --seed {}, not {}", other.seed, self.seed));
+        }
+        if other.runs != self.runs {
+            return Some(format!("it is of --runs {}, not {}", other.runs, self.runs));
+        }
+        if other.controllers != self.controllers {
+            return Some(format!(
+                "it is of the controllers {:?}, not {:?}",
+                other.controllers, self.controllers
+            ));
+        }
+        if same_shard && other.shard != self.shard {
+            return Some(format!(
+                "it is of --shard {}, not {}",
+                other.shard, self.shard
+            ));
+        }
+        if !same_shard && other.shard.count != self.shard.count {
+            return Some(format!(
+                "it is shard {}, of {} shards, not {}",
+                other.shard, other.shard.count, self.shard.count
+            ));
+        }
+        None
+    }
+}
+
+fn short(hash: &str) -> &str {
+    &hash[..hash.len().min(12)]
+}
+
+/// One record line (with its line break) of job `e` of a campaign of `controllers`.
+pub fn record_line(e: &EpisodeResult, controllers: &[String]) -> String {
+    let mut v = json!({
+        "episode": e.episode,
+        "seed": e.seed,
+        "controller": controllers[e.controller],
+        "wall_time_ns": u64::try_from(e.wall_time.as_nanos()).unwrap_or(u64::MAX),
+    });
+    match &e.metrics {
+        Ok(m) => {
+            let o = &m.outcomes;
+            v["metrics"] = json!({
+                "steps": m.steps,
+                "collision_steps": m.collision_steps,
+                "min_separation": num(m.min_separation),
+                "tracking_median": num(m.tracking_median),
+                "tracking_p95": num(m.tracking_p95),
+                "outcomes": [o.converged, o.budget, o.infeasible, o.failed, o.fallback,
+                             o.no_estimate, o.scp_iterations, o.qp_iterations],
+                "tracking_errors": m.tracking_errors.iter().map(|x| num(*x)).collect::<Vec<_>>(),
+                "solve_times_us": m.solve_times_us.iter().map(|x| num(*x)).collect::<Vec<_>>(),
+            });
+        }
+        Err(msg) => v["error"] = Value::String(msg.clone()),
+    }
+    format!("{v}\n")
+}
+
+fn parse_record(line: &str, controllers: &[String]) -> Result<EpisodeResult> {
+    let v: Value = serde_json::from_str(line)?;
+    let name = get_str(&v, "controller")?;
+    let controller = controllers
+        .iter()
+        .position(|c| c == name)
+        .ok_or_else(|| anyhow!("controller {name:?} is not of this campaign"))?;
+    let metrics = match v.get("metrics") {
+        Some(m) => {
+            let list = |key: &str| -> Result<Vec<f64>> {
+                get(m, key)?
+                    .as_array()
+                    .ok_or_else(|| anyhow!("`{key}` is not a list"))?
+                    .iter()
+                    .map(parse_f64)
+                    .collect()
+            };
+            let o: Vec<u64> = get(m, "outcomes")?
+                .as_array()
+                .map(|a| a.iter().filter_map(Value::as_u64).collect())
+                .unwrap_or_default();
+            let [
+                converged,
+                budget,
+                infeasible,
+                failed,
+                fallback,
+                no_estimate,
+                scp,
+                qp,
+            ] = <[u64; 8]>::try_from(o).map_err(|_| anyhow!("`outcomes` is not 8 counts"))?;
+            Ok(EpisodeMetrics {
+                steps: get_u64(m, "steps")? as usize,
+                collision_steps: get_u64(m, "collision_steps")? as usize,
+                min_separation: get_f64(m, "min_separation")?,
+                tracking_errors: list("tracking_errors")?,
+                tracking_median: get_f64(m, "tracking_median")?,
+                tracking_p95: get_f64(m, "tracking_p95")?,
+                outcomes: OutcomeCounts {
+                    converged,
+                    budget,
+                    infeasible,
+                    failed,
+                    fallback,
+                    no_estimate,
+                    scp_iterations: scp,
+                    qp_iterations: qp,
+                },
+                solve_times_us: list("solve_times_us")?,
+            })
+        }
+        None => Err(get_str(&v, "error")?.to_owned()),
+    };
+    Ok(EpisodeResult {
+        episode: get_u64(&v, "episode")?,
+        seed: get_u64(&v, "seed")?,
+        controller,
+        metrics,
+        wall_time: Duration::from_nanos(get_u64(&v, "wall_time_ns")?),
+    })
+}
+
+/// A record file read back.
+#[derive(Debug)]
+pub struct Records {
+    /// Its first line.
+    pub header: Header,
+    /// Its records, in file order.
+    pub episodes: Vec<EpisodeResult>,
+    /// The length in bytes of its complete lines (a cut last line is not counted).
+    pub complete_len: u64,
+}
+
+/// Reads record file `path`. A last line without its line break (cut by a crash) is
+/// left out.
+///
+/// # Errors
+/// The file cannot be read, or a complete line is not a record of its header's campaign.
+pub fn read(path: &Path) -> Result<Records> {
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    let complete = text.rfind('\n').map_or(0, |i| i + 1);
+    let mut lines = text[..complete].lines();
+    let header = Header::parse(lines.next().unwrap_or(""))
+        .with_context(|| format!("{}: line 1", path.display()))?;
+    let mut episodes = Vec::new();
+    let mut seen = BTreeMap::new();
+    for (i, line) in lines.enumerate() {
+        let e = parse_record(line, &header.controllers)
+            .with_context(|| format!("{}: line {}", path.display(), i + 2))?;
+        if seen.insert((e.episode, e.controller), i + 2).is_some() {
+            bail!(
+                "{}: line {}: episode {} of {} is recorded twice",
+                path.display(),
+                i + 2,
+                e.episode,
+                header.controllers[e.controller]
+            );
+        }
+        episodes.push(e);
+    }
+    Ok(Records {
+        header,
+        episodes,
+        complete_len: complete as u64,
+    })
+}
+
+/// The record file of a finished campaign: its header, then its jobs in order.
+pub fn records_file(header: &Header, episodes: &[EpisodeResult]) -> Vec<u8> {
+    let mut out = header.line();
+    for e in episodes {
+        out.push_str(&record_line(e, &header.controllers));
+    }
+    out.into_bytes()
+}
