@@ -65,8 +65,8 @@ fn all_finite(args: &str, results: &[(&str, f64)]) -> Result<()> {
     for (k, x) in results {
         if !x.is_finite() {
             bail!(
-                "{args}: {k} is {}, not a finite number; these arguments are outside the \
-                 range the formulas cover (R/σ too large or too small?)",
+                "{args}: {k} would be {}: --radius is outside the range that can be \
+                 computed for this --cov (the ratio of R to the standard deviations)",
                 crate::compact(*x)
             );
         }
@@ -115,14 +115,32 @@ pub fn kappa(args: &KappaArgs) -> Result<()> {
     let k = table.kappa(args.delta, args.radius, &c).with_context(ctx)?;
     let small = chance::small_object_kappa(args.delta, args.radius, &c).with_context(ctx)?;
     let hp = chance::half_plane_kappa(args.delta, args.radius, &c).with_context(ctx)?;
-    let (p_table, d_table) = chance::worst_bearing(k.kappa, args.radius, &c)?;
-    let (p_small, _) = chance::worst_bearing(small.kappa, args.radius, &c)?;
     all_finite(
         &ctx(),
         &[
             ("kappa_table", k.kappa),
             ("kappa_small_object", small.kappa),
             ("kappa_half_plane", hp),
+        ],
+    )?;
+    let (p_table, d_table) = chance::worst_bearing(k.kappa, args.radius, &c).with_context(ctx)?;
+    let (p_small, _) = chance::worst_bearing(small.kappa, args.radius, &c).with_context(ctx)?;
+    // The table's κ must be conservative: a worst-bearing probability above δ (beyond
+    // the round-off of the exact probability) means the arguments are outside the range
+    // the table is certified on, and the value is refused rather than printed unflagged.
+    if p_table > args.delta * (1.0 + 1e-6) {
+        bail!(
+            "{}: kappa_table = {} gives a worst-case collision probability of {} > --delta {}: \
+             these arguments are outside the range on which the table is certified",
+            ctx(),
+            crate::compact(k.kappa),
+            crate::compact(p_table),
+            crate::compact(args.delta)
+        );
+    }
+    all_finite(
+        &ctx(),
+        &[
             ("p_exact_worst_at_kappa", p_table),
             ("worst_offset_at_kappa", d_table.x),
             ("worst_offset_at_kappa", d_table.y),

@@ -104,12 +104,11 @@ fn clap_line(text: &str) -> String {
     out
 }
 
-/// `x` in a compact form: Rust's shortest round-trip decimal where that is short, else
-/// scientific notation (1e-320, not 321 digits).
+/// `x` in a compact form: Rust's shortest round-trip decimal for magnitudes in
+/// [1e-5, 1e16), else scientific notation (1e-320, not 321 digits).
 pub fn compact(x: f64) -> String {
-    let plain = x.to_string();
-    if plain.len() <= 16 {
-        plain
+    if x == 0.0 || !x.is_finite() || (1e-5..1e16).contains(&x.abs()) {
+        x.to_string()
     } else {
         format!("{x:e}")
     }
@@ -184,5 +183,40 @@ fn main() -> ExitCode {
             );
             ExitCode::from(2)
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn long_numbers_in_messages_become_compact() {
+        assert_eq!(compact(1e-320), "1e-320");
+        assert_eq!(compact(1e300), "1e300");
+        assert_eq!(compact(0.25), "0.25");
+        assert_eq!(compact(0.49999999999996775), "0.49999999999996775");
+        let tiny = format!("dt = {}: must be > 0", 1e-320);
+        assert!(tiny.len() > 300);
+        assert_eq!(compact_numbers(&tiny), "dt = 1e-320: must be > 0");
+        let huge = format!("radius = -{}, seed 18446744073709551615", 1e300);
+        assert_eq!(
+            compact_numbers(&huge),
+            "radius = -1e300, seed 18446744073709551615"
+        );
+        assert_eq!(
+            compact_numbers("line 12, column 3.5"),
+            "line 12, column 3.5"
+        );
+    }
+
+    #[test]
+    fn long_messages_are_cut_to_an_excerpt() {
+        let long = format!("start {} end", "x".repeat(50_000_000));
+        let e = excerpt(&long);
+        assert!(e.chars().count() < MAX_MESSAGE + 60, "{}", e.len());
+        assert!(e.starts_with("start ") && e.ends_with(" end"));
+        assert!(e.contains("characters left out"));
+        assert_eq!(excerpt("short"), "short");
     }
 }

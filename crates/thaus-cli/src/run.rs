@@ -385,6 +385,18 @@ fn paths_svg(name: &str, t: &Trajectory, cl: &ClosedLoop) -> Result<String> {
         lo = (lo.0.min(e), lo.1.min(n));
         hi = (hi.0.max(e), hi.1.max(n));
     }
+    // The goal widens the view unless it is far off (a goal 1e300 m away would leave
+    // nothing else visible, and plotters cannot map such a point to pixels): then it is
+    // named in the legend only.
+    let span = (hi.0 - lo.0).max(hi.1 - lo.1).max(1.0);
+    let goal_shown = goal.y.is_finite()
+        && goal.x.is_finite()
+        && (goal.y - lo.0).min(hi.0 - goal.y) > -50.0 * span
+        && (goal.x - lo.1).min(hi.1 - goal.x) > -50.0 * span;
+    if goal_shown {
+        lo = (lo.0.min(goal.y), lo.1.min(goal.x));
+        hi = (hi.0.max(goal.y), hi.1.max(goal.x));
+    }
     let pad = 1.0;
     let mut svg = String::new();
     {
@@ -427,15 +439,16 @@ fn paths_svg(name: &str, t: &Trajectory, cl: &ClosedLoop) -> Result<String> {
                 .draw_series(LineSeries::new(circle, RED.mix(0.6)))
                 .map_err(e)?;
         }
+        let goal_marker = (goal_shown).then(|| Circle::new((goal.y, goal.x), 7, GREEN.filled()));
         chart
-            .draw_series(std::iter::once(Circle::new(
-                (goal.y, goal.x),
-                5,
-                GREEN.filled(),
-            )))
+            .draw_series(goal_marker)
             .map_err(e)?
-            .label("final goal")
-            .legend(|(x, y)| Circle::new((x + 9, y), 4, GREEN.filled()));
+            .label(if goal_shown {
+                "final goal"
+            } else {
+                "final goal (far off the plot)"
+            })
+            .legend(|(x, y)| Circle::new((x + 9, y), 5, GREEN.filled()));
         chart
             .configure_series_labels()
             .border_style(BLACK)

@@ -87,7 +87,8 @@ fn s4_controllers_are_selectable_and_report_the_fig_13_measures() {
                 "--out",
             ])
             .arg(&out)
-            .args(["--controller", name])
+            // The second run replaces the first one's directory.
+            .args(["--controller", name, "--force"])
             .output()
             .unwrap();
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
