@@ -102,16 +102,56 @@ pub struct Chart {
     pub equal_aspect: bool,
 }
 
+/// The palette of every figure: the eight colours of Okabe & Ito's colour-blind-safe
+/// set, with its yellow (hard to see on white) replaced by a neutral grey. A series names
+/// its colour by one of the constants below; no two labelled series of a chart may share
+/// both colour and style ([`save`] refuses such a chart), so every legend entry is
+/// distinguishable.
 const PALETTE: [RGBColor; 8] = [
-    RGBColor(31, 119, 180),
-    RGBColor(214, 39, 40),
-    RGBColor(44, 160, 44),
-    RGBColor(255, 127, 14),
-    RGBColor(148, 103, 189),
-    RGBColor(140, 86, 75),
-    RGBColor(23, 190, 207),
-    RGBColor(80, 80, 80),
+    RGBColor(0, 114, 178),   // blue
+    RGBColor(213, 94, 0),    // vermillion
+    RGBColor(0, 158, 115),   // bluish green
+    RGBColor(230, 159, 0),   // orange
+    RGBColor(204, 121, 167), // reddish purple
+    RGBColor(86, 180, 233),  // sky blue
+    RGBColor(0, 0, 0),       // black
+    RGBColor(110, 110, 110), // grey
 ];
+
+/// Palette index: blue.
+pub const BLUE: usize = 0;
+/// Palette index: vermillion.
+pub const VERMILLION: usize = 1;
+/// Palette index: bluish green (the goal, in every figure that has one).
+pub const GREEN: usize = 2;
+/// Palette index: orange.
+pub const ORANGE: usize = 3;
+/// Palette index: reddish purple.
+pub const PURPLE: usize = 4;
+/// Palette index: black.
+pub const BLACK_INK: usize = 6;
+/// Palette index: grey (measurements, thresholds, set-points).
+pub const GREY: usize = 7;
+
+/// The labelled series of `chart` that share colour and style with an earlier one.
+fn clashes(chart: &Chart) -> Vec<String> {
+    let labelled: Vec<&Series> = chart
+        .series
+        .iter()
+        .filter(|s| !s.label.is_empty())
+        .collect();
+    let mut out = Vec::new();
+    for (i, a) in labelled.iter().enumerate() {
+        if let Some(b) = labelled[..i].iter().find(|b| {
+            b.color % PALETTE.len() == a.color % PALETTE.len()
+                && b.style == a.style
+                && b.label != a.label
+        }) {
+            out.push(format!("`{}` looks like `{}`", a.label, b.label));
+        }
+    }
+    out
+}
 
 /// A point on an ellipse {p : (p−c)ᵀ S⁻¹ (p−c) = k²} for a 2×2 covariance `s`, as a
 /// closed polyline of `n` points.
@@ -146,6 +186,10 @@ fn register_font() {
 
 /// Writes `chart` to `dir/stem.svg` and `dir/stem.png`, returning both paths.
 pub fn save(chart: &Chart, dir: &Path, stem: &str) -> Result<Vec<PathBuf>> {
+    let c = clashes(chart);
+    if !c.is_empty() {
+        return Err(anyhow!("figure {stem}: {}", c.join("; ")));
+    }
     register_font();
     std::fs::create_dir_all(dir)?;
     let svg = dir.join(format!("{stem}.svg"));
@@ -268,13 +312,36 @@ where
             Style::Dashed => ctx
                 .draw_series(DashedLineSeries::new(pts, 6, 4, color.stroke_width(2)))
                 .map_err(e)?,
+            // A filled marker with a black rim: visible on white and on the heat map.
             Style::Points => ctx
-                .draw_series(pts.into_iter().map(|p| Circle::new(p, 3, color.filled())))
+                .draw_series(pts.into_iter().map(|p| {
+                    EmptyElement::at(p)
+                        + Circle::new((0, 0), 6, color.filled())
+                        + Circle::new((0, 0), 6, BLACK.stroke_width(1))
+                }))
                 .map_err(e)?,
         };
         if !s.label.is_empty() {
+            // The legend entry is drawn as the series is: a line, dashes or a marker.
+            let style = s.style;
             anno.label(s.label.clone()).legend(move |(x, y)| {
-                PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(2))
+                let none = RGBAColor(0, 0, 0, 0.0);
+                type Segment = Vec<(i32, i32)>;
+                let (a, b, dot): (Segment, Segment, bool) = match style {
+                    Style::Line => (vec![(0, 0), (18, 0)], vec![], false),
+                    Style::Dashed => (vec![(0, 0), (6, 0)], vec![(10, 0), (16, 0)], false),
+                    Style::Points => (vec![], vec![], true),
+                };
+                let (fill, rim) = if dot {
+                    (color.filled(), BLACK.stroke_width(1))
+                } else {
+                    (none.filled(), none.stroke_width(1))
+                };
+                EmptyElement::at((x, y))
+                    + PathElement::new(a, color.stroke_width(2))
+                    + PathElement::new(b, color.stroke_width(2))
+                    + Circle::new((9, 0), 5, fill)
+                    + Circle::new((9, 0), 5, rim)
             });
         }
     }
@@ -288,4 +355,77 @@ where
             .map_err(e)?;
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn chart(series: Vec<Series>) -> Chart {
+        Chart {
+            title: "palette check".into(),
+            x_label: "x".into(),
+            y_label: "y".into(),
+            series,
+            equal_aspect: true,
+            ..Default::default()
+        }
+    }
+
+    #[test]
+    fn series_that_look_alike_are_refused() {
+        let c = chart(vec![
+            Series::line("a", BLUE, vec![(0.0, 0.0), (1.0, 1.0)]),
+            Series::line("b", BLUE, vec![(0.0, 1.0), (1.0, 0.0)]),
+            Series::dashed("c", BLUE, vec![(0.0, 0.5), (1.0, 0.5)]),
+        ]);
+        assert_eq!(clashes(&c), vec!["`b` looks like `a`".to_owned()]);
+    }
+
+    /// Renders every colour in every style to `target/plot-check/palette.png`, for a look.
+    #[test]
+    fn the_palette_renders_in_every_style() {
+        let mut series = Vec::new();
+        for (i, name) in [
+            "blue",
+            "vermillion",
+            "green",
+            "orange",
+            "purple",
+            "sky",
+            "black",
+            "grey",
+        ]
+        .iter()
+        .enumerate()
+        {
+            let y = i as f64;
+            series.push(Series::line(
+                &format!("{name} line"),
+                i,
+                vec![(0.0, y), (1.0, y + 0.3)],
+            ));
+            series.push(Series::dashed(
+                &format!("{name} dashed"),
+                i,
+                vec![(1.5, y), (2.5, y + 0.3)],
+            ));
+            series.push(Series::points(
+                &format!("{name} points"),
+                i,
+                vec![(3.0, y), (3.5, y + 0.3)],
+            ));
+        }
+        let c = Chart {
+            equal_aspect: false,
+            ..chart(series)
+        };
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../target/plot-check");
+        let files = save(&c, &dir, "palette").unwrap();
+        assert!(
+            files
+                .iter()
+                .all(|f| std::fs::metadata(f).unwrap().len() > 0)
+        );
+    }
 }

@@ -367,6 +367,13 @@ fn register_font() {
     });
 }
 
+/// The colours of paths.svg, from Okabe & Ito's colour-blind-safe set (the palette of
+/// the repro figures): every series its own colour, and the circles dashed.
+const ROBOT: RGBColor = RGBColor(0, 114, 178);
+const DIVER: RGBColor = RGBColor(213, 94, 0);
+const CIRCLE: RGBColor = RGBColor(204, 121, 167);
+const GOAL: RGBColor = RGBColor(0, 158, 115);
+
 fn paths_svg(name: &str, t: &Trajectory, cl: &ClosedLoop) -> Result<String> {
     register_font();
     let robot: Vec<(f64, f64)> = t.robot.iter().map(|r| (r[1], r[0])).collect();
@@ -420,14 +427,19 @@ fn paths_svg(name: &str, t: &Trajectory, cl: &ClosedLoop) -> Result<String> {
             .draw()
             .map_err(e)?;
         chart
-            .draw_series(LineSeries::new(robot.clone(), BLUE.stroke_width(2)))
+            .draw_series(LineSeries::new(robot.clone(), ROBOT.stroke_width(2)))
             .map_err(e)?
             .label("robot")
-            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], BLUE.stroke_width(2)));
-        for d in &divers {
-            chart
-                .draw_series(LineSeries::new(d.clone(), RED.stroke_width(2)))
+            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], ROBOT.stroke_width(2)));
+        for (i, d) in divers.iter().enumerate() {
+            let a = chart
+                .draw_series(LineSeries::new(d.clone(), DIVER.stroke_width(2)))
                 .map_err(e)?;
+            if i == 0 {
+                a.label("divers").legend(|(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 18, y)], DIVER.stroke_width(2))
+                });
+            }
             let (e0, n0) = d[0];
             let circle: Vec<(f64, f64)> = (0..=64)
                 .map(|i| {
@@ -435,11 +447,20 @@ fn paths_svg(name: &str, t: &Trajectory, cl: &ClosedLoop) -> Result<String> {
                     (e0 + 0.5 * a.cos(), n0 + 0.5 * a.sin())
                 })
                 .collect();
-            chart
-                .draw_series(LineSeries::new(circle, RED.mix(0.6)))
+            let a = chart
+                .draw_series(DashedLineSeries::new(circle, 5, 4, CIRCLE.stroke_width(2)))
                 .map_err(e)?;
+            if i == 0 {
+                a.label("0.5 m around each diver's start").legend(|(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 6, y)], CIRCLE.stroke_width(2))
+                });
+            }
         }
-        let goal_marker = (goal_shown).then(|| Circle::new((goal.y, goal.x), 7, GREEN.filled()));
+        let goal_marker = (goal_shown).then(|| {
+            EmptyElement::at((goal.y, goal.x))
+                + Circle::new((0, 0), 7, GOAL.filled())
+                + Circle::new((0, 0), 7, BLACK.stroke_width(1))
+        });
         chart
             .draw_series(goal_marker)
             .map_err(e)?
@@ -448,7 +469,7 @@ fn paths_svg(name: &str, t: &Trajectory, cl: &ClosedLoop) -> Result<String> {
             } else {
                 "final goal (far off the plot)"
             })
-            .legend(|(x, y)| Circle::new((x + 9, y), 5, GREEN.filled()));
+            .legend(|(x, y)| Circle::new((x + 9, y), 5, GOAL.filled()));
         chart
             .configure_series_labels()
             .border_style(BLACK)

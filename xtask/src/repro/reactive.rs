@@ -10,7 +10,9 @@ use thaus::sim::{
 };
 
 use super::Repro;
-use crate::plot::{Chart, Heatmap, Series, circle};
+use crate::plot::{
+    BLACK_INK, BLUE, Chart, GREEN, GREY, Heatmap, ORANGE, PURPLE, Series, VERMILLION, circle,
+};
 
 fn load(r: &Repro, file: &str) -> Result<ClosedLoop> {
     thaus::scenario::load(r.scenario(file))?
@@ -48,21 +50,25 @@ pub fn run(r: &mut Repro) -> Result<()> {
             VehicleKind::Coupled => "coupled model (Table IV)",
             VehicleKind::Decoupled => "decoupled channels (Table I)",
         };
-        series.push(Series::line(label, i, plan(&t)));
+        series.push(Series::line(label, [BLUE, VERMILLION][i], plan(&t)));
         s3_rows.push((label, s));
     }
     series.push(Series::dashed(
         "0.5 m around the diver",
-        1,
+        PURPLE,
         circle((0.0, 0.0), 0.5, 96),
     ));
-    series.push(Series::dashed("Q* = 0.8 m", 7, circle((0.0, 0.0), 0.8, 96)));
-    series.push(Series::points("diver", 1, vec![(0.0, 0.0)]));
+    series.push(Series::dashed(
+        "Q* = 0.8 m",
+        GREY,
+        circle((0.0, 0.0), 0.8, 96),
+    ));
+    series.push(Series::points("diver", BLACK_INK, vec![(0.0, 0.0)]));
     let g = s3.goal.goal(0.0, 0.0, 0.0);
-    series.push(Series::points("goal", 2, vec![(g.y, g.x)]));
+    series.push(Series::points("goal", GREEN, vec![(g.y, g.x)]));
     series.push(Series::points(
         "start",
-        7,
+        ORANGE,
         vec![(s3.world.initial_robot[1], s3.world.initial_robot[0])],
     ));
     r.figure(
@@ -178,12 +184,24 @@ fn fig11(r: &mut Repro) -> Result<()> {
     }
     series.push(Series::dashed(
         "0.5 m: attraction off",
-        1,
+        VERMILLION,
         circle((0.0, 0.0), 0.5, 96),
     ));
-    series.push(Series::dashed("Q* = 0.8 m", 3, circle((0.0, 0.0), 0.8, 96)));
-    series.push(Series::points("diver (heading +x)", 1, vec![(0.0, 0.0)]));
-    series.push(Series::points("goal", 2, vec![(goal.pose.y, goal.pose.x)]));
+    series.push(Series::dashed(
+        "Q* = 0.8 m",
+        ORANGE,
+        circle((0.0, 0.0), 0.8, 96),
+    ));
+    series.push(Series::points(
+        "diver (heading +x)",
+        BLACK_INK,
+        vec![(0.0, 0.0)],
+    ));
+    series.push(Series::points(
+        "goal",
+        GREEN,
+        vec![(goal.pose.y, goal.pose.x)],
+    ));
     r.figure(
         "fig11_potential",
         &Chart {
