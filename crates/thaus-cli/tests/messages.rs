@@ -126,3 +126,39 @@ fn non_finite_results_are_errors_that_name_the_number() {
     assert!(!out.exists());
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn help_documents_force_resume_and_the_shard_workflow() {
+    for (cmd, needles) in [
+        (
+            vec!["run", "--help"],
+            vec!["--force", "refused unless --force", "as a whole"],
+        ),
+        (
+            vec!["campaign", "--help"],
+            vec![
+                "--force",
+                "--resume",
+                "campaign merge",
+                "parallel",
+                "SLURM_ARRAY_TASK_ID",
+                "1 <= I <= K",
+            ],
+        ),
+        (
+            vec!["campaign", "merge", "--help"],
+            vec!["--out", "SHARD_DIR", "--force"],
+        ),
+    ] {
+        let o = thaus().args(&cmd).output().unwrap();
+        assert!(o.status.success(), "{cmd:?}");
+        let help = String::from_utf8_lossy(&o.stdout);
+        for n in needles {
+            assert!(
+                help.contains(n),
+                "thaus {}: no {n:?} in\n{help}",
+                cmd.join(" ")
+            );
+        }
+    }
+}
