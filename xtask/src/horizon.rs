@@ -1,4 +1,4 @@
-//! Benchmark B1 (spec §5): receding-horizon solve times for S5 across horizons, for the
+//! Benchmark B1 (docs/spec.md §5): receding-horizon solve times for S5 across horizons, for the
 //! cases of [`thaus::b1::cases`], each cold and warm (see [`thaus::b1`]). Every case is
 //! solved `REPS` times in this process; the wall time of each solve gives the median and
 //! the 90th percentile.

@@ -1,6 +1,6 @@
 //! Chance constraints for THAUS: linear tightening (paper eq. 28), the exact probability
 //! that a 2-D Gaussian falls in a disc, and the collision κ of Du Toit and Burdick for two
-//! circular objects (eq. 29 with errata E6–E8 of the spec).
+//! circular objects (eq. 29 with errata E6–E8 of docs/spec.md §2).
 //!
 //! # Linear chance constraints (eq. 28) — [`LinearChance`]
 //! For αᵀμ ≤ χ with μ ~ 𝒩(μ̂, Σ), P(αᵀμ ≤ χ) ≥ β ⇔ αᵀμ̂ ≤ χ − Φ⁻¹(β)·√(αᵀΣα), exactly

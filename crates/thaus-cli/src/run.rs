@@ -385,7 +385,7 @@ fn paths_svg(name: &str, t: &Trajectory, cl: &ClosedLoop) -> Result<String> {
     let last = t.times.len().saturating_sub(1);
     let g = &t.divers[cl.goal.reference][last];
     let goal = cl.goal.goal(g.state[0], g.state[1], g.heading);
-    // East (y) to the right, north (x) up: the plan view of spec §1.
+    // East (y) to the right, north (x) up: the plan view of docs/spec.md §1.
     let mut lo = (f64::INFINITY, f64::INFINITY);
     let mut hi = (f64::NEG_INFINITY, f64::NEG_INFINITY);
     for &(e, n) in robot.iter().chain(divers.iter().flatten()) {

@@ -1,4 +1,4 @@
-//! Angle conventions (spec §1).
+//! Angle conventions (docs/spec.md §1).
 //!
 //! Yaw is measured from +x, positive clockwise toward +y (x north, y east, z down).
 //! Every stored or compared angle lives in [−π, π).
@@ -28,13 +28,13 @@ pub fn diff(a: f64, b: f64) -> f64 {
     wrap(a - b)
 }
 
-/// The unit vector to the right of heading `theta` (spec §1): (−sin θ, cos θ).
+/// The unit vector to the right of heading `theta` (docs/spec.md §1): (−sin θ, cos θ).
 #[inline]
 pub fn right_of(theta: f64) -> [f64; 2] {
     [-theta.sin(), theta.cos()]
 }
 
-/// The unit vector to the port (left) of heading `theta` (spec §1): (sin θ, −cos θ).
+/// The unit vector to the port (left) of heading `theta` (docs/spec.md §1): (sin θ, −cos θ).
 #[inline]
 pub fn port_of(theta: f64) -> [f64; 2] {
     [theta.sin(), -theta.cos()]

@@ -1,10 +1,10 @@
 //! Shared types of THAUS, the bottom layer every other crate builds on.
 //!
-//! * [`angle`] — the yaw convention of spec §1: ψ ∈ [−π, π), zero along +x, positive
+//! * [`angle`] — the yaw convention of docs/spec.md §1: ψ ∈ [−π, π), zero along +x, positive
 //!   clockwise (from +x toward +y). [`angle::wrap`] maps any angle into that interval.
 //! * [`Gaussian`] — a belief 𝒩(μ̂, Σ) over a fixed-size state, stack allocated
 //!   (nalgebra `SVector`/`SMatrix`), with the mean and covariance of paper eq. 26.
-//! * [`params`] — the single source of truth for every number of spec §3 (Tables I–IV of
+//! * [`params`] — the single source of truth for every number of docs/spec.md §3 (Tables I–IV of
 //!   the paper, the noise covariances W, V, W_D, V_D, the chance-constraint levels and radii).
 //! * [`validate`] — the checks every constructor and loader applies to user input
 //!   (finite numbers, positive values, symmetric positive (semi-)definite matrices), all

@@ -1,4 +1,4 @@
-//! The reference parameters of spec §3: one source of truth for the whole project.
+//! The reference parameters of docs/spec.md §3: one source of truth for the whole project.
 //!
 //! Data files under `data/scenarios/` repeat these numbers (they are what users edit);
 //! a test of `thaus-scenario` checks that the shipped files agree with this module.
@@ -68,7 +68,7 @@ pub const ROBOT_RADIUS: f64 = 0.5;
 /// Effective radius of each diver (m).
 pub const DIVER_RADIUS: f64 = 0.5;
 
-/// Scales a per-step covariance given at [`DT_REF`] to step `dt` (spec §3: white-noise
+/// Scales a per-step covariance given at [`DT_REF`] to step `dt` (docs/spec.md §3: white-noise
 /// intensity W/0.25 s, so the per-step covariance grows linearly with dt).
 #[inline]
 pub fn scale_to_dt(variance_at_ref: f64, dt: f64) -> f64 {

@@ -21,14 +21,14 @@ pub struct ConstantVelocity {
 
 impl ConstantVelocity {
     /// A model at step `dt` whose noise is given at the reference step 0.25 s and
-    /// scaled to `dt` (spec §3).
+    /// scaled to `dt` (docs/spec.md §3).
     pub fn new(dt: f64, noise: &DiverNoise) -> Result<Self, DiverError> {
         let dt = check_dt(dt)?;
         noise.validate()?;
         Self::build(dt, noise.w_d_at(dt), noise.v_d)
     }
 
-    /// The model at step `dt` with the spec §3 noise (W_D = V_D = diag(0.1², 0.1²) at
+    /// The model at step `dt` with docs/spec.md §3 noise (W_D = V_D = diag(0.1², 0.1²) at
     /// 0.25 s).
     pub fn reference(dt: f64) -> Result<Self, DiverError> {
         Self::new(dt, &DiverNoise::default())

@@ -80,7 +80,7 @@ pub struct GoalDirected {
 
 impl GoalDirected {
     /// A goal-directed diver at step `dt`, its noise given at the reference step 0.25 s
-    /// and scaled to `dt` (spec §3).
+    /// and scaled to `dt` (docs/spec.md §3).
     pub fn new(dt: f64, params: &GoalParams, noise: &DiverNoise) -> Result<Self, DiverError> {
         let dt = check_dt(dt)?;
         params.validate()?;
@@ -99,7 +99,7 @@ impl GoalDirected {
         })
     }
 
-    /// Toward `goal` with the default [`GoalParams::toward`] and the spec §3 noise.
+    /// Toward `goal` with the default [`GoalParams::toward`] and docs/spec.md §3 noise.
     pub fn reference(dt: f64, goal: Vector2<f64>) -> Result<Self, DiverError> {
         Self::new(dt, &GoalParams::toward(goal), &DiverNoise::default())
     }

@@ -1,15 +1,15 @@
-//! The diver heading rule of spec §1.
+//! The diver heading rule of docs/spec.md §1.
 
 use nalgebra::Vector2;
 use thaus_core::angle::wrap;
 
 use crate::model::DiverState;
 
-/// Speed below which a diver keeps its previous heading (spec §1), m/s.
+/// Speed below which a diver keeps its previous heading (docs/spec.md §1), m/s.
 pub const HEADING_MIN_SPEED: f64 = 1e-6;
 
 /// A diver's heading: the direction of its (mean) velocity, wrapped to [−π, π), zero
-/// along +x and positive toward +y (spec §1). Below [`HEADING_MIN_SPEED`], or for a
+/// along +x and positive toward +y (docs/spec.md §1). Below [`HEADING_MIN_SPEED`], or for a
 /// non-finite velocity, the heading stays `previous` (wrapped).
 #[inline]
 pub fn heading(velocity: &Vector2<f64>, previous: f64) -> f64 {

@@ -1,6 +1,6 @@
-//! Diver motion models of THAUS (paper Sec. V-B, spec §1, §3, §4).
+//! Diver motion models of THAUS (paper Sec. V-B, docs/spec.md §1, §3, §4).
 //!
-//! The state of a diver is x^D = (x, y, ẋ, ẏ) in the world frame of spec §1 (x north,
+//! The state of a diver is x^D = (x, y, ẋ, ẏ) in the world frame of docs/spec.md §1 (x north,
 //! y east); the robot measures the diver's position.
 //!
 //! # Constant velocity (paper eqs. 24–25)
@@ -15,7 +15,7 @@
 //!       ⎣0 0 0  1 ⎦
 //! ```
 //!
-//! with Δt = dt (spec §4). The disturbance acts on the velocity, so the per-step process
+//! with Δt = dt (docs/spec.md §4). The disturbance acts on the velocity, so the per-step process
 //! covariance of the state is F_D W_D F_Dᵀ, and a belief propagates as
 //! Σ_{i} = A_D Σ_{i−1} A_Dᵀ + F_D W_D F_Dᵀ (erratum E5: the discrete form).
 //!
@@ -56,7 +56,7 @@
 //!
 //! # Noise scaling
 //!
-//! W_D and V_D are given per step at the reference step dt = 0.25 s (spec §3,
+//! W_D and V_D are given per step at the reference step dt = 0.25 s (docs/spec.md §3,
 //! [`thaus_core::params`]). A process covariance (W_D, the stationary jitter J) scales
 //! linearly with dt — the white-noise intensity is W_D/0.25 s — while V_D belongs to the
 //! sensor and does not scale. [`DiverNoise`] holds the reference values.
@@ -64,7 +64,7 @@
 //! # Heading
 //!
 //! A diver's heading is the direction of its (mean) velocity; below 1e-6 m/s it keeps the
-//! heading it had ([`heading`], spec §1).
+//! heading it had ([`heading`], docs/spec.md §1).
 //!
 //! # Many divers
 //!

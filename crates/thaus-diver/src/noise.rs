@@ -9,7 +9,7 @@ use thaus_core::{Gaussian, params, validate};
 use crate::error::DiverError;
 use crate::model::{DiverState, c_d};
 
-/// The noise of a diver model as spec §3 states it: per-step covariances at the
+/// The noise of a diver model as docs/spec.md §3 states it: per-step covariances at the
 /// reference step [`params::DT_REF`] = 0.25 s.
 ///
 /// The process covariance `w_d` scales linearly with dt (white-noise intensity
@@ -43,7 +43,7 @@ impl DiverNoise {
         Ok(())
     }
 
-    /// W_D per step at `dt`: `w_d · dt / 0.25 s` (spec §3).
+    /// W_D per step at `dt`: `w_d · dt / 0.25 s` (docs/spec.md §3).
     pub fn w_d_at(&self, dt: f64) -> Matrix2<f64> {
         self.w_d * (dt / params::DT_REF)
     }

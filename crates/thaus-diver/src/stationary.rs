@@ -32,7 +32,7 @@ pub struct Stationary {
 impl Stationary {
     /// A working diver at step `dt` with position jitter `jitter_ref` (per step at the
     /// reference step 0.25 s, scaled linearly to `dt` like every process covariance,
-    /// spec §3; symmetric PSD, field `diver.position_jitter`) and measurement noise `v_d`
+    /// docs/spec.md §3; symmetric PSD, field `diver.position_jitter`) and measurement noise `v_d`
     /// (symmetric PD, field `diver.v_d`).
     pub fn new(dt: f64, jitter_ref: Matrix2<f64>, v_d: Matrix2<f64>) -> Result<Self, DiverError> {
         let dt = check_dt(dt)?;
@@ -49,12 +49,12 @@ impl Stationary {
         })
     }
 
-    /// The spec diver at work: [`default_position_jitter`] and V_D of spec §3.
+    /// The reference diver at work: [`default_position_jitter`] and V_D of docs/spec.md §3.
     pub fn reference(dt: f64) -> Result<Self, DiverError> {
         Self::new(dt, default_position_jitter(), DiverNoise::default().v_d)
     }
 
-    /// A diver that does not move at all (zero jitter), with V_D of spec §3.
+    /// A diver that does not move at all (zero jitter), with V_D of docs/spec.md §3.
     pub fn still(dt: f64) -> Result<Self, DiverError> {
         Self::new(dt, Matrix2::zeros(), DiverNoise::default().v_d)
     }

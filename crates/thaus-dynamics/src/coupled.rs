@@ -1,7 +1,7 @@
 //! The coupled planar 3-DOF hydrodynamic model of the vLBV300 (paper Sec. V-A,
-//! eqs. 17–22, Table IV, errata E1 and E2 of the spec).
+//! eqs. 17–22, Table IV, errata E1 and E2 of docs/spec.md §2).
 //!
-//! # State, input and frames (spec §1)
+//! # State, input and frames (docs/spec.md §1)
 //!
 //! The state is μ = (ηᵀ, νᵀ)ᵀ = (x, y, ψ, u, v, r): the world pose η = (x, y, ψ)
 //! (x north, y east, yaw ψ ∈ [−π, π) positive clockwise from +x toward +y) and the body
@@ -11,7 +11,7 @@
 //! # Continuous dynamics (eqs. 17–21)
 //!
 //! Kinematics, eqs. 17–18 with erratum **E1** (the paper prints the transpose, which maps
-//! world to body; with the spec frame, ψ = +90° and pure surge must move the vehicle
+//! world to body; with the frame of docs/spec.md §1, ψ = +90° and pure surge must move the vehicle
 //! toward +y):
 //!
 //! ```text
@@ -53,7 +53,7 @@
 //! opposite yaw sign would leave 2(M₁₁ − M₂₂)uvr of spurious power. Eq. 21 stacks the
 //! two parts as μ̇ = f(μ, τ) + ω ([`CoupledModel::derivative`] is f).
 //!
-//! # Discrete map (eq. 22, spec §4)
+//! # Discrete map (eq. 22, docs/spec.md §4)
 //!
 //! f_d(μ, τ) is classic fourth-order Runge–Kutta over the step dt with τ held constant
 //! (zero-order hold), split into `substeps` RK4 steps of h = dt/substeps, and ψ wrapped
@@ -65,13 +65,13 @@
 //! ```
 //!
 //! The process noise of eq. 22, μᵢ = f_d(μᵢ₋₁, τᵢ₋₁) + ωᵢ₋₁ with ω ~ 𝒩(0, W), uses the
-//! spec §3 covariance W = diag(0.2², 0.2², 0.01², 0.1², 0.1², 0.01²) given per step at
+//! docs/spec.md §3 covariance W = diag(0.2², 0.2², 0.01², 0.1², 0.1², 0.01²) given per step at
 //! dt = 0.25 s and scaled linearly with dt (white-noise intensity W/0.25 s).
 //!
 //! # Exact Jacobians
 //!
 //! [`CoupledModel::step_with_jacobians`] returns A = ∂f_d/∂μ and B = ∂f_d/∂τ of this
-//! discrete map, not of the continuous model times dt (spec §4, erratum E5 uses them).
+//! discrete map, not of the continuous model times dt (docs/spec.md §4, erratum E5 uses them).
 //! They are the chain rule carried through the RK4 stages (forward mode): with the
 //! stage states μ₁ = μ, μ₂ = μ + h/2·k₁, μ₃ = μ + h/2·k₂, μ₄ = μ + h·k₃ and their
 //! sensitivities Sᵢ = ∂μᵢ/∂(μ₀, τ) (6×9 blocks: S₁ = S, S₂ = S + h/2·K₁, S₃ = S + h/2·K₂,
@@ -100,7 +100,7 @@
 //!
 //! # Input limits and noise
 //!
-//! [`CoupledModel::saturate`] clamps τ to the spec §3 limits |X| ≤ 30 N, |Y| ≤ 30 N,
+//! [`CoupledModel::saturate`] clamps τ to docs/spec.md §3 limits |X| ≤ 30 N, |Y| ≤ 30 N,
 //! |N| ≤ 3 N·m; [`CoupledModel::step`] itself does not saturate (planners and filters
 //! linearise the unsaturated map), [`CoupledModel::step_noisy`] does, as the truth
 //! simulator needs. Process noise is drawn from any `rand::Rng` (seed a
@@ -162,7 +162,7 @@ pub struct VehicleParams {
 }
 
 impl VehicleParams {
-    /// The vLBV300 coefficients of paper Table IV (spec §3).
+    /// The vLBV300 coefficients of paper Table IV (docs/spec.md §3).
     pub fn table_iv() -> Self {
         use params::table_iv as t;
         Self {
@@ -351,8 +351,8 @@ pub struct CoupledModel {
 
 impl CoupledModel {
     /// A model with the given coefficients, step `dt` (s) and `substeps` RK4 steps per
-    /// step. The process noise is the spec §3 W scaled to `dt` (linearly, W·dt/0.25 s)
-    /// and the input limits are those of spec §3.
+    /// step. The process noise is docs/spec.md §3 W scaled to `dt` (linearly, W·dt/0.25 s)
+    /// and the input limits are those of docs/spec.md §3.
     ///
     /// # Errors
     /// [`DynamicsError::Input`] naming the field and value when the parameters fail
@@ -381,9 +381,9 @@ impl CoupledModel {
         })
     }
 
-    /// The reference model: Table IV, dt = 0.25 s, one RK4 substep, spec §3 W and limits.
+    /// The reference model: Table IV, dt = 0.25 s, one RK4 substep, docs/spec.md §3 W and limits.
     pub fn reference() -> Self {
-        // The Table IV and spec §3 constants pass validation (a unit test checks it), so
+        // The Table IV and docs/spec.md §3 constants pass validation (a unit test checks it), so
         // this cannot fail.
         Self::new(VehicleParams::table_iv(), params::DT_REF, 1)
             .expect("Table IV parameters are valid")
@@ -590,7 +590,7 @@ impl CoupledModel {
         (x, a, b)
     }
 
-    /// τ with each component clamped to ±`tau_max` (spec §3 limits by default).
+    /// τ with each component clamped to ±`tau_max` (docs/spec.md §3 limits by default).
     #[inline]
     pub fn saturate(&self, tau: &Input) -> Input {
         tau.zip_map(&self.tau_max, |t, m| t.clamp(-m, m))

@@ -54,7 +54,7 @@ pub struct PidGains {
 }
 
 impl PidGains {
-    /// Table III gains of `channel` (spec §3).
+    /// Table III gains of `channel` (docs/spec.md §3).
     pub fn table_iii(channel: Channel) -> Self {
         let (kp, ki, kd) = params::TABLE_III[channel.index()];
         Self { kp, ki, kd }
@@ -92,7 +92,7 @@ pub enum Coordinate {
     /// A position (m): plain differences.
     #[default]
     Linear,
-    /// An angle (rad): differences wrapped into [−π, π) (spec §1).
+    /// An angle (rad): differences wrapped into [−π, π) (docs/spec.md §1).
     Angle,
 }
 

@@ -1,5 +1,5 @@
 //! Benchmarks of the filter and the belief propagation on the S5 reference problem
-//! (spec §5): one robot EKF cycle, and PCL (and OL) propagation over m = 20 stages for
+//! (docs/spec.md §5): one robot EKF cycle, and PCL (and OL) propagation over m = 20 stages for
 //! the robot and the diver.
 
 #[path = "../tests/common/mod.rs"]

@@ -1,6 +1,6 @@
 //! Estimation for THAUS: the Kalman filter and the EKF, and open-loop /
 //! partially-closed-loop belief propagation over a planning horizon (paper Sec. V,
-//! eqs. 22–23, 26, 30–33, erratum E5 of the spec).
+//! eqs. 22–23, 26, 30–33, erratum E5 of docs/spec.md §2).
 //!
 //! # Models
 //!
@@ -14,8 +14,8 @@
 //!
 //! * [`RobotModel`] (N = 6, U = 3, P = 3): the coupled RK4 map of
 //!   [`thaus_dynamics::coupled::CoupledModel`], with its *exact discrete* Jacobians
-//!   A = ∂f_d/∂x, B = ∂f_d/∂τ (spec §4), W = its per-step process noise, and the pose
-//!   measurement C = [I₃ 0₃], V = diag(0.2², 0.2², 0.05²) (spec §3). The yaw innovation
+//!   A = ∂f_d/∂x, B = ∂f_d/∂τ (docs/spec.md §4), W = its per-step process noise, and the pose
+//!   measurement C = [I₃ 0₃], V = diag(0.2², 0.2², 0.05²) (docs/spec.md §3). The yaw innovation
 //!   is wrapped with [`thaus_core::angle::diff`], the updated ψ re-wrapped into
 //!   [−π, π), and the NEES error wraps the yaw component. Its filter prediction adds
 //!   the second-order term of the bilinear velocity dynamics (see below).
@@ -133,7 +133,7 @@
 //!   subproblem (the "lagged covariance" approximation of SCP), re-evaluating them
 //!   exactly at every trial plan. Every iterate, and the final plan, is judged with its
 //!   exact covariances; the means and covariances of the final plan follow from τ
-//!   alone (spec S5).
+//!   alone (docs/spec.md §5 S5).
 //!
 //! # The second-order term
 //!

@@ -21,7 +21,7 @@ pub trait Model<const N: usize, const U: usize, const P: usize> {
     fn step(&self, x: &SVector<f64, N>, u: &SVector<f64, U>) -> SVector<f64, N>;
 
     /// f_d(x, τ) together with the Jacobians A = ∂f_d/∂x and B = ∂f_d/∂τ of the
-    /// *discrete* map at (x, τ) (spec §4, erratum E5).
+    /// *discrete* map at (x, τ) (docs/spec.md §4, erratum E5).
     fn step_with_jacobians(
         &self,
         x: &SVector<f64, N>,

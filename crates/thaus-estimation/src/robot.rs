@@ -112,12 +112,12 @@ impl VelocityHessians {
 
 impl RobotModel {
     /// The reference robot: [`CoupledModel::reference`] (Table IV, dt = 0.25 s) and the
-    /// spec §3 V = diag(0.2², 0.2², 0.05²).
+    /// docs/spec.md §3 V = diag(0.2², 0.2², 0.05²).
     pub fn reference() -> Self {
         Self::with_dynamics(CoupledModel::reference())
     }
 
-    /// A robot with the given dynamics and the spec §3 V (a sensor property: it does
+    /// A robot with the given dynamics and docs/spec.md §3 V (a sensor property: it does
     /// not scale with dt).
     pub fn with_dynamics(dynamics: CoupledModel) -> Self {
         Self {

@@ -1,4 +1,4 @@
-//! Filter consistency over 500 Monte Carlo runs of the S5 closed-loop truth (spec §5,
+//! Filter consistency over 500 Monte Carlo runs of the S5 closed-loop truth (docs/spec.md §5,
 //! S5-CL: 60 steps of 0.25 s, W and W_D on the truth, V and V_D on the measurements,
 //! the EKF for the robot and the KF for the diver), with the robot's control sequence
 //! fixed.

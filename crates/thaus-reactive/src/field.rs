@@ -6,14 +6,14 @@ use thaus_core::angle::{diff, port_of, wrap};
 use crate::error::ReactiveError;
 use crate::settings::ReactiveSettings;
 
-/// Diver speed below which a diver keeps its last heading (spec §1), in m/s.
+/// Diver speed below which a diver keeps its last heading (docs/spec.md §1), in m/s.
 pub const HEADING_SPEED_THRESHOLD: f64 = 1e-6;
 
 /// Below this distance (m) the direction from a diver to the robot is numerical noise,
 /// and the repulsion pushes along the diver's port direction instead.
 const DIRECTION_EPS: f64 = 1e-12;
 
-/// The heading of a diver from its velocity (spec §1): the direction of (vx, vy), or
+/// The heading of a diver from its velocity (docs/spec.md §1): the direction of (vx, vy), or
 /// `previous` when the speed is below [`HEADING_SPEED_THRESHOLD`].
 #[inline]
 pub fn heading_from_velocity(vx: f64, vy: f64, previous: f64) -> f64 {
@@ -60,7 +60,7 @@ impl RobotState {
         Vector3::new(self.x, self.y, self.psi)
     }
 
-    /// The world-frame velocity (ẋ, ẏ) = (cos ψ·u − sin ψ·v, sin ψ·u + cos ψ·v) (spec §1).
+    /// The world-frame velocity (ẋ, ẏ) = (cos ψ·u − sin ψ·v, sin ψ·u + cos ψ·v) (docs/spec.md §1).
     pub fn world_velocity(&self) -> Vector2<f64> {
         let (s, c) = self.psi.sin_cos();
         Vector2::new(c * self.u - s * self.v, s * self.u + c * self.v)
@@ -69,7 +69,7 @@ impl RobotState {
 
 /// A diver: world position, world velocity and heading.
 ///
-/// The heading is an input rather than derived here because spec §1 makes it stateful
+/// The heading is an input rather than derived here because docs/spec.md §1 makes it stateful
 /// (a slow diver keeps its last heading); [`heading_from_velocity`] implements that rule.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct DiverState {

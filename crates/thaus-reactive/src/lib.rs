@@ -1,11 +1,11 @@
 //! Reactive planning for THAUS: the potential-field planner of paper Sec. IV (eqs. 11–16).
 //!
-//! The robot is a particle at q = (x, y, ψ) in the world frame of spec §1 (x north, y east,
+//! The robot is a particle at q = (x, y, ψ) in the world frame of docs/spec.md §1 (x north, y east,
 //! ψ positive clockwise from +x) driven by the negative gradient of a potential, turned
 //! into a body-frame force and moment (X, Y, N) for the coupled model.
 //!
 //! # Goal
-//! The goal is relative to a reference diver at p_D with heading θ (spec S3):
+//! The goal is relative to a reference diver at p_D with heading θ (docs/spec.md §5 S3):
 //! `goal_port_offset` o = 1 m to its port side, p_g = p_D + o·(sin θ, −cos θ), with the
 //! heading pointed at the point `goal_lookahead` L = 1 m ahead of the diver,
 //! a = p_D + L·(cos θ, sin θ), ψ_g = atan2(a_y − p_g,y, a_x − p_g,x). For the static diver of
@@ -16,7 +16,7 @@
 //! * Eq. 11: U(q) = U_att(q) + Σ_i U_rep,i(q), one repulsive term per diver.
 //! * Eqs. 12–13, per channel: U_att = ½ Σ_k ζ_k e_k², ∇U_att = ζ ⊙ e, with
 //!   e = (x − x_g, y − y_g, diff(ψ, ψ_g)) and the heading error wrapped into [−π, π).
-//!   Within `attractive_off_radius` (0.5 m, spec §3) of any diver the position channels
+//!   Within `attractive_off_radius` (0.5 m, docs/spec.md §3) of any diver the position channels
 //!   of U_att are switched off; the heading channel stays on because turning does not
 //!   move the robot toward the diver.
 //! * Eqs. 14–15, per diver: U_rep = ½η(1/D − 1/Q*)², ∇U_rep = η(1/Q* − 1/D)(1/D²)∇D for

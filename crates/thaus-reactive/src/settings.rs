@@ -20,7 +20,7 @@ pub const CHANNELS: [&str; 3] = ["x", "y", "yaw"];
 /// integral on); [`ReactiveSettings::plain`] is the potential field alone (eqs. 11–15)
 /// with plain velocity damping. Both are tuned for the coupled model of Table IV
 /// (effective masses 40.42 kg surge, 37.96 kg sway, 1.806 kg·m² yaw, no linear damping)
-/// under the input limits of spec §3:
+/// under the input limits of docs/spec.md §3:
 ///
 /// * stiffness ζ = 10 N/m gives ω_n = √(ζ/m) ≈ 0.5 rad/s in x and y; the damping
 ///   36 N/(m/s) is ξ ≈ 0.9 of critical. In yaw ζ_ψ = 4 N·m/rad (ω_n ≈ 1.5 rad/s, so

@@ -93,7 +93,7 @@ fn s3_robot_goes_around_the_static_diver_and_settles_at_the_goal() {
         let run = simulate(settings, [0.3, 2.5, 0.0, 0.0, 0.0, 0.0], 60.0, |_| diver);
         let sep = min_separation(&run);
         let (_, end, _, pos_err, yaw_err) = *run.log.last().unwrap();
-        // When the error last exceeded the spec's tolerance.
+        // When the error last exceeded the tolerance of docs/spec.md §5 S3.
         let settled = run
             .log
             .iter()

@@ -17,7 +17,7 @@ pub struct DiverBelief {
     /// The belief over (x, y, ẋ, ẏ).
     pub belief: Gaussian<4>,
     /// The diver's current heading (rad), kept while its predicted speed is below
-    /// 1e-6 m/s (spec §1).
+    /// 1e-6 m/s (docs/spec.md §1).
     pub heading: f64,
 }
 

@@ -184,7 +184,7 @@ pub struct Problem {
     pub chance_covariance: ChanceCovariance,
     /// The chance constraints of stages 1..=k use the open-loop covariance (prediction
     /// only, from the current belief), whatever `mode` and `chance_covariance` say;
-    /// 0 (the paper, the spec) for none.
+    /// 0 (the paper, docs/spec.md §5 S5) for none.
     ///
     /// PCL assumes that the controls will react to every future measurement, but the
     /// vehicle's authority over its position within a few steps is small (at the input
@@ -297,7 +297,7 @@ impl Problem {
     /// S5 of `docs/spec.md §5` with the given mode: the reference vehicle, one
     /// constant-velocity diver, m = 20, the tank walls x ∈ [−2, 8] m, y ∈ [−4, 4] m,
     /// β = 0.99, δ = 0.01, R = 1 m, and the chance constraints on the stage covariance as
-    /// the spec writes them ([`ChanceCovariance::Updated`]).
+    /// docs/spec.md §5 S5 writes them ([`ChanceCovariance::Updated`]).
     pub fn s5(mode: Propagation) -> Self {
         let model = CoupledModel::reference();
         let diver = thaus_diver::ConstantVelocity::reference(model.dt())

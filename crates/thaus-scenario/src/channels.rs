@@ -1,5 +1,5 @@
 //! Sections of the decoupled-channel scenarios S1 (`[identification]`) and S2
-//! (`[station_keeping]`), spec §5, and their conversion to `thaus_dynamics` types.
+//! (`[station_keeping]`), docs/spec.md §5, and their conversion to `thaus_dynamics` types.
 //!
 //! Units: every number is in the units of the channel models of paper Sec. III —
 //! joystick units for commands, m (surge, sway) or rad (yaw) for positions, per second for
@@ -67,7 +67,7 @@ fn by_channel<'a, T>(surge: &'a T, sway: &'a T, yaw: &'a T, ch: Channel) -> &'a 
 // S1
 // ---------------------------------------------------------------------------------------
 
-/// `[identification]`: the S1 round trips (spec §5 S1).
+/// `[identification]`: the S1 round trips (docs/spec.md §5 S1).
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct IdentificationSpec {
@@ -264,7 +264,7 @@ pub enum ScheduleUnit {
     Deg,
 }
 
-/// `[station_keeping]`: scenario S2 (spec §5 S2).
+/// `[station_keeping]`: scenario S2 (docs/spec.md §5 S2).
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct StationKeepingSpec {

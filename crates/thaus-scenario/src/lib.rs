@@ -1,5 +1,5 @@
 //! Scenario files: the data that the CLI, the tests, the benchmarks and `cargo xtask repro`
-//! all read (spec §5).
+//! all read (docs/spec.md §5).
 //!
 //! A scenario is a TOML file under `data/scenarios/`. It has a `name`, a `description`,
 //! and one section per kind of experiment it configures; [`load`] parses it with serde

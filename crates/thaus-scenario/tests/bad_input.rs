@@ -384,8 +384,8 @@ fn regressions_name_the_files_key() {
         ),
         (
             "s5_closed_loop.toml",
-            "process_std = [0.1, 0.1]           # W_D (spec §3)",
-            "process_std = [1e308, 0.1]           # W_D (spec §3)",
+            "process_std = [0.1, 0.1]           # W_D (docs/spec.md §3)",
+            "process_std = [1e308, 0.1]           # W_D (docs/spec.md §3)",
             "divers[0].process_std[0]",
         ),
         (

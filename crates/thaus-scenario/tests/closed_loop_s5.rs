@@ -1,4 +1,4 @@
-//! The shipped S5-CL file: it holds spec §3's numbers, builds its three controllers
+//! The shipped S5-CL file: it holds docs/spec.md §3's numbers, builds its three controllers
 //! (potential field, OLRHC, PCLRHC), runs them, and rejects bad `rhc` keys naming them.
 
 use std::path::{Path, PathBuf};

@@ -1,4 +1,4 @@
-//! The `[planning]` section: the shipped S5 file is the spec's problem, and every bad
+//! The `[planning]` section: the shipped S5 file is the problem of docs/spec.md §5 S5, and every bad
 //! value is reported with its key.
 
 use std::path::Path;

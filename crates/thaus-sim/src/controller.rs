@@ -195,7 +195,7 @@ pub const RESTART_VELOCITY_STD: [f64; 3] = [0.5, 0.5, 0.5];
 
 impl BeliefTracker {
     /// A tracker for `initial_headings.len()` divers; the initial headings are what the
-    /// robot is told of each diver's facing before the diver moves (spec §1: a
+    /// robot is told of each diver's facing before the diver moves (docs/spec.md §1: a
     /// scenario gives them).
     pub fn new(config: EstimatorConfig, initial_headings: &[f64]) -> Result<Self, SimError> {
         config.validate()?;

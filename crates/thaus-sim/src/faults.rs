@@ -24,7 +24,7 @@
 //!
 //! A [`Manoeuvre`] changes a model diver's true velocity once, at the first row whose
 //! time is at or after [`Manoeuvre::at`]: it stops (velocity zero, and it then holds
-//! still), turns 90° to its left or right (the velocity rotated; spec §1: left of θ is
+//! still), turns 90° to its left or right (the velocity rotated; docs/spec.md §1: left of θ is
 //! (sin θ, −cos θ)), or sprints (the velocity set to `speed` along its direction, or
 //! along its heading when it is still). Apart from a stop, the diver model then goes on
 //! from the new velocity. The robot's filters and the planner keep their
@@ -350,7 +350,7 @@ mod tests {
             at(ManoeuvreKind::TurnRight),
             DiverState::new(2.0, -1.5, 0.0, 0.25)
         );
-        // At any heading the turned velocity is the speed along spec §1's port/right.
+        // At any heading the turned velocity is the speed along docs/spec.md §1's port/right.
         let h: f64 = 0.7;
         let swim = DiverState::new(0.0, 0.0, 0.3 * h.cos(), 0.3 * h.sin());
         for (kind, side) in [

@@ -24,7 +24,7 @@
 //!   dropout intervals.
 //! * **Faults** ([`faults`], issue 7): outlier spikes on a sensor ([`Outliers`]) and a
 //!   diver that stops, turns or sprints ([`Manoeuvre`]).
-//! * **Noise** (spec §3): one ChaCha8 generator per noise source, all keyed by the run's
+//! * **Noise** (docs/spec.md §3): one ChaCha8 generator per noise source, all keyed by the run's
 //!   seed, each on its own ChaCha stream ([`noise_stream`]; ids: vehicle 0, pose sensor 1,
 //!   diver i motion 2 + 2i, diver i sensor 3 + 2i; outliers 2³² and 2³² + 1 + i), so that
 //!   adding a sensor, a diver or a fault does not change any other source's numbers. With

@@ -6,7 +6,7 @@ use thaus_core::validate::{finite, non_negative, positive};
 
 use crate::{SimError, Trajectory};
 
-/// The diver-relative goal of paper Sec. IV and spec S3: `port_offset` to the port side
+/// The diver-relative goal of paper Sec. IV and docs/spec.md §5 S3: `port_offset` to the port side
 /// of diver `reference`, heading at the point `lookahead` ahead of the diver. The same
 /// geometry as [`thaus_reactive::PotentialField::goal`], evaluated on the true diver.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -1,5 +1,5 @@
 //! The receding-horizon controller: OLRHC or PCLRHC (`thaus-rhc`) re-planned every step
-//! from the beliefs of a [`BeliefTracker`], the first control applied (spec S5-CL).
+//! from the beliefs of a [`BeliefTracker`], the first control applied (docs/spec.md §5 S5-CL).
 
 use std::time::Duration;
 

@@ -434,7 +434,7 @@ pub struct DiverConfig {
     pub motion: DiverMotion,
     /// Initial state. For a scripted diver the velocity is the script's at t = 0.
     pub initial: DiverState,
-    /// Initial heading (rad), kept while the diver is slower than 1e-6 m/s (spec §1).
+    /// Initial heading (rad), kept while the diver is slower than 1e-6 m/s (docs/spec.md §1).
     pub heading: f64,
     /// The robot's sensor of this diver's position.
     pub sensor: Sensor<2>,

@@ -23,7 +23,7 @@ fn diag<const N: usize>(std: [f64; N]) -> nalgebra::SMatrix<f64, N, N> {
     nalgebra::SMatrix::from_diagonal(&nalgebra::SVector::from(std.map(|s| s * s)))
 }
 
-/// S5-CL (spec §5) with `steps` steps: W, V, W_D, V_D of spec §3.
+/// S5-CL (docs/spec.md §5) with `steps` steps: W, V, W_D, V_D of docs/spec.md §3.
 fn world(steps: usize) -> WorldConfig {
     let model = CoupledModel::reference();
     WorldConfig {

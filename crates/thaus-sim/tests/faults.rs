@@ -14,7 +14,7 @@ use thaus_dynamics::coupled::{Input, State};
 use thaus_estimation::{FilterSettings, RobotModel};
 use thaus_sim::*;
 
-/// A swimming constant-velocity diver with spec §3's noise and a robot beside it.
+/// A swimming constant-velocity diver with docs/spec.md §3's noise and a robot beside it.
 fn world(steps: usize) -> WorldConfig {
     WorldConfig {
         dt: 0.25,

@@ -1,4 +1,4 @@
-//! Benchmark B1 (spec §5) in criterion: the cases of [`thaus::b1::cases`] with the
+//! Benchmark B1 (docs/spec.md §5) in criterion: the cases of [`thaus::b1::cases`] with the
 //! default solver (Riccati interior point) at every horizon, and Clarabel on the banded
 //! layout at m = 20 as the baseline of the same run (`b1/pcl_warm_banded/20` against
 //! `b1/pcl_warm/20`, likewise cold). Cold and warm are as [`thaus::b1`] defines them;

@@ -6,7 +6,7 @@
 //!
 //! | module | crate | paper |
 //! |---|---|---|
-//! | [`core`] | `thaus-core` | frames and parameters (spec §1, §3) |
+//! | [`core`] | `thaus-core` | frames and parameters (docs/spec.md §1, §3) |
 //! | [`dynamics`] | `thaus-dynamics` | Sec. III (eqs. 1–10), Sec. V-A (eqs. 17–23) |
 //! | [`diver`] | `thaus-diver` | Sec. V-B (eqs. 24–25) |
 //! | [`estimation`] | `thaus-estimation` | eqs. 26, 30–33 |
@@ -14,7 +14,7 @@
 //! | [`reactive`] | `thaus-reactive` | Sec. IV (eqs. 11–16) |
 //! | [`rhc`] | `thaus-rhc` | Sec. V-C–E (eq. 27) |
 //! | [`sim`] | `thaus-sim` | closed-loop simulation |
-//! | [`scenario`] | `thaus-scenario` | the scenario files of spec §5 |
+//! | [`scenario`] | `thaus-scenario` | the scenario files of docs/spec.md §5 |
 //!
 //! [`b1`] defines benchmark B1, the receding-horizon solve times that `cargo xtask bench`
 //! and the criterion bench measure.

@@ -171,7 +171,7 @@ fn report(
     md.push_str(&format!(
         "`data/scenarios/s5_closed_loop.toml`: {} episodes of {steps} steps (dt = 0.25 s) per \
          controller, campaign seed {SEED} (`thaus campaign … --runs {RUNS} --seed {SEED}` \
-         reproduces `episodes.csv` bit for bit). Truth with the spec §3 W and W_D, measurements \
+         reproduces `episodes.csv` bit for bit). Truth with docs/spec.md §3 W and W_D, measurements \
          every step with V and V_D, EKF and KF in every controller, re-planning every step. \
          Episode k of every controller uses the same seed (paired episodes). A collision step \
          is a step whose true separation is below R = {radius} m. Intervals are 95 %: Wilson on \

@@ -95,13 +95,13 @@ impl FirstOrderPlant {
         Self::new(gain, 1.0 / t_c)
     }
 
-    /// Table I: the plant identified from the velocity response (spec §3).
+    /// Table I: the plant identified from the velocity response (docs/spec.md §3).
     pub fn table_i(channel: Channel) -> Self {
         let (gain, pole) = params::TABLE_I[channel.index()];
         Self { gain, pole }
     }
 
-    /// Table II: the plant derived from the position response (spec §3).
+    /// Table II: the plant derived from the position response (docs/spec.md §3).
     pub fn table_ii(channel: Channel) -> Self {
         let (gain, pole) = params::TABLE_II[channel.index()];
         Self { gain, pole }

@@ -1,7 +1,7 @@
-//! Shared inputs of the tests and benches: the S5 beliefs of spec §5 and a fixed plan.
+//! Shared inputs of the tests and benches: the S5 beliefs of docs/spec.md §5 and a fixed plan.
 //!
 //! `data/scenarios/` is read by `thaus-scenario`, a layer above this crate; the S5
-//! start beliefs are repeated here (spec §5) so that this crate's tests stay inside it.
+//! start beliefs are repeated here (docs/spec.md §5) so that this crate's tests stay inside it.
 
 #![allow(dead_code)]
 
@@ -34,7 +34,7 @@ pub fn s5_diver_belief() -> Gaussian<4> {
 }
 
 /// A fixed, plausible robot plan: surge toward the rendezvous with a slow weave in sway
-/// and yaw, well inside the spec §3 input limits (|X|, |Y| ≤ 30 N, |N| ≤ 3 N·m).
+/// and yaw, well inside docs/spec.md §3 input limits (|X|, |Y| ≤ 30 N, |N| ≤ 3 N·m).
 pub fn fixed_plan(steps: usize) -> Vec<Vector3<f64>> {
     (0..steps)
         .map(|k| {

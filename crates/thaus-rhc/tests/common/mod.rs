@@ -1,4 +1,4 @@
-//! Shared fixtures: the S5 beliefs of the spec, and S5 with three divers.
+//! Shared fixtures: the S5 beliefs of docs/spec.md §5, and S5 with three divers.
 #![allow(dead_code)]
 
 use nalgebra::{Matrix4, Matrix6, Vector4, Vector6};

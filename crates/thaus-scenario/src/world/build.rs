@@ -100,7 +100,7 @@ impl ClosedLoop {
     }
 
     /// The combined collision radius R (m): the `[planning]` section's robot and diver
-    /// radii if the file has one, else spec §3's 0.5 m + 0.5 m.
+    /// radii if the file has one, else docs/spec.md §3's 0.5 m + 0.5 m.
     pub fn collision_radius(&self) -> f64 {
         self.planning.as_ref().map_or(
             thaus_core::params::ROBOT_RADIUS + thaus_core::params::DIVER_RADIUS,

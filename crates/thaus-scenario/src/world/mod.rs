@@ -1,4 +1,4 @@
-//! Closed-loop scenarios (S3, S4, spec §5): the sections `[world]`, `[[divers]]`,
+//! Closed-loop scenarios (S3, S4, docs/spec.md §5): the sections `[world]`, `[[divers]]`,
 //! `[[controllers]]` and `[metrics]`, and their conversion into `thaus-sim` types.
 //!
 //! The file structs are in `spec.rs`; `build.rs` checks them and builds the true world,
@@ -6,7 +6,7 @@
 //!
 //! Units are SI (m, s, rad, N, N·m) except `metrics.heading_tolerance_deg`. Every
 //! process-noise standard deviation is per step at the reference step 0.25 s and scales
-//! with dt (spec §3: variance ∝ dt); measurement standard deviations belong to the
+//! with dt (docs/spec.md §3: variance ∝ dt); measurement standard deviations belong to the
 //! sensors and do not scale.
 //!
 //! * `[world]`: `seed`, `dt`, `duration`, `vehicle` (`"coupled"`: Table IV; or
