@@ -53,7 +53,10 @@ fn diagram(arch: &str) -> Result<BTreeMap<String, Node>> {
         } else {
             deps.split(',').map(|d| d.trim().to_string()).collect()
         };
-        if nodes.insert(name.to_string(), Node { layer, deps }).is_some() {
+        if nodes
+            .insert(name.to_string(), Node { layer, deps })
+            .is_some()
+        {
             bail!("the diagram lists `{name}` twice");
         }
     }
@@ -80,10 +83,7 @@ pub fn run(_args: &[String]) -> Result<()> {
     let packages = meta["packages"]
         .as_array()
         .context("metadata has no packages")?;
-    let workspace: BTreeSet<&str> = packages
-        .iter()
-        .filter_map(|p| p["name"].as_str())
-        .collect();
+    let workspace: BTreeSet<&str> = packages.iter().filter_map(|p| p["name"].as_str()).collect();
     let mut problems = Vec::new();
     for name in nodes.keys() {
         if !workspace.contains(name.as_str()) {
@@ -95,7 +95,9 @@ pub fn run(_args: &[String]) -> Result<()> {
     for p in packages {
         let name = p["name"].as_str().unwrap_or_default();
         let Some(node) = nodes.get(name) else {
-            problems.push(format!("the diagram of docs/ARCHITECTURE.md has no `{name}`"));
+            problems.push(format!(
+                "the diagram of docs/ARCHITECTURE.md has no `{name}`"
+            ));
             continue;
         };
         if !arch.contains(&format!("### `{name}`")) {
