@@ -3,7 +3,7 @@
 //!
 //! The planner builds a [`StageQp`] once per SCP iteration from its evaluation of the
 //! current plan and hands it to a [`QpSolver`]: the Riccati interior-point method
-//! (`riccati.rs`) or Clarabel on the banded (`banded.rs`) or the condensed
+//! (`riccati/`) or Clarabel on the banded (`banded.rs`) or the condensed
 //! (`condensed.rs`) layout, chosen by [`crate::QpBackend`]. Each backend lays the data out
 //! in its own variables and rows; the meaning of every number, and the order of the
 //! chance-constraint rows and their slacks, are defined here.
