@@ -168,10 +168,8 @@ impl<const N: usize, const U: usize> BeliefPropagator<N, U> {
         // The mean recursion does not depend on the covariances. For a small model the
         // two recursions are interleaved, so that the processor overlaps them; for a
         // larger one (the robot, whose step dominates) all steps come first and then the
-        // covariances, which the compiler optimises a little better as two loops.
-        // Measured (criterion, S5 PCL, m = 20, on a shared 2-core machine): the diver in
-        // two loops 0.74 µs against 0.55–0.61 µs interleaved; the robot 4.51–4.70 µs in
-        // two loops against 4.69–4.85 µs interleaved.
+        // covariances, which the compiler optimises a little better as two loops (the
+        // criterion measurement is in `docs/performance.md`).
         if N <= 4 {
             for (i, u) in inputs.enumerate() {
                 let (mut next, a, b) = model.step_with_jacobians(&mean, &u);

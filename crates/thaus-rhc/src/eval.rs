@@ -29,11 +29,9 @@ pub(crate) const COLLISION_PRIORITY: f64 = 10.0;
 /// judged on the margin itself. A subproblem holds the covariances, κ and the tightening
 /// fixed at the plan it is built at, so an SCP that aims at margin 0 ends a few 1e-4 short
 /// of it on some problems (S5 OLRHC, the long horizons of B1) and returns no feasible
-/// plan; aimed at 1e-2, it ends feasible. Measured: S5 OLRHC from S5's beliefs, κ table,
-/// infeasible (violation 2.7e-4 at the last iterate) → converged in 14 iterations at cost
-/// 214.6; S5-CL PCLRHC (1000 episodes, seed 2025, `cl_diag 1000`) 6.55 → 6.37 SCP
-/// iterations per step, converged steps 45 % → 67 %. 1e-2 in Mahalanobis distance is
-/// 1 % of one standard deviation of the separation along the constraint's normal.
+/// plan; aimed at 1e-2, it ends feasible (the measurements are in `docs/performance.md`).
+/// 1e-2 in Mahalanobis distance is 1 % of one standard deviation of the separation along
+/// the constraint's normal.
 pub(crate) const BACKOFF: f64 = 1e-2;
 
 /// How much a constraint with this margin (feasible when ≥ 0) is violated. A NaN margin
