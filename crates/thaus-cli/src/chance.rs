@@ -58,6 +58,11 @@ fn checked(name: &str, x: f64, ok: bool, range: &str) -> Result<f64> {
     Ok(x)
 }
 
+/// `--radius`, the combined radius R of both commands.
+fn radius(r: f64) -> Result<f64> {
+    checked("radius", r, r > 0.0, "a finite number > 0")
+}
+
 /// Every number of a command's JSON result, checked finite: a result the formulas cannot
 /// give for these arguments is refused, naming the arguments, rather than printed as
 /// `inf` or `null`.
@@ -97,12 +102,7 @@ pub fn kappa(args: &KappaArgs) -> Result<()> {
         args.delta > 0.0 && args.delta < 0.5,
         "in (0, 0.5)",
     )?;
-    checked(
-        "radius",
-        args.radius,
-        args.radius > 0.0,
-        "a finite number > 0",
-    )?;
+    radius(args.radius)?;
     let c = cov(&args.cov)?;
     let ctx = || {
         format!(
@@ -169,12 +169,7 @@ pub fn kappa(args: &KappaArgs) -> Result<()> {
 /// `thaus collision-probability`: P(‖d + e‖ ≤ R), e ~ 𝒩(0, Σ_C).
 pub fn collision_probability(args: &CollisionArgs) -> Result<()> {
     let [dx, dy] = numbers::<2>("offset", &args.offset, "DX,DY")?;
-    checked(
-        "radius",
-        args.radius,
-        args.radius > 0.0,
-        "a finite number > 0",
-    )?;
+    radius(args.radius)?;
     let c = cov(&args.cov)?;
     let p = chance::collision_probability(&Vector2::new(dx, dy), args.radius, &c).with_context(
         || {

@@ -15,16 +15,8 @@ use std::path::{Path, PathBuf};
 use std::process::Output;
 use std::time::{Duration, Instant};
 
-use common::{clean_failure, scratch, snapshot, thaus};
+use common::{fails, ok, scratch, short_s5cl, snapshot, thaus};
 
-/// S5-CL with 2 s episodes and only the potential field (fast), written into `dir`.
-fn short_s5cl(dir: &Path) -> PathBuf {
-    let text = std::fs::read_to_string(common::scenario("s5_closed_loop.toml")).unwrap();
-    assert!(text.contains("duration = 15.0"));
-    let p = dir.join("s5cl_short.toml");
-    std::fs::write(&p, text.replacen("duration = 15.0", "duration = 2.0", 1)).unwrap();
-    p
-}
 
 fn run(file: &Path, out: &Path, extra: &[&str], fault: Option<&str>) -> Output {
     let mut c = thaus();
@@ -51,19 +43,7 @@ fn campaign(file: &Path, out: &Path, extra: &[&str], fault: Option<&str>) -> Out
     c.output().unwrap()
 }
 
-fn ok(o: &Output) {
-    assert!(
-        o.status.success(),
-        "{:?}: {}",
-        o.status.code(),
-        String::from_utf8_lossy(&o.stderr)
-    );
-}
 
-fn fails(o: &Output, needles: &[&str]) {
-    let p = clean_failure(o, needles);
-    assert!(p.is_empty(), "{}", p.join("\n"));
-}
 
 /// The names in `dir`, sorted.
 fn names(dir: &Path) -> Vec<String> {

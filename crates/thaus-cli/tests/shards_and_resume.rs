@@ -9,17 +9,9 @@ use std::path::{Path, PathBuf};
 use std::process::{Output, Stdio};
 use std::time::{Duration, Instant};
 
-use common::{clean_failure, scratch, snapshot, thaus};
+use common::{fails, ok, scratch, short_s5cl, snapshot, thaus};
 use serde_json::Value;
 
-/// S5-CL with 2 s episodes, written into `dir`.
-fn short_s5cl(dir: &Path) -> PathBuf {
-    let text = std::fs::read_to_string(common::scenario("s5_closed_loop.toml")).unwrap();
-    assert!(text.contains("duration = 15.0"));
-    let p = dir.join("s5cl_short.toml");
-    std::fs::write(&p, text.replacen("duration = 15.0", "duration = 2.0", 1)).unwrap();
-    p
-}
 
 const CONTROLLERS: [&str; 4] = ["--controller", "potential_field", "--controller", "pclrhc"];
 
@@ -52,19 +44,7 @@ fn merge(out: &Path, shards: &[PathBuf]) -> Output {
         .unwrap()
 }
 
-fn ok(o: &Output) {
-    assert!(
-        o.status.success(),
-        "{:?}: {}",
-        o.status.code(),
-        String::from_utf8_lossy(&o.stderr)
-    );
-}
 
-fn fails(o: &Output, needles: &[&str]) {
-    let p = clean_failure(o, needles);
-    assert!(p.is_empty(), "{}", p.join("\n"));
-}
 
 /// The summary's statistics: `controllers` without the machine-dependent solve times.
 fn statistics(dir: &Path) -> Value {

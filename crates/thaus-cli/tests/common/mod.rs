@@ -65,3 +65,28 @@ pub fn clean_failure(o: &Output, needles: &[&str]) -> Vec<String> {
     }
     vec![format!("{}: {err:?}", problems.join("; "))]
 }
+
+/// Asserts that a command succeeded, showing its standard error if not.
+pub fn ok(o: &Output) {
+    assert!(
+        o.status.success(),
+        "{:?}: {}",
+        o.status.code(),
+        String::from_utf8_lossy(&o.stderr)
+    );
+}
+
+/// Asserts that a command failed cleanly ([`clean_failure`]).
+pub fn fails(o: &Output, needles: &[&str]) {
+    let p = clean_failure(o, needles);
+    assert!(p.is_empty(), "{}", p.join("\n"));
+}
+
+/// S5-CL with 2 s episodes (fast), written into `dir`.
+pub fn short_s5cl(dir: &Path) -> PathBuf {
+    let text = std::fs::read_to_string(scenario("s5_closed_loop.toml")).unwrap();
+    assert!(text.contains("duration = 15.0"));
+    let p = dir.join("s5cl_short.toml");
+    std::fs::write(&p, text.replacen("duration = 15.0", "duration = 2.0", 1)).unwrap();
+    p
+}
