@@ -11,11 +11,12 @@ use std::f64::consts::FRAC_PI_2;
 
 use nalgebra::{Matrix2, Vector2};
 use statrs::function::erf::erfc_inv;
+use thaus_core::validate::compact;
 
 use crate::disc::probability_eigenframe;
 use crate::eigen::Eigen2;
 use crate::error::{ChanceError, check_cov, check_delta, check_radius};
-use crate::range::{certify, compact};
+use crate::range::certify;
 
 /// Φ⁻¹(1 − δ), the one-sided normal quantile of δ.
 #[inline]

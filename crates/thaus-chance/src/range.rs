@@ -2,6 +2,7 @@
 //! argument of a query outside it.
 
 use nalgebra::Matrix2;
+use thaus_core::validate::compact;
 
 use crate::eigen::Eigen2;
 use crate::error::ChanceError;
@@ -72,12 +73,3 @@ pub(crate) fn out_of_range(radius: f64, cov: &Matrix2<f64>) -> ChanceError {
     }
 }
 
-/// A number for a message: the shortest round-trip form, in exponent notation outside
-/// [1e-3, 1e6) so that 1e-320 or 1e300 does not print hundreds of digits.
-pub(crate) fn compact(x: f64) -> String {
-    if x == 0.0 || !x.is_finite() || (1e-3..1e6).contains(&x.abs()) {
-        format!("{x}")
-    } else {
-        format!("{x:e}")
-    }
-}

@@ -16,6 +16,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use anyhow::Result;
+pub use thaus::core::validate::compact;
 use clap::{Parser, Subcommand};
 
 /// THAUS: diver-relative navigation for a small hovering AUV.
@@ -104,15 +105,6 @@ fn clap_line(text: &str) -> String {
     out
 }
 
-/// `x` in a compact form: Rust's shortest round-trip decimal for magnitudes in
-/// [1e-5, 1e16), else scientific notation (1e-320, not 321 digits).
-pub fn compact(x: f64) -> String {
-    if x == 0.0 || !x.is_finite() || (1e-5..1e16).contains(&x.abs()) {
-        x.to_string()
-    } else {
-        format!("{x:e}")
-    }
-}
 
 /// `s` with every long run of digits that reads as a number (a float's full decimal
 /// expansion, as a lower crate's message prints it) in [`compact`] form.

@@ -93,11 +93,12 @@ impl InputError {
 }
 
 /// `value` as a message shows it: the shortest decimal that reads back as `value`, in
-/// exponent form outside [1e-5, 1e16) so that a number stays short (`1e-320` and `1e300`,
-/// not their 300-odd digit expansions; `0.25`, not `2.5e-1`).
+/// exponent form outside [1e-3, 1e6) so that a number stays short (`1e-320`, `1e300` and
+/// `1e9`, not their digit expansions; `0.25`, not `2.5e-1`). Every message of THAUS, from
+/// the library crates and the CLI, formats its numbers with it.
 pub fn compact(value: f64) -> String {
     let magnitude = value.abs();
-    if value == 0.0 || !value.is_finite() || (1e-5..1e16).contains(&magnitude) {
+    if value == 0.0 || !value.is_finite() || (1e-3..1e6).contains(&magnitude) {
         format!("{value}")
     } else {
         format!("{value:e}")

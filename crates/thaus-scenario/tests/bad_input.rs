@@ -607,7 +607,7 @@ fn inputs_it_should_refuse_are_refused_naming_the_key_and_the_value() {
             "std = [0.1, 0.1, 0.05, 0.05]",
             "std = [1e9, 1e9, 1e9, 1e9]",
             &[
-                "planning.divers[0].std[0] = 1000000000:",
+                "planning.divers[0].std[0] = 1e9:",
                 "<= 100000 (the measurement_std[0] 0.1 times",
             ],
         ),
