@@ -40,6 +40,10 @@ pub struct LinearValue {
 
 impl LinearChance {
     /// Level β ∈ (0, 1) (the project's value is `thaus_core::params::BETA` = 0.99).
+    ///
+    /// # Errors
+    ///
+    /// `ChanceError::Input` naming `beta` when β is not finite or not in (0, 1).
     pub fn new(beta: f64) -> Result<Self, ChanceError> {
         thaus_core::validate::open_interval("beta", beta, 0.0, 1.0)?;
         let n = Normal::standard();

@@ -14,6 +14,12 @@ pub struct Gaussian<const N: usize> {
 impl<const N: usize> Gaussian<N> {
     /// A belief from a mean and a covariance, after checking that every entry is finite
     /// and that the covariance is symmetric positive semi-definite.
+    ///
+    /// # Errors
+    ///
+    /// `InputError::NotFinite` naming `field.mean[i]` when a mean entry is NaN or infinite; for
+    /// `field.cov` the errors of `validate::psd`: `NotFinite` (naming the entry), `NotSymmetric` or
+    /// `NotPositive` when the covariance is not finite, symmetric and positive semi-definite.
     pub fn new(
         field: &str,
         mean: SVector<f64, N>,
@@ -27,6 +33,12 @@ impl<const N: usize> Gaussian<N> {
     }
 
     /// A belief with a diagonal covariance given by standard deviations.
+    ///
+    /// # Errors
+    ///
+    /// As `Gaussian::new`: a non-finite mean entry (`field.mean[i]`), or a standard deviation that
+    /// is NaN or whose square is infinite (`field.cov[i][i]`). The signs of `std` are not checked:
+    /// the entries are squared.
     pub fn from_std(
         field: &str,
         mean: SVector<f64, N>,

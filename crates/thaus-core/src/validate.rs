@@ -105,6 +105,10 @@ pub fn compact(value: f64) -> String {
 }
 
 /// `value` if it is finite.
+///
+/// # Errors
+///
+/// `InputError::NotFinite` naming `field` when `value` is NaN or infinite.
 pub fn finite(field: &str, value: f64) -> Result<f64, InputError> {
     if value.is_finite() {
         Ok(value)
@@ -117,6 +121,11 @@ pub fn finite(field: &str, value: f64) -> Result<f64, InputError> {
 }
 
 /// `value` if it is finite and > 0.
+///
+/// # Errors
+///
+/// `InputError::NotFinite` naming `field` when `value` is NaN or infinite, `InputError::OutOfRange`
+/// (`> 0`) when it is ≤ 0.
 pub fn positive(field: &str, value: f64) -> Result<f64, InputError> {
     finite(field, value)?;
     if value > 0.0 {
@@ -127,6 +136,11 @@ pub fn positive(field: &str, value: f64) -> Result<f64, InputError> {
 }
 
 /// `value` if it is finite and ≥ 0.
+///
+/// # Errors
+///
+/// `InputError::NotFinite` naming `field` when `value` is NaN or infinite, `InputError::OutOfRange`
+/// (`>= 0`) when it is negative.
 pub fn non_negative(field: &str, value: f64) -> Result<f64, InputError> {
     finite(field, value)?;
     if value >= 0.0 {
@@ -137,6 +151,11 @@ pub fn non_negative(field: &str, value: f64) -> Result<f64, InputError> {
 }
 
 /// `value` if it lies in the open interval (lo, hi).
+///
+/// # Errors
+///
+/// `InputError::NotFinite` naming `field` when `value` is NaN or infinite, `InputError::OutOfRange`
+/// (`in (lo, hi)`) when it is ≤ `lo` or ≥ `hi`.
 pub fn open_interval(field: &str, value: f64, lo: f64, hi: f64) -> Result<f64, InputError> {
     finite(field, value)?;
     if value > lo && value < hi {
@@ -189,6 +208,13 @@ fn min_eigenvalue<const N: usize>(m: &SMatrix<f64, N, N>) -> f64 {
 }
 
 /// Checks that `m` is finite, symmetric and positive semi-definite.
+///
+/// # Errors
+///
+/// `InputError::NotFinite` naming the entry, as `field[r][c]`, when an entry is NaN or infinite;
+/// `InputError::NotSymmetric` naming `field` when m_rc and m_cr differ by more than
+/// 1e-9·(1 + max|m_ij|); `InputError::NotPositive` (`semi-definite`) when the smallest eigenvalue
+/// of the symmetric part is below −1e-12·max|m_ij|.
 pub fn psd<const N: usize>(field: &str, m: &SMatrix<f64, N, N>) -> Result<(), InputError> {
     symmetric(field, m)?;
     let lmin = min_eigenvalue(m);
@@ -203,6 +229,13 @@ pub fn psd<const N: usize>(field: &str, m: &SMatrix<f64, N, N>) -> Result<(), In
 }
 
 /// Checks that `m` is finite, symmetric and positive definite.
+///
+/// # Errors
+///
+/// `InputError::NotFinite` naming the entry, as `field[r][c]`, when an entry is NaN or infinite;
+/// `InputError::NotSymmetric` naming `field` when m_rc and m_cr differ by more than
+/// 1e-9·(1 + max|m_ij|); `InputError::NotPositive` (`definite`, with the smallest eigenvalue) when
+/// the Cholesky factorisation of the symmetric part fails.
 pub fn pd<const N: usize>(field: &str, m: &SMatrix<f64, N, N>) -> Result<(), InputError> {
     symmetric(field, m)?;
     let sym = nalgebra::DMatrix::from_iterator(N, N, ((m + m.transpose()) * 0.5).iter().copied());

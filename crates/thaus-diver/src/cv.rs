@@ -22,6 +22,12 @@ pub struct ConstantVelocity {
 impl ConstantVelocity {
     /// A model at step `dt` whose noise is given at the reference step 0.25 s and
     /// scaled to `dt` (docs/spec.md §3).
+    ///
+    /// # Errors
+    ///
+    /// `DiverError::Input` naming `diver.dt` when `dt` is not finite or ≤ 0, `diver.w_d` (or one of
+    /// its entries) when W_D is not finite, symmetric and positive semi-definite, or `diver.v_d`
+    /// when V_D is not finite, symmetric and positive definite.
     pub fn new(dt: f64, noise: &DiverNoise) -> Result<Self, DiverError> {
         let dt = check_dt(dt)?;
         noise.validate()?;
@@ -30,11 +36,21 @@ impl ConstantVelocity {
 
     /// The model at step `dt` with docs/spec.md §3 noise (W_D = V_D = diag(0.1², 0.1²) at
     /// 0.25 s).
+    ///
+    /// # Errors
+    ///
+    /// `DiverError::Input` naming `diver.dt` when `dt` is not finite or ≤ 0.
     pub fn reference(dt: f64) -> Result<Self, DiverError> {
         Self::new(dt, &DiverNoise::default())
     }
 
     /// A model whose W_D is already the per-step covariance at `dt` (no scaling).
+    ///
+    /// # Errors
+    ///
+    /// `DiverError::Input` naming `diver.dt` when `dt` is not finite or ≤ 0, `diver.w_d` (or one of
+    /// its entries) when `w_d` is not finite, symmetric and positive semi-definite, or `diver.v_d`
+    /// when `v_d` is not finite, symmetric and positive definite.
     pub fn from_step_covariances(
         dt: f64,
         w_d: Matrix2<f64>,

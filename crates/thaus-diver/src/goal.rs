@@ -47,6 +47,12 @@ impl GoalParams {
 
     /// Checks every field (`diver.goal[0]`, `diver.goal[1]`, `diver.nominal_speed`,
     /// `diver.relax_time`, `diver.arrival_radius`).
+    ///
+    /// # Errors
+    ///
+    /// `DiverError::Input` naming the first bad field: `diver.goal[0]` or `diver.goal[1]` not
+    /// finite, `diver.nominal_speed` not finite or negative, `diver.relax_time` or
+    /// `diver.arrival_radius` not finite or ≤ 0.
     pub fn validate(&self) -> Result<(), DiverError> {
         validate::finite("diver.goal[0]", self.goal.x)?;
         validate::finite("diver.goal[1]", self.goal.y)?;
@@ -81,6 +87,11 @@ pub struct GoalDirected {
 impl GoalDirected {
     /// A goal-directed diver at step `dt`, its noise given at the reference step 0.25 s
     /// and scaled to `dt` (docs/spec.md §3).
+    ///
+    /// # Errors
+    ///
+    /// `DiverError::Input` naming `diver.dt` when `dt` is not finite or ≤ 0, or the field that
+    /// `GoalParams::validate` or `DiverNoise::validate` rejects.
     pub fn new(dt: f64, params: &GoalParams, noise: &DiverNoise) -> Result<Self, DiverError> {
         let dt = check_dt(dt)?;
         params.validate()?;
@@ -100,6 +111,11 @@ impl GoalDirected {
     }
 
     /// Toward `goal` with the default [`GoalParams::toward`] and docs/spec.md §3 noise.
+    ///
+    /// # Errors
+    ///
+    /// `DiverError::Input` naming `diver.dt` when `dt` is not finite or ≤ 0, or `diver.goal[0]` or
+    /// `diver.goal[1]` when `goal` is not finite.
     pub fn reference(dt: f64, goal: Vector2<f64>) -> Result<Self, DiverError> {
         Self::new(dt, &GoalParams::toward(goal), &DiverNoise::default())
     }
@@ -110,6 +126,11 @@ impl GoalDirected {
     }
 
     /// Moves the goal (a diver's task changes); the goal must be finite.
+    ///
+    /// # Errors
+    ///
+    /// `DiverError::Input` naming `diver.goal[0]` or `diver.goal[1]` when that coordinate is NaN or
+    /// infinite; the goal is then unchanged.
     pub fn set_goal(&mut self, goal: Vector2<f64>) -> Result<(), DiverError> {
         validate::finite("diver.goal[0]", goal.x)?;
         validate::finite("diver.goal[1]", goal.y)?;

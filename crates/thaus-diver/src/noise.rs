@@ -37,6 +37,12 @@ impl Default for DiverNoise {
 impl DiverNoise {
     /// Checks that W_D is symmetric PSD and V_D symmetric PD (fields `diver.w_d`,
     /// `diver.v_d`).
+    ///
+    /// # Errors
+    ///
+    /// `DiverError::Input` naming `diver.w_d` (or one of its entries) when W_D is not finite,
+    /// symmetric and positive semi-definite, or `diver.v_d` when V_D is not finite, symmetric and
+    /// positive definite.
     pub fn validate(&self) -> Result<(), DiverError> {
         validate::psd("diver.w_d", &self.w_d)?;
         validate::pd("diver.v_d", &self.v_d)?;

@@ -34,6 +34,13 @@ impl Stationary {
     /// reference step 0.25 s, scaled linearly to `dt` like every process covariance,
     /// docs/spec.md §3; symmetric PSD, field `diver.position_jitter`) and measurement noise `v_d`
     /// (symmetric PD, field `diver.v_d`).
+    ///
+    /// # Errors
+    ///
+    /// `DiverError::Input` naming `diver.dt` when `dt` is not finite or ≤ 0,
+    /// `diver.position_jitter` (or one of its entries) when `jitter_ref` is not finite, symmetric
+    /// and positive semi-definite, or `diver.v_d` when `v_d` is not finite, symmetric and positive
+    /// definite.
     pub fn new(dt: f64, jitter_ref: Matrix2<f64>, v_d: Matrix2<f64>) -> Result<Self, DiverError> {
         let dt = check_dt(dt)?;
         validate::psd("diver.position_jitter", &jitter_ref)?;
@@ -50,11 +57,19 @@ impl Stationary {
     }
 
     /// The reference diver at work: [`default_position_jitter`] and V_D of docs/spec.md §3.
+    ///
+    /// # Errors
+    ///
+    /// `DiverError::Input` naming `diver.dt` when `dt` is not finite or ≤ 0.
     pub fn reference(dt: f64) -> Result<Self, DiverError> {
         Self::new(dt, default_position_jitter(), DiverNoise::default().v_d)
     }
 
     /// A diver that does not move at all (zero jitter), with V_D of docs/spec.md §3.
+    ///
+    /// # Errors
+    ///
+    /// `DiverError::Input` naming `diver.dt` when `dt` is not finite or ≤ 0.
     pub fn still(dt: f64) -> Result<Self, DiverError> {
         Self::new(dt, Matrix2::zeros(), DiverNoise::default().v_d)
     }

@@ -189,6 +189,12 @@ impl VehicleParams {
     /// Checks that every coefficient is finite, the mass and inertia are positive, the
     /// mass matrix M is positive definite and the damping coefficients are ≤ 0 (so that
     /// damping opposes motion, erratum E2). The error names the first offending field.
+    ///
+    /// # Errors
+    ///
+    /// `InputError` naming the first bad field: `m` or `iz` not finite or ≤ 0; `x_udot`, `y_vdot`
+    /// or `n_rdot` not finite, or not below `m` (`iz` for `n_rdot`); `x_uu`, `y_vv` or `n_rr` not
+    /// finite or > 0. `NotFinite` for a NaN or infinite value, `OutOfRange` otherwise.
     pub fn validate(&self) -> Result<(), InputError> {
         validate::positive("m", self.m)?;
         validate::positive("iz", self.iz)?;

@@ -61,6 +61,11 @@ impl PidGains {
     }
 
     /// Checks that every gain is finite and ≥ 0.
+    ///
+    /// # Errors
+    ///
+    /// `InputError` naming `kp`, `ki` or `kd` when that gain is NaN or infinite (`NotFinite`) or
+    /// negative (`OutOfRange`).
     pub fn validate(&self) -> Result<(), InputError> {
         non_negative("kp", self.kp)?;
         non_negative("ki", self.ki)?;
@@ -117,6 +122,11 @@ pub struct PidConfig {
 impl PidConfig {
     /// Table III gains of `channel` at sample time `dt` with limit `u_max`, clamping
     /// anti-windup, no derivative filter, and [`Coordinate::Angle`] for yaw.
+    ///
+    /// # Errors
+    ///
+    /// `DynamicsError::Input` naming `dt` when it is not finite or ≤ 0, or `u_max` when it is NaN
+    /// or ≤ 0 (the Table III gains themselves are valid).
     pub fn table_iii(channel: Channel, dt: f64, u_max: f64) -> Result<Self, DynamicsError> {
         let c = Self {
             gains: PidGains::table_iii(channel),
@@ -135,6 +145,12 @@ impl PidConfig {
     }
 
     /// Checks every field; errors name it (`kp`, `dt`, `u_max`, …).
+    ///
+    /// # Errors
+    ///
+    /// `InputError` naming the first bad field: `kp`, `ki` or `kd` not finite or negative, `dt` not
+    /// finite or ≤ 0, `u_max` NaN or ≤ 0 (+∞ is allowed), `derivative_filter` not finite or
+    /// negative, or, with back-calculation, `tracking_time` not finite or ≤ 0.
     pub fn validate(&self) -> Result<(), InputError> {
         self.gains.validate()?;
         positive("dt", self.dt)?;
@@ -163,6 +179,10 @@ pub struct Pid {
 
 impl Pid {
     /// A controller at rest (zero integrator, no previous measurement).
+    ///
+    /// # Errors
+    ///
+    /// `DynamicsError::Input` naming the field that `PidConfig::validate` rejects.
     pub fn new(config: PidConfig) -> Result<Self, DynamicsError> {
         config.validate()?;
         Ok(Self {
@@ -233,6 +253,13 @@ pub struct SetpointSchedule {
 impl SetpointSchedule {
     /// Points (time s, value) with the first at t = 0 and strictly increasing times, all
     /// finite.
+    ///
+    /// # Errors
+    ///
+    /// `DynamicsError::Input`: `InputError::Invalid` naming `schedule` when `points` is empty;
+    /// `InputError::OutOfRange` naming `schedule[0].time` when the first time is not 0;
+    /// `InputError::NotFinite` naming `schedule[i].time` or `schedule[i].value`;
+    /// `InputError::OutOfRange` naming `schedule[i].time` when the times do not increase strictly.
     pub fn new(points: Vec<(f64, f64)>) -> Result<Self, DynamicsError> {
         let Some(first) = points.first() else {
             return Err(InputError::Invalid {
@@ -292,6 +319,12 @@ pub struct StationKeepingRun {
 impl StationKeepingRun {
     /// Metrics of every setpoint change: one entry per change, measured from the change
     /// up to the next one (or the end of the run).
+    ///
+    /// # Errors
+    ///
+    /// `DynamicsError::Input` from `StepMetrics::measure` on a segment: a NaN or infinite time or
+    /// position (`times[i]` or `values[i]`, indexed within the segment), times that do not
+    /// increase, or a setpoint change to the value it already had (`final_value - initial` = 0).
     pub fn step_metrics(
         &self,
         schedule: &SetpointSchedule,
@@ -321,6 +354,12 @@ impl StationKeepingRun {
 /// Simulates the PID of `config` on `plant` integrated to position, from rest at the
 /// first setpoint, for `duration` seconds at the PID's sample time, the command held
 /// between samples (exact ZOH discretisation of the plant).
+///
+/// # Errors
+///
+/// `DynamicsError::Input` naming `duration` when it is not finite or ≤ 0 or gives more than
+/// `MAX_SAMPLES` steps at the PID's `dt`, or the field of `config` that `PidConfig::validate`
+/// rejects.
 pub fn simulate_station_keeping(
     plant: &FirstOrderPlant,
     config: &PidConfig,

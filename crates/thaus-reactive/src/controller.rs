@@ -94,6 +94,11 @@ pub struct ReactiveController {
 
 impl ReactiveController {
     /// A controller with `settings` (validated) and a zero integral.
+    ///
+    /// # Errors
+    ///
+    /// `ReactiveError::Input` naming the first bad setting and its value (see
+    /// `ReactiveSettings::validate`).
     pub fn new(settings: ReactiveSettings) -> Result<Self, ReactiveError> {
         Ok(Self {
             field: PotentialField::new(settings)?,
@@ -122,6 +127,13 @@ impl ReactiveController {
     }
 
     /// The saturated body-frame command for `inputs`, advancing the integral by `dt` (s).
+    ///
+    /// # Errors
+    ///
+    /// `ReactiveError::Input` naming `dt` when it is not finite or ≤ 0, or the input that is NaN or
+    /// infinite (`robot.x`, …, `divers[i].heading`); `ReactiveError::NoDivers` when `inputs.divers`
+    /// is empty; `ReactiveError::ReferenceOutOfRange` when `inputs.reference` is not an index of
+    /// it. The integral is then unchanged.
     pub fn command(&mut self, inputs: &Inputs<'_>, dt: f64) -> Result<Command, ReactiveError> {
         self.step(inputs, dt).map(|r| r.command)
     }
@@ -132,6 +144,13 @@ impl ReactiveController {
     /// The command uses the integral as it was before the step; the integral then
     /// advances by (q − q_goal)·dt unless anti-windup holds it (see the crate docs), and
     /// is clamped to `integral_limit`.
+    ///
+    /// # Errors
+    ///
+    /// `ReactiveError::Input` naming `dt` when it is not finite or ≤ 0, or the input that is NaN or
+    /// infinite (`robot.x`, …, `divers[i].heading`); `ReactiveError::NoDivers` when `inputs.divers`
+    /// is empty; `ReactiveError::ReferenceOutOfRange` when `inputs.reference` is not an index of
+    /// it. The integral is then unchanged.
     pub fn step(&mut self, inputs: &Inputs<'_>, dt: f64) -> Result<Report, ReactiveError> {
         positive("dt", dt)?;
         check_inputs(inputs)?;

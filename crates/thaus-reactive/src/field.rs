@@ -121,6 +121,11 @@ pub struct PotentialField {
 
 impl PotentialField {
     /// A field with `settings`, after [`ReactiveSettings::validate`].
+    ///
+    /// # Errors
+    ///
+    /// `ReactiveError::Input` naming the first bad setting and its value (see
+    /// `ReactiveSettings::validate`).
     pub fn new(settings: ReactiveSettings) -> Result<Self, ReactiveError> {
         settings.validate()?;
         Ok(Self { settings })

@@ -121,6 +121,13 @@ impl ReactiveSettings {
     /// distance and the input limits strictly positive, with the minimum distance below
     /// Q*; the port offset finite and the look-ahead non-negative, not both zero (the
     /// goal heading would be undefined).
+    ///
+    /// # Errors
+    ///
+    /// `ReactiveError::Input` naming the first bad field, a channel as in `zeta[2] (yaw)`:
+    /// `InputError::NotFinite` or `InputError::OutOfRange` for a value outside the ranges above,
+    /// `InputError::OutOfRange` naming `min_distance` when it is not below `q_star`,
+    /// `InputError::Invalid` naming `goal_lookahead` when it and `goal_port_offset` are both 0.
     pub fn validate(&self) -> Result<(), ReactiveError> {
         fn channels(
             name: &str,

@@ -35,6 +35,10 @@ pub struct PlantSpec {
 
 impl PlantSpec {
     /// Checks gain and pole (> 0), naming `path.gain` or `path.pole`.
+    ///
+    /// # Errors
+    ///
+    /// `InputError` naming `path.gain` or `path.pole` when it is not finite or ≤ 0.
     pub fn validate(&self, path: &str) -> Result<(), InputError> {
         positive(&format!("{path}.gain"), self.gain)?;
         positive(&format!("{path}.pole"), self.pole).map_err(|e| match e {
@@ -49,6 +53,10 @@ impl PlantSpec {
     }
 
     /// The typed plant.
+    ///
+    /// # Errors
+    ///
+    /// `DynamicsError::Input` naming `gain` or `pole` when it is not finite or ≤ 0.
     pub fn plant(&self) -> Result<FirstOrderPlant, DynamicsError> {
         FirstOrderPlant::new(self.gain, self.pole)
     }
@@ -127,6 +135,14 @@ pub struct ChannelIdentification {
 
 impl IdentificationSpec {
     /// Checks every key; errors name the full path, e.g. `identification.yaw.k_ej`.
+    ///
+    /// # Errors
+    ///
+    /// `InputError` naming the first bad key under `path`: a sample rate or duration not finite or
+    /// ≤ 0, or a record of fewer than 10 or more than `MAX_SAMPLES` samples
+    /// (`path.velocity_duration`, …); for a channel, a bad plant
+    /// (`path.yaw.velocity_plant.gain`, …), `k_j` or `position_step` zero or not finite, `k_ej` not
+    /// finite or ≤ 0, or a noise standard deviation not finite or negative.
     pub fn validate(&self, path: &str) -> Result<(), InputError> {
         positive(
             &format!("{path}.velocity_sample_rate"),
@@ -181,6 +197,11 @@ impl IdentificationSpec {
     }
 
     /// The velocity experiment of `channel`.
+    ///
+    /// # Errors
+    ///
+    /// `DynamicsError::Input` naming `gain` or `pole` when the channel's `velocity_plant` value is
+    /// not finite or ≤ 0. The other fields are checked when the experiment is validated or run.
     pub fn velocity_experiment(
         &self,
         channel: Channel,
@@ -196,6 +217,11 @@ impl IdentificationSpec {
     }
 
     /// The position experiment of `channel`.
+    ///
+    /// # Errors
+    ///
+    /// `DynamicsError::Input` naming `gain` or `pole` when the channel's `position_plant` value is
+    /// not finite or ≤ 0. The other fields are checked when the experiment is validated or run.
     pub fn position_experiment(
         &self,
         channel: Channel,
@@ -219,6 +245,13 @@ impl IdentificationSpec {
     /// Runs every round trip from one generator seeded with `seed`, in the order surge
     /// velocity, surge position, sway velocity, …, so the results are reproducible bit
     /// for bit.
+    ///
+    /// # Errors
+    ///
+    /// The first failing round trip's error: `DynamicsError::Input` for a bad plant or experiment
+    /// field, `DynamicsError::Identification` or `DynamicsError::Measurement` when a model cannot
+    /// be recovered from the noisy record (see `VelocityExperiment::run` and
+    /// `PositionExperiment::run`).
     pub fn run(&self) -> Result<Vec<ChannelIdentification>, DynamicsError> {
         let mut rng = self.rng();
         Channel::ALL
@@ -339,6 +372,15 @@ impl PlantModel {
 
 impl StationKeepingSpec {
     /// Checks every key; errors name the full path, e.g. `station_keeping.surge.kp`.
+    ///
+    /// # Errors
+    ///
+    /// `InputError` naming the first bad key under `path`: `dt` or `duration` not finite or ≤ 0, a
+    /// `duration` of less than one or more than `MAX_SAMPLES` steps, a `tracking_time` missing with
+    /// back-calculation, not finite or ≤ 0, or given without it; for a channel, a gain not finite
+    /// or negative, `u_max` not finite or ≤ 0, `derivative_filter` not finite or negative, a bad
+    /// plant, a `schedule_unit` that does not fit the channel, or a `schedule` that is empty, not
+    /// finite, does not start at 0, does not increase or goes past `duration`.
     pub fn validate(&self, path: &str) -> Result<(), InputError> {
         positive(&format!("{path}.dt"), self.dt)?;
         positive(&format!("{path}.duration"), self.duration)?;
@@ -449,6 +491,11 @@ impl StationKeepingSpec {
     }
 
     /// The PID of `channel`.
+    ///
+    /// # Errors
+    ///
+    /// `DynamicsError::Input` naming the field that `PidConfig::validate` rejects
+    /// (`kp`, `dt`, `u_max`, …; `tracking_time`, as NaN, when back-calculation has none).
     pub fn pid_config(&self, channel: Channel) -> Result<PidConfig, DynamicsError> {
         let c = self.channel(channel);
         let anti_windup = match self.anti_windup {
@@ -479,6 +526,12 @@ impl StationKeepingSpec {
     }
 
     /// The setpoint schedule of `channel`, in m or rad.
+    ///
+    /// # Errors
+    ///
+    /// `DynamicsError::Input` naming `schedule`, `schedule[i].time` or `schedule[i].value` when the
+    /// schedule is empty, does not start at 0, is not finite (also after the conversion from
+    /// degrees) or does not increase (see `SetpointSchedule::new`).
     pub fn schedule(&self, channel: Channel) -> Result<SetpointSchedule, DynamicsError> {
         let c = self.channel(channel);
         let scale = match c.schedule_unit {
@@ -489,6 +542,11 @@ impl StationKeepingSpec {
     }
 
     /// The plant of `channel` for `model`.
+    ///
+    /// # Errors
+    ///
+    /// `DynamicsError::Input` naming `gain` or `pole` when that value of the chosen plant is not
+    /// finite or ≤ 0.
     pub fn plant(
         &self,
         channel: Channel,
@@ -502,6 +560,12 @@ impl StationKeepingSpec {
     }
 
     /// Simulates the station keeping of `channel` on the `model` plant.
+    ///
+    /// # Errors
+    ///
+    /// `DynamicsError::Input` for a bad plant, PID setting, schedule or `duration` (see
+    /// `StationKeepingSpec::plant`, `StationKeepingSpec::pid_config`,
+    /// `StationKeepingSpec::schedule` and `simulate_station_keeping`).
     pub fn run(
         &self,
         channel: Channel,

@@ -155,6 +155,13 @@ pub struct Scenario {
 
 impl Scenario {
     /// Checks every section; the first problem is returned, naming its key.
+    ///
+    /// # Errors
+    ///
+    /// `InputError` naming `name` when the name is blank, or the first bad key of a section, as
+    /// `IdentificationSpec::validate`, `StationKeepingSpec::validate` and `PlanningSpec::validate`
+    /// name it, or as the closed-loop sections (`[world]`, `[[divers]]`, `[[controllers]]`,
+    /// `[metrics]`, all four or none) do.
     pub fn validate(&self) -> Result<(), InputError> {
         if self.name.trim().is_empty() {
             return Err(InputError::Invalid {

@@ -351,6 +351,11 @@ fn measured_prior<const N: usize, const P: usize>(
 
 impl PlanningSpec {
     /// Checks every key by building everything once.
+    ///
+    /// # Errors
+    ///
+    /// `InputError` naming the first bad key under `path`, as `PlanningSpec::problem`,
+    /// `PlanningSpec::beliefs` and `PlanningSpec::settings` report it.
     pub fn validate(&self, path: &str) -> Result<(), InputError> {
         self.problem(path)?;
         self.beliefs(path)?;
@@ -359,6 +364,16 @@ impl PlanningSpec {
     }
 
     /// The planning problem.
+    ///
+    /// # Errors
+    ///
+    /// `InputError` naming the first bad key under `path`: `dt` not in (0, `MAX_DT`], `horizon` not
+    /// between 1 and `MAX_HORIZON`; a robot mean, standard deviation, input limit or `substeps` out
+    /// of range; more than `MAX_DIVERS` divers, none, or a bad diver model; a negative `cost.q` or
+    /// `cost.q_terminal` weight or a `cost.r` weight ≤ 0; walls not finite or empty; a half-plane
+    /// not finite or with a zero normal; `beta` not in (0.5, 1), `delta` not in (0, 0.5), a radius
+    /// not in (0, `MAX_RADIUS`], a goal offset not finite, `goal.diver` not an index of the divers;
+    /// or a field that `Problem::validate` rejects (e.g. `open_loop_stages`).
     pub fn problem(&self, path: &str) -> Result<Problem, InputError> {
         let p = |k: &str| format!("{path}.{k}");
         step(&p("dt"), self.dt)?;
@@ -540,6 +555,13 @@ impl PlanningSpec {
     }
 
     /// The initial beliefs of the robot and of every diver.
+    ///
+    /// # Errors
+    ///
+    /// `InputError` naming the first bad key under `path`: for the robot and each diver, neither or
+    /// both of `std` and `cov`, a `cov` of the wrong length or not finite, a standard deviation out
+    /// of range, a covariance not symmetric positive semi-definite, a prior wider than
+    /// `MAX_PRIOR_RATIO` times the measurement, or a mean not finite; a diver `heading` not finite.
     pub fn beliefs(&self, path: &str) -> Result<(Gaussian<6>, Vec<DiverBelief>), InputError> {
         let r = &self.robot;
         let robot_cov: Matrix6<f64> = covariance(&format!("{path}.robot"), &r.std, &r.cov)?;
@@ -566,6 +588,11 @@ impl PlanningSpec {
     }
 
     /// The SCP settings.
+    ///
+    /// # Errors
+    ///
+    /// `InputError` naming `path.solver.time_budget_ms` when it is not finite, ≤ 0 or above one day
+    /// (86 400 000 ms), or the `path.solver` key that `ScpSettings::validate` rejects.
     pub fn settings(&self, path: &str) -> Result<ScpSettings, InputError> {
         let d = ScpSettings::default();
         let s = &self.solver;

@@ -97,6 +97,11 @@ impl Shard {
     /// `--partition count:I/K` (and a Slurm job array `--array=1-K`) number them: shard
     /// `I/K` holds the episodes k with k mod K = I − 1. The error names `--shard`, the
     /// value and what is wrong with it.
+    ///
+    /// # Errors
+    ///
+    /// `InputError::Invalid` naming `--shard`, with the text, when it is not `I/K`, I or K is not a
+    /// whole number, K is 0, or I is not in 1..=K.
     pub fn parse(text: &str) -> Result<Self, InputError> {
         let bad = |reason: &str| InputError::Invalid {
             field: "--shard".into(),
@@ -131,6 +136,10 @@ impl Shard {
     }
 
     /// K ≥ 1 and I < K (the 0-based index).
+    ///
+    /// # Errors
+    ///
+    /// `InputError::Invalid` naming `--shard` when `count` is 0 or `index` is not below `count`.
     pub fn validate(&self) -> Result<(), InputError> {
         if self.count == 0 {
             return Err(InputError::Invalid {
@@ -181,6 +190,13 @@ pub struct CampaignSettings {
 
 impl CampaignSettings {
     /// Checks the numbers; errors name the CLI flag.
+    ///
+    /// # Errors
+    ///
+    /// `InputError::OutOfRange` naming `--runs` when `runs` is 0 or `--threads` when `threads` is
+    /// `Some(0)`; `InputError::Invalid` naming `--shard` for a bad shard (see `Shard::validate`);
+    /// `InputError::NotFinite` or `InputError::OutOfRange` naming `collision_radius` when it is not
+    /// finite or ≤ 0.
     pub fn validate(&self) -> Result<(), InputError> {
         if self.runs == 0 {
             return Err(out_of_range("--runs", 0.0, ">= 1"));

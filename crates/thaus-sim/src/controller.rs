@@ -132,6 +132,11 @@ pub struct EstimatorConfig {
 
 impl EstimatorConfig {
     /// Checks the priors and the threshold.
+    ///
+    /// # Errors
+    ///
+    /// `SimError::Input` naming `estimator.robot_velocity_std[i]`, `estimator.diver_velocity_std`
+    /// or `estimator.heading_speed_threshold` when it is not finite or negative.
     pub fn validate(&self) -> Result<(), SimError> {
         for (i, s) in self.robot_velocity_std.iter().enumerate() {
             non_negative(&format!("estimator.robot_velocity_std[{i}]"), *s)?;
@@ -197,6 +202,12 @@ impl BeliefTracker {
     /// A tracker for `initial_headings.len()` divers; the initial headings are what the
     /// robot is told of each diver's facing before the diver moves (docs/spec.md §1: a
     /// scenario gives them).
+    ///
+    /// # Errors
+    ///
+    /// `SimError::Input` naming the prior or threshold that `EstimatorConfig::validate` rejects;
+    /// `SimError::Estimation` when the robot or the diver filter cannot be built from
+    /// `config.filter` and the models (invalid filter settings or model covariances).
     pub fn new(config: EstimatorConfig, initial_headings: &[f64]) -> Result<Self, SimError> {
         config.validate()?;
         Ok(Self {
@@ -228,6 +239,11 @@ impl BeliefTracker {
     }
 
     /// One filter cycle for every belief.
+    ///
+    /// # Errors
+    ///
+    /// `SimError::Estimation` (`EstimationError::NonFiniteInput`) when a robot belief is being
+    /// tracked and `obs.last_command` has a NaN or infinite entry; no belief is changed then.
     pub fn update(&mut self, obs: &Observation<'_>) -> Result<(), SimError> {
         let lost = self.robot.as_ref().is_some_and(|b| {
             obs.robot.is_some()
@@ -374,6 +390,11 @@ pub struct PotentialFieldController {
 impl PotentialFieldController {
     /// A controller named `name` with the field `settings`, goal relative to diver
     /// `reference`, and beliefs from `tracker`.
+    ///
+    /// # Errors
+    ///
+    /// `SimError::Reactive`: `ReactiveError::ReferenceOutOfRange` when `reference` is not an index
+    /// of the tracker's divers, or `ReactiveError::Input` naming the first bad field of `settings`.
     pub fn new(
         name: &str,
         settings: ReactiveSettings,
@@ -492,6 +513,12 @@ pub struct PidStationKeeping {
 impl PidStationKeeping {
     /// A controller holding `setpoint` = (x, y, ψ) with one PID per axis (x, y, yaw; the
     /// yaw one should use [`thaus_dynamics::pid::Coordinate::Angle`]).
+    ///
+    /// # Errors
+    ///
+    /// `SimError::Input` naming `setpoint[i]` when it is not finite, or `pid.dt` when an axis's
+    /// `dt` is not finite or ≤ 0; `SimError::Dynamics` naming the field of an axis's `PidConfig`
+    /// that `PidConfig::validate` rejects.
     pub fn new(
         name: &str,
         axes: [PidConfig; 3],

@@ -68,6 +68,11 @@ pub struct Outliers {
 impl Outliers {
     /// Checks the probability (in [0, 1]) and the length (> 0), naming
     /// `field.outlier_probability` and `field.outlier_sigma`.
+    ///
+    /// # Errors
+    ///
+    /// `InputError` naming `field.outlier_probability` when the probability is not finite or not in
+    /// [0, 1], or `field.outlier_sigma` when the length is not finite or ≤ 0.
     pub fn validate(&self, field: &str) -> Result<(), InputError> {
         let p = format!("{field}.outlier_probability");
         non_negative(&p, self.probability)?;
@@ -142,6 +147,11 @@ pub struct Manoeuvre {
 impl Manoeuvre {
     /// Checks the time (finite, ≥ 0) and a sprint's speed (> 0), naming `field.at` and
     /// `field.speed`.
+    ///
+    /// # Errors
+    ///
+    /// `InputError` naming `field.at` when the time is not finite or negative, or `field.speed`
+    /// when a sprint's speed is not finite or ≤ 0.
     pub fn validate(&self, field: &str) -> Result<(), InputError> {
         non_negative(&format!("{field}.at"), self.at)?;
         if let ManoeuvreKind::Sprint { speed } = self.kind {

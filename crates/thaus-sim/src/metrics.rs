@@ -69,6 +69,11 @@ pub struct SummarySettings {
 
 impl SummarySettings {
     /// Checks the numbers.
+    ///
+    /// # Errors
+    ///
+    /// `SimError::Input` naming `metrics.final_window` when it is not finite or negative, or
+    /// `metrics.position_tolerance` or `metrics.heading_tolerance` when it is not finite or ≤ 0.
     pub fn validate(&self) -> Result<(), SimError> {
         non_negative("metrics.final_window", self.final_window)?;
         positive("metrics.position_tolerance", self.position_tolerance)?;

@@ -49,6 +49,12 @@ pub struct GaussianNoise<const N: usize> {
 
 impl<const N: usize> GaussianNoise<N> {
     /// Noise with covariance `cov` (symmetric positive semi-definite, named `field`).
+    ///
+    /// # Errors
+    ///
+    /// `InputError` naming `field` (or, for a NaN or infinite entry, `field[r][c]`) when `cov` is
+    /// not finite (`NotFinite`), symmetric (`NotSymmetric`) and positive semi-definite
+    /// (`NotPositive`).
     pub fn new(field: &str, cov: SMatrix<f64, N, N>) -> Result<Self, InputError> {
         psd(field, &cov)?;
         let cov = (cov + cov.transpose()) * 0.5;
@@ -57,6 +63,11 @@ impl<const N: usize> GaussianNoise<N> {
     }
 
     /// Noise with independent axes of standard deviations `std` (each ≥ 0).
+    ///
+    /// # Errors
+    ///
+    /// `InputError` naming `field[i]` when a standard deviation is not finite or negative, or
+    /// `field[i][i]` when its square overflows.
     pub fn from_std(field: &str, std: [f64; N]) -> Result<Self, InputError> {
         for (i, s) in std.iter().enumerate() {
             non_negative(&format!("{field}[{i}]"), *s)?;
@@ -131,6 +142,11 @@ impl DecoupledPlant {
     /// The plant of the given channel plants (x from `plants[0]`, y from `plants[1]`, yaw
     /// from `plants[2]`) with `force_to_joystick` (joystick units per N, per N, per N·m,
     /// each > 0), step `dt` and input limits `tau_max`.
+    ///
+    /// # Errors
+    ///
+    /// `SimError::Input` naming `force_to_joystick[j]` or `tau_max[j]` when that entry is not
+    /// finite or ≤ 0; `SimError::Dynamics` naming `dt` when `dt` is not finite or ≤ 0.
     pub fn new(
         plants: [FirstOrderPlant; 3],
         force_to_joystick: [f64; 3],
@@ -157,6 +173,12 @@ impl DecoupledPlant {
     /// The Table I velocity plants (surge for x, sway for y, yaw) with the
     /// acceleration-matching force map of the coupled model `model` (see the type docs),
     /// at the model's step and input limits.
+    ///
+    /// # Errors
+    ///
+    /// Only the errors of `DecoupledPlant::new`, which a `CoupledModel` does not produce: its
+    /// constructor has validated the masses (so every force map is finite and > 0), the step and
+    /// the input limits.
     pub fn table_i(model: &CoupledModel) -> Result<Self, SimError> {
         let plants = Channel::ALL.map(FirstOrderPlant::table_i);
         let m = model.params().mass_diagonal();
@@ -272,6 +294,11 @@ impl Interval {
     }
 
     /// Checks start and end are finite and end > start.
+    ///
+    /// # Errors
+    ///
+    /// `InputError` naming `field.start` or `field.end` when it is not finite, or `field.end`
+    /// (`OutOfRange`) when the end is not after the start.
     pub fn validate(&self, field: &str) -> Result<(), InputError> {
         finite(&format!("{field}.start"), self.start)?;
         finite(&format!("{field}.end"), self.end)?;
@@ -314,6 +341,13 @@ impl<const P: usize> Sensor<P> {
 
     /// Checks the period, the dropouts and the outliers, naming `field.period`,
     /// `field.dropouts[i]`, `field.outlier_probability`, `field.outlier_sigma`.
+    ///
+    /// # Errors
+    ///
+    /// `InputError` naming `field.period` when the period is 0, `field.dropouts[i].start` or
+    /// `field.dropouts[i].end` for a bad dropout (see `Interval::validate`), or
+    /// `field.outlier_probability` or `field.outlier_sigma` for bad outliers (see
+    /// `Outliers::validate`).
     pub fn validate(&self, field: &str) -> Result<(), InputError> {
         if self.period == 0 {
             return Err(out_of_range(&format!("{field}.period"), 0.0, ">= 1"));
@@ -356,6 +390,13 @@ pub struct Script {
 
 impl Script {
     /// A script from segments, sorted by start; errors name `field.segments[i]`.
+    ///
+    /// # Errors
+    ///
+    /// `InputError` naming `field.segments[i].start` or `field.segments[i].end` when a segment's
+    /// times are not finite or its end is not after its start, `field.segments[i].velocity[0]` or
+    /// `[1]` when a velocity is not finite, or `field.segments[i].start` (i in start order) when a
+    /// segment starts before the previous one ends.
     pub fn new(field: &str, mut segments: Vec<Segment>) -> Result<Self, InputError> {
         for (i, s) in segments.iter().enumerate() {
             let f = format!("{field}.segments[{i}]");
@@ -467,6 +508,14 @@ pub struct WorldConfig {
 impl WorldConfig {
     /// Checks the numbers and their consistency (every diver model at `dt`), naming
     /// the field.
+    ///
+    /// # Errors
+    ///
+    /// `SimError::Input` naming the first bad field: `world.dt` not finite or ≤ 0,
+    /// `world.initial_robot[i]` not finite, a bad `world.robot_sensor` (see `Sensor::validate`),
+    /// `world.plant.dt` when the plant's step is not `dt`; for diver i, `divers[i].initial[j]` or
+    /// `divers[i].heading` not finite, a bad `divers[i].sensor` or `divers[i].manoeuvre`, or
+    /// `divers[i].dt` when its model's step is not `dt`.
     pub fn validate(&self) -> Result<(), SimError> {
         positive("world.dt", self.dt)?;
         for (i, v) in self.initial_robot.iter().enumerate() {

@@ -37,6 +37,12 @@ use panels::probability_panels;
 ///
 /// Validates its input; see [`collision_probability_unchecked`] for the hot loop.
 ///
+/// # Errors
+///
+/// `ChanceError::Input` naming `offset.x` or `offset.y` when the offset is not finite, `radius`
+/// when R is not finite or ≤ 0, or `cov` (or one of its entries) when Σ_C is not finite, symmetric
+/// and positive definite.
+///
 /// ```
 /// use nalgebra::{Matrix2, Vector2};
 /// let p = thaus_chance::collision_probability(

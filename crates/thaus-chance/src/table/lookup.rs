@@ -43,6 +43,10 @@ pub struct Kappa {
 
 impl KappaTable {
     /// Fixes δ (validated, δ ∈ (0, 0.5)) for repeated look-ups.
+    ///
+    /// # Errors
+    ///
+    /// `ChanceError::Input` naming `delta` when δ is not finite or not in (0, 0.5).
     pub fn at_delta(&self, delta: f64) -> Result<KappaLookup<'_>, ChanceError> {
         check_delta(delta)?;
         Ok(self.at_delta_unchecked(delta))
@@ -65,6 +69,13 @@ impl KappaTable {
     }
 
     /// κ(δ, R, Σ_C) with validation; see [`KappaLookup::kappa`].
+    ///
+    /// # Errors
+    ///
+    /// `ChanceError::Input` naming `delta`, `radius` or `cov` when δ is not in (0, 0.5), R is not
+    /// finite or ≤ 0, or Σ_C is not finite, symmetric and positive definite;
+    /// `ChanceError::OutOfRange` naming `radius` or `cov` for a query outside the certified range
+    /// (as `KappaLookup::kappa`).
     pub fn kappa(&self, delta: f64, radius: f64, cov: &Matrix2<f64>) -> Result<Kappa, ChanceError> {
         self.at_delta(delta)?.kappa(radius, cov)
     }

@@ -12,6 +12,12 @@ const BUILTIN: &str = include_str!("../../data/kappa_table.csv");
 
 impl KappaTable {
     /// The committed table, parsed once.
+    ///
+    /// # Errors
+    ///
+    /// `ChanceError::Table` if the embedded `data/kappa_table.csv` does not parse (see
+    /// `KappaTable::from_text`), which the crate's tests rule out. The first call's result is kept,
+    /// so every call returns the same.
     pub fn builtin() -> Result<&'static KappaTable, ChanceError> {
         static TABLE: OnceLock<Result<KappaTable, ChanceError>> = OnceLock::new();
         TABLE
@@ -52,6 +58,15 @@ impl KappaTable {
     }
 
     /// Parses [`Self::to_text`]'s format.
+    ///
+    /// # Errors
+    ///
+    /// `ChanceError::Table` with the 1-based line number (0 for the text as a whole) when an axis
+    /// line is out of order, malformed, or has a count below 2 or a step that is not finite or ≤ 0;
+    /// a node line does not have 7 fields, has a number that does not parse, a non-finite value, or
+    /// a negative `r_star` or `margin`; a node lies outside the grid or is given twice; an axis
+    /// line is missing or the node count is not the grid's; or the interpolated values are not
+    /// monotone.
     pub fn from_text(text: &str) -> Result<Self, ChanceError> {
         let bad = |line: usize, reason: String| ChanceError::Table { line, reason };
         let mut axes: Vec<Axis> = Vec::new();

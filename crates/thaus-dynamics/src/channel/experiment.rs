@@ -51,6 +51,13 @@ pub struct VelocityRoundTrip {
 
 impl VelocityExperiment {
     /// Checks every field.
+    ///
+    /// # Errors
+    ///
+    /// `DynamicsError::Input` naming the first bad field: `k_j` zero or not finite, `sample_rate`
+    /// or `duration` not finite or ≤ 0, `noise_std` not finite or negative, or `duration`
+    /// (`InputError::Invalid`) when the record would have fewer than 10 or more than `MAX_SAMPLES`
+    /// samples.
     pub fn validate(&self) -> Result<(), DynamicsError> {
         nonzero("k_j", self.k_j)?;
         positive("sample_rate", self.sample_rate)?;
@@ -61,6 +68,12 @@ impl VelocityExperiment {
     }
 
     /// Simulates, adds noise from `rng`, and identifies (v_f, t_c).
+    ///
+    /// # Errors
+    ///
+    /// `DynamicsError::Input` for a field that `VelocityExperiment::validate` rejects;
+    /// `DynamicsError::Identification` when the fit fails, e.g. no step is visible above the noise
+    /// or Levenberg–Marquardt does not converge (see `identify_first_order`).
     pub fn run(&self, rng: &mut impl Rng) -> Result<VelocityRoundTrip, DynamicsError> {
         self.validate()?;
         let dt = 1.0 / self.sample_rate;
@@ -122,6 +135,13 @@ pub struct PositionRoundTrip {
 
 impl PositionExperiment {
     /// Checks every field.
+    ///
+    /// # Errors
+    ///
+    /// `DynamicsError::Input` naming the first bad field: `k_ej` not finite or ≤ 0, `step` zero or
+    /// not finite, `sample_rate` or `duration` not finite or ≤ 0, `noise_std` not finite or
+    /// negative, or `duration` (`InputError::Invalid`) when the record would have fewer than 10 or
+    /// more than `MAX_SAMPLES` samples.
     pub fn validate(&self) -> Result<(), DynamicsError> {
         positive("k_ej", self.k_ej)?;
         nonzero("step", self.step)?;
@@ -133,6 +153,14 @@ impl PositionExperiment {
     }
 
     /// Simulates, adds noise from `rng`, measures %OS and T_p, and recovers the plant.
+    ///
+    /// # Errors
+    ///
+    /// `DynamicsError::Input` for a field that `PositionExperiment::validate` rejects;
+    /// `DynamicsError::Measurement` when %OS and T_p cannot be measured from the noisy record, e.g.
+    /// no overshoot or a peak too close to an end of the record (see `measure_peak`);
+    /// `DynamicsError::Input` naming `percent_overshoot` when the measured overshoot is 100 % or
+    /// more, or naming `gain`, `zeta` or `omega_n` when a loop or plant of eqs. 5–10 overflows.
     pub fn run(&self, rng: &mut impl Rng) -> Result<PositionRoundTrip, DynamicsError> {
         self.validate()?;
         let true_loop = SecondOrder::closed_loop_of(&self.plant, self.k_ej)?;

@@ -38,8 +38,16 @@ pub struct FirstOrderFit {
 /// Gaussian noise, so it stays unbiased where a log-linear fit of ln(1 − v/v_f) would
 /// not. Standard errors come from σ̂²·(JᵀJ)⁻¹.
 ///
-/// Errors: mismatched or short (< 10 samples) input, non-finite samples, times that do
-/// not increase, `k_j` zero, or a record with no visible step.
+/// # Errors
+///
+/// `DynamicsError::Input` when `times` and `values` differ in length (naming `values`), there are
+/// fewer than 10 samples (`times`), a sample is NaN or infinite (`times[i]`, `values[i]`), the
+/// times do not increase (`times[i]`), or `k_j` is zero or not finite.
+/// `DynamicsError::Identification` (signal `velocity step response`) when no step is visible (the
+/// mean of the last fifth of the record lies within 3 of its standard deviations of 0),
+/// Levenberg–Marquardt does not converge in 200 iterations or ends at a non-finite or non-positive
+/// 1/t_c, the normal matrix at the optimum is singular, or the fitted v_f and t_c give no valid
+/// plant for `k_j`.
 pub fn identify_first_order(
     times: &[f64],
     values: &[f64],

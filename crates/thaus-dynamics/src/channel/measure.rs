@@ -33,8 +33,16 @@ pub struct Peak {
 /// averages hundreds of samples instead of trusting the single largest (noise-biased)
 /// one.
 ///
-/// Errors: bad input, no overshoot (eq. 5 then has no solution), or a peak too close to
-/// the end of the record to fit.
+/// # Errors
+///
+/// `DynamicsError::Input` when `times` and `values` differ in length (naming `values`), there are
+/// fewer than 7 samples (`times`), a sample is NaN or infinite (`times[i]`, `values[i]`), the times
+/// do not increase (`times[i]`), `initial` or `final_value` is not finite, or
+/// `final_value - initial` is zero or not finite. `DynamicsError::Measurement` (`peak`) when the
+/// response never exceeds its final value (eq. 5 then has no solution), the peak is not after
+/// t = 0, fewer than 7 samples lie in the fit window or the peak is too close to an end of the
+/// record, the fit is singular or not concave at its peak, or the fitted peak leaves the window or
+/// does not exceed the final value.
 pub fn measure_peak(
     times: &[f64],
     values: &[f64],
@@ -183,6 +191,13 @@ pub const SETTLING_BAND: f64 = 0.02;
 impl StepMetrics {
     /// Measures the step from `initial` to `final_value` applied at `times[0]`, over the
     /// samples given (pass the segment up to the next command change).
+    ///
+    /// # Errors
+    ///
+    /// `DynamicsError::Input` when `times` and `values` differ in length (naming `values`), there
+    /// are fewer than 2 samples (`times`), a sample is NaN or infinite (`times[i]`, `values[i]`),
+    /// the times do not increase (`times[i]`), `initial` or `final_value` is not finite, or
+    /// `final_value - initial` is zero or not finite.
     pub fn measure(
         times: &[f64],
         values: &[f64],

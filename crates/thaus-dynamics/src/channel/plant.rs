@@ -71,6 +71,10 @@ pub struct FirstOrderPlant {
 
 impl FirstOrderPlant {
     /// P(s) = `gain`/(s + `pole`), both finite and > 0.
+    ///
+    /// # Errors
+    ///
+    /// `DynamicsError::Input` naming `gain` or `pole` when it is not finite or ≤ 0.
     pub fn new(gain: f64, pole: f64) -> Result<Self, DynamicsError> {
         positive("gain", gain)?;
         positive("pole", pole)?;
@@ -79,6 +83,13 @@ impl FirstOrderPlant {
 
     /// The plant whose response to a command step of `k_j` joystick units settles at
     /// `v_f` with time constant `t_c` (eq. 3, in the form that really ends at v_f).
+    ///
+    /// # Errors
+    ///
+    /// `DynamicsError::Input` naming `v_f` when it is not finite, `t_c` when it is not finite or
+    /// ≤ 0, `k_j` when it is zero or not finite, `v_f` again (`InputError::Invalid`) when
+    /// v_f/(k_j·t_c) is not a finite gain > 0 (v_f zero or of the other sign than k_j), or `pole`
+    /// when 1/t_c overflows.
     pub fn from_step(v_f: f64, t_c: f64, k_j: f64) -> Result<Self, DynamicsError> {
         finite("v_f", v_f)?;
         positive("t_c", t_c)?;
@@ -153,6 +164,10 @@ impl FirstOrderPlant {
     }
 
     /// Exact zero-order-hold discretisation at step `dt` > 0.
+    ///
+    /// # Errors
+    ///
+    /// `DynamicsError::Input` naming `dt` when it is not finite or ≤ 0.
     pub fn discretize(&self, dt: f64) -> Result<DiscreteFirstOrder, DynamicsError> {
         positive("dt", dt)?;
         let phi = (-self.pole * dt).exp();
@@ -162,6 +177,11 @@ impl FirstOrderPlant {
 
     /// Simulated velocity step response: `n` samples v(k·dt), k = 0..n, from rest, by the
     /// exact ZOH map (so it matches [`step_response`](Self::step_response) to rounding).
+    ///
+    /// # Errors
+    ///
+    /// `DynamicsError::Input` naming `k_j` when it is not finite, or `dt` when it is not finite or
+    /// ≤ 0.
     pub fn simulate_step(&self, k_j: f64, dt: f64, n: usize) -> Result<Vec<f64>, DynamicsError> {
         finite("k_j", k_j)?;
         let d = self.discretize(dt)?;
@@ -220,6 +240,10 @@ pub struct IntegratedChannel {
 
 impl IntegratedChannel {
     /// The integrated plant at step `dt` > 0.
+    ///
+    /// # Errors
+    ///
+    /// `DynamicsError::Input` naming `dt` when it is not finite or ≤ 0.
     pub fn new(plant: FirstOrderPlant, dt: f64) -> Result<Self, DynamicsError> {
         positive("dt", dt)?;
         let a = plant.pole;

@@ -20,6 +20,10 @@ pub struct SecondOrder {
 
 impl SecondOrder {
     /// ζ > 0 and ω_n > 0 (rad/s), both finite.
+    ///
+    /// # Errors
+    ///
+    /// `DynamicsError::Input` naming `zeta` or `omega_n` when it is not finite or ≤ 0.
     pub fn new(zeta: f64, omega_n: f64) -> Result<Self, DynamicsError> {
         positive("zeta", zeta)?;
         positive("omega_n", omega_n)?;
@@ -28,6 +32,12 @@ impl SecondOrder {
 
     /// Eq. 5: ζ = −ln(OS)/√(π² + ln² OS), ω_n = π/(T_p·√(1 − ζ²)), with OS the fractional
     /// overshoot `percent_overshoot`/100 ∈ (0, 1) and T_p > 0 the peak time (s).
+    ///
+    /// # Errors
+    ///
+    /// `DynamicsError::Input` naming `percent_overshoot` when it is not finite or not in (0, 100),
+    /// `peak_time` when it is not finite or ≤ 0, or `zeta` or `omega_n` when the result rounds to 0
+    /// or overflows (an overshoot within rounding of 100 %, a tiny T_p).
     pub fn from_overshoot(percent_overshoot: f64, peak_time: f64) -> Result<Self, DynamicsError> {
         finite("percent_overshoot", percent_overshoot)?;
         if !(percent_overshoot > 0.0 && percent_overshoot < 100.0) {
@@ -42,6 +52,11 @@ impl SecondOrder {
 
     /// Eqs. 6 and 8: the closed loop of `plant` under the proportional position loop
     /// f = K_ej·(r − x) (Fig. 6): ω_n² = K_ej·b, 2ζω_n = a.
+    ///
+    /// # Errors
+    ///
+    /// `DynamicsError::Input` naming `k_ej` when it is not finite or ≤ 0, or `gain`, `zeta` or
+    /// `omega_n` when K_ej·b or the loop derived from it overflows or underflows.
     pub fn closed_loop_of(plant: &FirstOrderPlant, k_ej: f64) -> Result<Self, DynamicsError> {
         OpenLoop::from_plant(plant, k_ej)?.closed_loop()
     }
@@ -66,6 +81,10 @@ impl SecondOrder {
     }
 
     /// Peak time T_p = π/(ω_n·√(1−ζ²)); an error when ζ ≥ 1 (no peak).
+    ///
+    /// # Errors
+    ///
+    /// `DynamicsError::Measurement` (`peak time`) when ζ ≥ 1: the step response has no peak.
     pub fn peak_time(&self) -> Result<f64, DynamicsError> {
         if self.zeta >= 1.0 {
             return Err(DynamicsError::Measurement {
@@ -86,6 +105,11 @@ impl SecondOrder {
 
     /// Eq. 10 with erratum E4: the plant P(s) = (ω_n²/K_ej)/(s + 2ζω_n) whose
     /// proportional position loop with gain K_ej is this closed loop.
+    ///
+    /// # Errors
+    ///
+    /// `DynamicsError::Input` naming `k_ej` when it is not finite or ≤ 0, or `gain` when ω_n²/K_ej
+    /// overflows or underflows to 0.
     pub fn plant(&self, k_ej: f64) -> Result<FirstOrderPlant, DynamicsError> {
         self.open_loop().plant(k_ej)
     }
@@ -113,6 +137,10 @@ impl SecondOrder {
     /// Simulated unit step response: `n` samples y(k·dt), k = 0..n, from rest, by the
     /// exact ZOH map of the state (y, ẏ) (matrix exponential of the augmented system), so
     /// it matches [`step_response`](Self::step_response) to rounding.
+    ///
+    /// # Errors
+    ///
+    /// `DynamicsError::Input` naming `dt` when it is not finite or ≤ 0.
     pub fn simulate_step(&self, dt: f64, n: usize) -> Result<Vec<f64>, DynamicsError> {
         positive("dt", dt)?;
         let (z, w) = (self.zeta, self.omega_n);
@@ -147,6 +175,10 @@ pub struct OpenLoop {
 
 impl OpenLoop {
     /// Eq. 8: G(s) = K_ej·P(s)/s for K_ej > 0 (joystick units per m, or per rad).
+    ///
+    /// # Errors
+    ///
+    /// `DynamicsError::Input` naming `k_ej` when it is not finite or ≤ 0.
     pub fn from_plant(plant: &FirstOrderPlant, k_ej: f64) -> Result<Self, DynamicsError> {
         positive("k_ej", k_ej)?;
         Ok(Self {
@@ -156,6 +188,11 @@ impl OpenLoop {
     }
 
     /// Eq. 6: G_e = G/(1 + G) = gain/(s² + pole·s + gain).
+    ///
+    /// # Errors
+    ///
+    /// `DynamicsError::Input` naming `gain` or `pole` when that (public) field is not finite or
+    /// ≤ 0, or `zeta` when pole/(2√gain) overflows or underflows to 0.
     pub fn closed_loop(&self) -> Result<SecondOrder, DynamicsError> {
         positive("gain", self.gain)?;
         positive("pole", self.pole)?;
@@ -164,6 +201,11 @@ impl OpenLoop {
     }
 
     /// Eq. 9: P(s) = G(s)·s/K_ej = (gain/K_ej)/(s + pole).
+    ///
+    /// # Errors
+    ///
+    /// `DynamicsError::Input` naming `k_ej` when it is not finite or ≤ 0, or `gain` or `pole` when
+    /// gain/K_ej or the pole is not finite or ≤ 0.
     pub fn plant(&self, k_ej: f64) -> Result<FirstOrderPlant, DynamicsError> {
         positive("k_ej", k_ej)?;
         FirstOrderPlant::new(self.gain / k_ej, self.pole)

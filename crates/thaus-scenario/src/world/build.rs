@@ -109,6 +109,12 @@ impl ClosedLoop {
     }
 
     /// The same scenario on another plant (the decoupled run of S3).
+    ///
+    /// # Errors
+    ///
+    /// `SimError::Dynamics` naming `dt` when the loop's plant is decoupled and `world.dt` is not
+    /// finite or ≤ 0 (the coupled model is rebuilt at that step); `DecoupledPlant::table_i` adds
+    /// none for a valid model. Neither happens unless `world` was changed after loading.
     pub fn with_vehicle(&self, vehicle: VehicleKind) -> Result<Self, SimError> {
         let mut c = self.clone();
         let model = coupled_of(&self.world)?;
