@@ -72,4 +72,3 @@ pub(crate) fn out_of_range(radius: f64, cov: &Matrix2<f64>) -> ChanceError {
         }
     }
 }
-

@@ -16,8 +16,8 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use anyhow::Result;
-pub use thaus::core::validate::compact;
 use clap::{Parser, Subcommand};
+pub use thaus::core::validate::compact;
 
 /// THAUS: diver-relative navigation for a small hovering AUV.
 #[derive(Debug, Parser)]
@@ -104,7 +104,6 @@ fn clap_line(text: &str) -> String {
     }
     out
 }
-
 
 /// `s` with every long run of digits that reads as a number (a float's full decimal
 /// expansion, as a lower crate's message prints it) in [`compact`] form.

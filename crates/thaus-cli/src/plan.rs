@@ -92,13 +92,29 @@ pub fn plan(args: &PlanArgs) -> Result<()> {
     let file = || args.file.display().to_string();
     let mut planner = Planner::new(problem, settings).with_context(file)?;
     planner.step(&robot, &divers).with_context(file)?;
-    let out = plan_json(&planner, planner.plan());
+    let out = plan_json(&planner, planner.plan()).with_context(|| {
+        format!(
+            "{}: the [planning] beliefs give a plan that cannot be evaluated",
+            file()
+        )
+    })?;
     println!("{}", serde_json::to_string_pretty(&out)?);
     Ok(())
 }
 
-/// The JSON of one plan (the format of the module docs).
-pub fn plan_json(planner: &Planner, plan: &Plan) -> Value {
+/// Every number of `xs`, checked finite: `name[k]` names the first that is not.
+fn all_finite<'a>(name: &str, xs: impl IntoIterator<Item = &'a f64>) -> Result<()> {
+    for (k, x) in xs.into_iter().enumerate() {
+        if !x.is_finite() {
+            bail!("{name}[{k}] = {}: not a finite number", crate::compact(*x));
+        }
+    }
+    Ok(())
+}
+
+/// The JSON of one plan (the format of the module docs). Every number is checked finite
+/// first: JSON has no NaN or ∞, and a `null` in their place would read as a result.
+pub fn plan_json(planner: &Planner, plan: &Plan) -> Result<Value> {
     let p = planner.problem();
     let nd = p.divers.len();
     let m = p.horizon;
@@ -121,7 +137,27 @@ pub fn plan_json(planner: &Planner, plan: &Plan) -> Value {
             kappa[d].push(t.kappa(i, d));
         }
     }
-    json!({
+    let info = &plan.info;
+    let scalars = [
+        ("cost", t.cost()),
+        ("max_violation", t.max_violation()),
+        ("kkt_residual", info.kkt_residual),
+        ("penalty", info.penalty),
+    ];
+    for (k, x) in scalars {
+        all_finite(k, [x].iter())?;
+    }
+    all_finite("controls", t.controls().iter().flat_map(|c| c.iter()))?;
+    all_finite("means", t.means().iter().flat_map(|x| x.iter()))?;
+    all_finite("covariances", t.covariances().iter().flat_map(|c| c.iter()))?;
+    all_finite("goals", t.goals().iter().flat_map(|g| g.iter()))?;
+    for d in 0..nd {
+        let means = t.diver_means(d).iter().flat_map(|x| x.iter());
+        all_finite(&format!("diver_means[{d}]"), means)?;
+        all_finite(&format!("kappa_values[{d}]"), &kappa[d])?;
+        all_finite(&format!("collision_probability[{d}]"), &probability[d])?;
+    }
+    Ok(json!({
         "mode": match p.mode { Propagation::OpenLoop => "ol", Propagation::PartiallyClosedLoop => "pcl" },
         "kappa": match p.collision.kappa { KappaSource::Table => "table", KappaSource::SmallObject => "small-object" },
         "dt": p.model.dt(),
@@ -159,5 +195,5 @@ pub fn plan_json(planner: &Planner, plan: &Plan) -> Value {
         "goals": t.goals().iter().map(|g| rows(g.as_slice())).collect::<Vec<_>>(),
         "kappa_values": kappa,
         "collision_probability": probability,
-    })
+    }))
 }

@@ -628,29 +628,67 @@ fn bad_arguments_name_the_argument_and_write_nothing() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
-/// Known gap, outside the loader: `thaus plan` reports the exact collision probability of
-/// each planned stage through `thaus_chance::collision_probability`, whose closed form
-/// panics in statrs' `gamma_lr` when (distance/σ)² overflows (a diver 1e300 m away) and
-/// iterates O(distance/σ) times for large finite ones. Un-ignore once thaus-chance
-/// returns the limit (0 or 1) for such arguments.
+/// The nulls a `thaus plan` JSON may hold: `stop_reason` and `fallback` are null when
+/// they do not apply; any other null would be a NaN or an infinity that serde_json wrote
+/// as null, which reads as a result.
+fn unexpected_nulls(v: &serde_json::Value, path: &str, out: &mut Vec<String>) {
+    match v {
+        serde_json::Value::Null if !matches!(path, ".stop_reason" | ".fallback") => {
+            out.push(path.to_owned());
+        }
+        serde_json::Value::Array(a) => {
+            for (i, x) in a.iter().enumerate() {
+                unexpected_nulls(x, &format!("{path}[{i}]"), out);
+            }
+        }
+        serde_json::Value::Object(o) => {
+            for (k, x) in o {
+                unexpected_nulls(x, &format!("{path}.{k}"), out);
+            }
+        }
+        _ => {}
+    }
+}
+
+/// A robot or a diver 1e300 m away: `thaus plan` either prints a plan whose every number
+/// is finite or fails with one line naming the number that is not; it never prints
+/// `null` for a number with exit status 0.
 #[test]
-fn plan_with_a_diver_far_away_fails_cleanly_or_succeeds() {
-    let dir = scratch("bad-input", "far-diver");
+fn plan_with_beliefs_far_away_fails_cleanly_or_prints_finite_numbers() {
+    let dir = scratch("bad-input", "far-beliefs");
     let text = std::fs::read_to_string(scenario(S5)).unwrap();
-    let from = "mean = [2.0, -1.5, 0.25, 0.0]";
-    assert_eq!(text.matches(from).count(), 1);
-    let file = dir.join("far.toml");
-    std::fs::write(
-        &file,
-        text.replacen(from, "mean = [1e300, -1.5, 0.25, 0.0]", 1),
-    )
-    .unwrap();
-    let o = thaus().arg("plan").arg(&file).output().unwrap();
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert!(
-        o.status.success() || (o.status.code() == Some(2) && err.trim_end().lines().count() == 1),
-        "{:?}: {err}",
-        o.status.code()
-    );
+    let cases = [
+        (
+            "mean = [2.0, -1.5, 0.25, 0.0]",
+            "mean = [1e300, -1.5, 0.25, 0.0]",
+        ),
+        (
+            "mean = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]",
+            "mean = [1e300, 0.0, 0.0, 0.0, 0.0, 0.0]",
+        ),
+    ];
+    let mut problems = Vec::new();
+    for (k, (from, to)) in cases.iter().enumerate() {
+        assert_eq!(text.matches(from).count(), 1, "{from}");
+        let file = dir.join(format!("far{k}.toml"));
+        std::fs::write(&file, text.replacen(from, to, 1)).unwrap();
+        let o = thaus().arg("plan").arg(&file).output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        if o.status.success() {
+            let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+            let mut nulls = Vec::new();
+            unexpected_nulls(&v, "", &mut nulls);
+            if !nulls.is_empty() {
+                problems.push(format!("{to}: exit 0 with null at {nulls:?}"));
+            }
+        } else {
+            problems.extend(
+                clean_failure(&o, &["not a finite number"])
+                    .into_iter()
+                    .map(|p| format!("{to}: {p}: {err}")),
+            );
+        }
+    }
+    assert!(problems.is_empty(), "{}", problems.join("\n"));
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -31,7 +31,7 @@ fn the_argument_is_named_and_numbers_are_compact() {
         &[
             "kappa", "--delta", "0.01", "--radius", "1e300", "--cov", "1,0,1",
         ],
-        &["--radius 1e300", "outside the range"],
+        &["--radius 1e300", "radius = 1e300", "certified conservative"],
     );
     fails(
         &[
@@ -44,7 +44,7 @@ fn the_argument_is_named_and_numbers_are_compact() {
         &[
             "kappa", "--delta", "0.01", "--radius", "1e17", "--cov", "1,0,1",
         ],
-        &["--radius 1e17", "> --delta 0.01", "certified"],
+        &["--radius 1e17", "R/σ_min = 1e17", "certified conservative"],
     );
     let err = fails(
         &[

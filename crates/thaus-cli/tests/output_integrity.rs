@@ -17,7 +17,6 @@ use std::time::{Duration, Instant};
 
 use common::{fails, ok, scratch, short_s5cl, snapshot, thaus};
 
-
 fn run(file: &Path, out: &Path, extra: &[&str], fault: Option<&str>) -> Output {
     let mut c = thaus();
     c.arg("run")
@@ -42,8 +41,6 @@ fn campaign(file: &Path, out: &Path, extra: &[&str], fault: Option<&str>) -> Out
     }
     c.output().unwrap()
 }
-
-
 
 /// The names in `dir`, sorted.
 fn names(dir: &Path) -> Vec<String> {

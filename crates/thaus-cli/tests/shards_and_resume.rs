@@ -12,7 +12,6 @@ use std::time::{Duration, Instant};
 use common::{fails, ok, scratch, short_s5cl, snapshot, thaus};
 use serde_json::Value;
 
-
 const CONTROLLERS: [&str; 4] = ["--controller", "potential_field", "--controller", "pclrhc"];
 
 /// A campaign of 5 episodes, with `--seed 11` unless `extra` gives another.
@@ -43,8 +42,6 @@ fn merge(out: &Path, shards: &[PathBuf]) -> Output {
         .output()
         .unwrap()
 }
-
-
 
 /// The summary's statistics: `controllers` without the machine-dependent solve times.
 fn statistics(dir: &Path) -> Value {

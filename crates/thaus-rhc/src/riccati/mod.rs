@@ -440,4 +440,3 @@ impl QpSolver for RiccatiQp {
         &self.step
     }
 }
-

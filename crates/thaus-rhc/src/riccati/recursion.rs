@@ -5,7 +5,7 @@ use nalgebra::{Matrix6, Vector6};
 
 use super::{Point, RiccatiQp};
 use crate::dense::{
-    mm, mtm, mtv, mv, pose_mm, pose_mtm, pose_mtv, pose_mv, pose_riccati_into, sym_mtm,
+    Chol3, mm, mtm, mtv, mv, pose_mm, pose_mtm, pose_mtv, pose_mv, pose_riccati_into, sym_mtm,
 };
 
 impl RiccatiQp {
