@@ -19,7 +19,9 @@
 //!
 //! For the tests only, the environment variable `THAUS_TEST_FAULT` injects a failure:
 //! `write:NAME` fails the write of file `NAME` half-way with "no space left on device",
-//! `rename` fails the final rename. No other value has any effect.
+//! `rename` fails the commit before anything moves, `rename-after-aside` fails the final
+//! rename after an old destination was moved aside (which must then be moved back). No
+//! other value has any effect.
 
 use std::ffi::{OsStr, OsString};
 use std::io::Write as _;
@@ -268,7 +270,9 @@ impl Staged {
         } else {
             None
         };
-        if let Err(e) = std::fs::rename(&self.tmp, &self.dest) {
+        let renamed =
+            fault("rename-after-aside").and_then(|()| std::fs::rename(&self.tmp, &self.dest));
+        if let Err(e) = renamed {
             if let Some(old) = &old {
                 let _ = std::fs::rename(old, &self.dest);
             }

@@ -168,6 +168,24 @@ fn a_blocked_final_rename_keeps_the_old_directory_intact() {
         &["moving", "no space left on device"],
     );
     assert_eq!(snapshot(&dir), before, "run");
+    // The rename fails after the old directory was moved aside: it is moved back.
+    for (what, o) in [
+        (
+            "campaign",
+            campaign(&file, &out, &["--force"], Some("rename-after-aside")),
+        ),
+        (
+            "run",
+            run(&file, &out, &["--force"], Some("rename-after-aside")),
+        ),
+    ] {
+        fails(&o, &["moving", "no space left on device"]);
+        assert_eq!(
+            snapshot(&dir),
+            before,
+            "{what}, the rename after the move aside"
+        );
+    }
     let _ = std::fs::remove_dir_all(&dir);
 }
 

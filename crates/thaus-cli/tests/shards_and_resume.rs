@@ -14,18 +14,21 @@ use serde_json::Value;
 
 const CONTROLLERS: [&str; 4] = ["--controller", "potential_field", "--controller", "pclrhc"];
 
-/// A campaign of 5 episodes, with `--seed 11` unless `extra` gives another.
+/// A campaign of 5 episodes with `--seed 11`, unless `extra` gives other `--runs` or
+/// `--seed`.
 fn campaign(file: &Path, out: &Path, extra: &[&str]) -> Output {
-    let seed: &[&str] = if extra.contains(&"--seed") {
-        &[]
-    } else {
-        &["--seed", "11"]
+    let default = |flag: &'static str, value: &'static str| -> Vec<&'static str> {
+        if extra.contains(&flag) {
+            vec![]
+        } else {
+            vec![flag, value]
+        }
     };
     thaus()
         .arg("campaign")
         .arg(file)
-        .args(["--runs", "5"])
-        .args(seed)
+        .args(default("--runs", "5"))
+        .args(default("--seed", "11"))
         .args(CONTROLLERS)
         .args(extra)
         .arg("--out")
@@ -114,6 +117,7 @@ fn merge_refuses_shards_that_do_not_make_one_campaign() {
     std::fs::write(&edited, format!("{text}\n# an edit\n")).unwrap();
     let s3_file = shard("s3-file", &edited, &["--shard", "3/3"]);
     let s3_of2 = shard("s3-of-2", &file, &["--shard", "2/2"]);
+    let s3_runs = shard("s3-runs", &file, &["--shard", "3/3", "--runs", "6"]);
     let out = dir.join("merged");
     let before = snapshot(&dir);
     fails(
@@ -131,6 +135,10 @@ fn merge_refuses_shards_that_do_not_make_one_campaign() {
     fails(
         &merge(&out, &[s1.clone(), s2.clone(), s3_of2]),
         &["s3-of-2", "of 2 shards, not 3"],
+    );
+    fails(
+        &merge(&out, &[s1.clone(), s2.clone(), s3_runs]),
+        &["s3-runs", "--runs 6, not 5"],
     );
     fails(
         &merge(&out, &[s1.clone(), s2.clone(), s1.clone()]),
@@ -190,13 +198,17 @@ fn gnu_parallel_runs_the_shards_and_merge_pools_them() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
-/// The number of records in the journal of an interrupted campaign at `out`.
-fn journal_records(out: &Path) -> usize {
-    let j = out.parent().unwrap().join(format!(
+/// The journal of an unfinished campaign into `out`.
+fn journal(out: &Path) -> PathBuf {
+    out.parent().unwrap().join(format!(
         ".{}.thaus-partial/journal.jsonl",
         out.file_name().unwrap().to_string_lossy()
-    ));
-    std::fs::read_to_string(j).map_or(0, |t| t.lines().count().saturating_sub(1))
+    ))
+}
+
+/// The number of records in the journal of an interrupted campaign at `out`.
+fn journal_records(out: &Path) -> usize {
+    std::fs::read_to_string(journal(out)).map_or(0, |t| t.lines().count().saturating_sub(1))
 }
 
 #[test]
@@ -253,6 +265,12 @@ fn sigint_then_resume_gives_the_uninterrupted_campaign_bit_for_bit() {
     assert!(!out.exists(), "an interrupted campaign made --out visible");
     let kept = journal_records(&out);
     assert!((2..12).contains(&kept), "{kept} records kept");
+    let kept_lines: Vec<String> = std::fs::read_to_string(journal(&out))
+        .unwrap()
+        .lines()
+        .skip(1)
+        .map(String::from)
+        .collect();
 
     // Without --resume, the journal is not silently discarded; with another seed, it is
     // refused with the reason.
@@ -281,5 +299,13 @@ fn sigint_then_resume_gives_the_uninterrupted_campaign_bit_for_bit() {
     );
     assert_eq!(statistics(&out), statistics(&whole));
     assert_eq!(journal_records(&out), 0, "the journal was left behind");
+    // The kept jobs were carried over, not run again: their records, wall times
+    // included (which a second run would not reproduce), stand in records.jsonl as the
+    // journal had them.
+    let records = String::from_utf8(read(&out.join("records.jsonl"))).unwrap();
+    let lines: std::collections::HashSet<&str> = records.lines().collect();
+    for l in &kept_lines {
+        assert!(lines.contains(l.as_str()), "a kept job was run again: {l}");
+    }
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -3,6 +3,7 @@
 use super::*;
 use crate::Propagation;
 use crate::problem::Problem;
+use crate::stage_qp::slack_price;
 
 /// A subproblem of S5 shape (walls, one diver) built from the model's Jacobians along
 /// a turning trajectory; some rows are violated at z = 0.
