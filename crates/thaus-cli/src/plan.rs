@@ -145,7 +145,9 @@ pub fn plan_json(planner: &Planner, plan: &Plan) -> Result<Value> {
         ("penalty", info.penalty),
     ];
     for (k, x) in scalars {
-        all_finite(k, [x].iter())?;
+        if !x.is_finite() {
+            bail!("{k} = {}: not a finite number", crate::compact(x));
+        }
     }
     all_finite("controls", t.controls().iter().flat_map(|c| c.iter()))?;
     all_finite("means", t.means().iter().flat_map(|x| x.iter()))?;

@@ -371,7 +371,7 @@ fn steps_horizons_and_sizes() {
                 "duration = 90.0",
                 "duration = 1e9",
                 "world.duration",
-                "1000000000",
+                "1e9",
             ),
             case(
                 S5CL,

@@ -242,7 +242,7 @@ fn bad_values_name_their_key() {
             s2,
             "duration = 120.0",
             "duration = 1e9",
-            "station_keeping.duration = 1000000000",
+            "station_keeping.duration = 1e9",
         ),
         (
             s2,

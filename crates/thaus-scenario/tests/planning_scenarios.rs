@@ -84,7 +84,7 @@ fn bad_values_name_their_key_and_value() {
         ("dt", "0.0", "planning.dt = 0"),
         ("dt", "nan", "planning.dt = NaN"),
         ("horizon", "0", "planning.horizon = 0"),
-        ("horizon", "1000000", "planning.horizon = 1000000"),
+        ("horizon", "1000000", "planning.horizon = 1e6"),
         ("delta", "0.5", "planning.delta = 0.5"),
         ("beta", "0.4", "planning.beta = 0.4"),
         ("robot_radius", "-1.0", "planning.robot_radius = -1"),
