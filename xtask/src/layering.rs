@@ -10,9 +10,14 @@
 //!   not in the workspace;
 //! - a crate's listed dependencies differ from its real ones (an edge missing or extra);
 //! - any dependency — normal, build, or dev (tests and benches) — points to a crate of the
-//!   same or a higher layer.
+//!   same or a higher layer;
+//! - inside a crate's `src/`, two top-level modules refer to each other (`crate::a::…` in
+//!   module `b` and `crate::b::…` in module `a`, `use crate::{…}` groups included): the
+//!   page's invariant that shared pieces get a module of their own. The check reads the
+//!   source as text, comments removed; `lib.rs` and `main.rs` (the root) are not modules.
 
 use std::collections::{BTreeMap, BTreeSet};
+use std::path::Path;
 use std::process::Command;
 
 use anyhow::{Context, Result, bail};
@@ -133,9 +138,21 @@ pub fn run(_args: &[String]) -> Result<()> {
             ));
         }
     }
+    for p in packages {
+        let name = p["name"].as_str().unwrap_or_default();
+        let manifest = Path::new(p["manifest_path"].as_str().unwrap_or_default());
+        let src = manifest.with_file_name("src");
+        for (a, b) in module_cycles(&src)? {
+            problems.push(format!(
+                "`{name}`: modules `{a}` and `{b}` import each other (give what they share a \
+                 module of its own)"
+            ));
+        }
+    }
     if problems.is_empty() {
         println!(
-            "layering: {} crates, the diagram matches cargo metadata, all dependencies point down",
+            "layering: {} crates, the diagram matches cargo metadata, all dependencies point \
+             down, no two modules of a crate import each other",
             packages.len()
         );
         Ok(())
@@ -147,9 +164,99 @@ pub fn run(_args: &[String]) -> Result<()> {
     }
 }
 
+/// The top-level modules of the crate whose `src/` is `src` that `text` (one file of
+/// module `own`) refers to through `crate::`.
+fn references(own: &str, text: &str) -> BTreeSet<String> {
+    let code: String = text
+        .lines()
+        .map(|l| l.split("//").next().unwrap_or_default())
+        .collect::<Vec<_>>()
+        .join("\n");
+    let ident = |s: &str| -> String {
+        s.chars()
+            .take_while(|c| c.is_ascii_alphanumeric() || *c == '_')
+            .collect()
+    };
+    let mut out = BTreeSet::new();
+    for (i, _) in code.match_indices("crate::") {
+        let before = code[..i].chars().next_back();
+        if before.is_some_and(|c| c.is_ascii_alphanumeric() || c == '_' || c == '$') {
+            continue; // `thaus_crate::`, `$crate::`
+        }
+        let rest = &code[i + "crate::".len()..];
+        if let Some(group) = rest.strip_prefix('{') {
+            // `crate::{a::X, b, c::{..}}`: the first name of each top-level item.
+            let (mut depth, mut item) = (0usize, String::new());
+            for c in group.chars() {
+                match c {
+                    '{' => depth += 1,
+                    '}' if depth == 0 => break,
+                    '}' => depth -= 1,
+                    ',' if depth == 0 => {
+                        out.insert(ident(item.trim()));
+                        item.clear();
+                        continue;
+                    }
+                    _ => {}
+                }
+                if depth == 0 {
+                    item.push(c);
+                }
+            }
+            out.insert(ident(item.trim()));
+        } else {
+            out.insert(ident(rest));
+        }
+    }
+    out.retain(|m| !m.is_empty() && m != own && m != "self");
+    out
+}
+
+/// The pairs of top-level modules of `src/` that refer to each other.
+fn module_cycles(src: &Path) -> Result<Vec<(String, String)>> {
+    let mut refs: BTreeMap<String, BTreeSet<String>> = BTreeMap::new();
+    let mut stack = vec![src.to_path_buf()];
+    while let Some(dir) = stack.pop() {
+        for e in std::fs::read_dir(&dir).with_context(|| format!("reading {}", dir.display()))? {
+            let path = e?.path();
+            if path.is_dir() {
+                stack.push(path);
+                continue;
+            }
+            if path.extension().is_none_or(|x| x != "rs") {
+                continue;
+            }
+            let rel = path.strip_prefix(src).unwrap_or(&path);
+            let first = rel
+                .components()
+                .next()
+                .map(|c| c.as_os_str().to_string_lossy());
+            let Some(first) = first else { continue };
+            let top = first.trim_end_matches(".rs").to_string();
+            if top == "lib" || top == "main" || top == "bin" {
+                continue;
+            }
+            let text = std::fs::read_to_string(&path)
+                .with_context(|| format!("reading {}", path.display()))?;
+            refs.entry(top.clone())
+                .or_default()
+                .extend(references(&top, &text));
+        }
+    }
+    let mut cycles = Vec::new();
+    for (a, to) in &refs {
+        for b in to {
+            if a < b && refs.get(b).is_some_and(|r| r.contains(a)) {
+                cycles.push((a.clone(), b.clone()));
+            }
+        }
+    }
+    Ok(cycles)
+}
+
 #[cfg(test)]
 mod tests {
-    use super::diagram;
+    use super::{diagram, module_cycles, references};
 
     #[test]
     fn diagram_lines_parse_into_layers_and_edges() {
@@ -159,5 +266,29 @@ mod tests {
         assert_eq!(nodes["a-b"].deps.len(), 2);
         assert!(nodes["c"].deps.is_empty());
         assert!(diagram("## Bird's-eye view\n```text\nx a → b\n```").is_err());
+    }
+
+    #[test]
+    fn references_read_paths_and_groups_but_not_comments() {
+        let text = "use crate::{a::X, b, c::{d, e}};\nfn f() { crate::g::h(); }\n\
+                    // crate::z::w\nuse thaus_crate::q; let _ = $crate::r;\nuse crate::own::y;";
+        let r: Vec<String> = references("own", text).into_iter().collect();
+        assert_eq!(r, ["a", "b", "c", "g"]);
+    }
+
+    #[test]
+    fn two_modules_that_import_each_other_are_found() {
+        let dir = std::env::temp_dir().join(format!("xtask-layering-{}", std::process::id()));
+        let src = dir.join("src");
+        std::fs::create_dir_all(src.join("c")).unwrap();
+        std::fs::write(src.join("lib.rs"), "use crate::a::A;").unwrap();
+        std::fs::write(src.join("a.rs"), "use crate::b::B;").unwrap();
+        std::fs::write(src.join("b.rs"), "use crate::c::C;").unwrap();
+        std::fs::write(src.join("c/mod.rs"), "mod d;").unwrap();
+        std::fs::write(src.join("c/d.rs"), "use crate::{a::A, e};").unwrap();
+        std::fs::write(src.join("e.rs"), "use crate::c::C;").unwrap();
+        let cycles = module_cycles(&src).unwrap();
+        std::fs::remove_dir_all(&dir).unwrap();
+        assert_eq!(cycles, [("c".to_string(), "e".to_string())]);
     }
 }
