@@ -26,33 +26,12 @@ use clarabel::algebra::CscMatrix;
 use clarabel::solver::{NonnegativeConeT, SupportedConeT, ZeroConeT};
 use nalgebra::{Matrix2, Vector3};
 
-use crate::clarabel_qp::{ClarabelQp, ClarabelSettings, placeholder};
+use crate::clarabel_qp::{ClarabelQp, ClarabelSettings, Layout, placeholder};
 use crate::error::RhcError;
 use crate::stage_qp::{LayoutMismatch, QpLayout, QpSolution, QpSolver, StageQp};
 
-/// Index arithmetic of the layout. The linear constraints of one stage share one
-/// slack (their ℓ₁ penalty is on the stage's largest violation); each collision
-/// constraint has its own.
-#[derive(Debug, Clone, Copy)]
-struct Layout {
-    m: usize,
-    /// Linear constraints per stage.
-    l: usize,
-    /// Divers.
-    d: usize,
-    /// Linear-constraint slacks per stage (1 if there are linear constraints).
-    ls: usize,
-}
-
+/// The banded layout's own columns and rows; the shared rows follow the 6m dynamics rows.
 impl Layout {
-    fn new(m: usize, l: usize, d: usize) -> Self {
-        Self {
-            m,
-            l,
-            d,
-            ls: usize::from(l > 0),
-        }
-    }
     fn tau(&self, j: usize, c: usize) -> usize {
         3 * j + c
     }
@@ -61,39 +40,10 @@ impl Layout {
         3 * self.m + 6 * (i - 1) + s
     }
     fn n(&self) -> usize {
-        9 * self.m + self.n_slack()
-    }
-    fn n_slack(&self) -> usize {
-        self.m * (self.ls + self.d)
+        9 * self.m + self.ns()
     }
     fn row_dyn(&self, i: usize, s: usize) -> usize {
         6 * (i - 1) + s
-    }
-    fn row_ub(&self, j: usize, c: usize) -> usize {
-        6 * self.m + 3 * j + c
-    }
-    fn row_lb(&self, j: usize, c: usize) -> usize {
-        9 * self.m + 3 * j + c
-    }
-    fn row_lin(&self, i: usize, l: usize) -> usize {
-        12 * self.m + (i - 1) * self.l + l
-    }
-    fn row_col(&self, i: usize, d: usize) -> usize {
-        12 * self.m + self.m * self.l + (i - 1) * self.d + d
-    }
-    /// First row of the chance constraints, and their count.
-    fn chance_rows(&self) -> (usize, usize) {
-        (12 * self.m, self.m * (self.l + self.d))
-    }
-    fn row_slack(&self, k: usize) -> usize {
-        12 * self.m + self.m * (self.l + self.d) + k
-    }
-    /// Trust-region rows on the yaw deviation of stage i: upper (s = 0), lower (s = 1).
-    fn row_psi(&self, i: usize, s: usize) -> usize {
-        12 * self.m + self.m * (self.l + self.d) + self.n_slack() + 2 * (i - 1) + s
-    }
-    fn rows(&self) -> usize {
-        12 * self.m + self.m * (self.l + self.d) + self.n_slack() + 2 * self.m
     }
 }
 
@@ -160,7 +110,7 @@ fn a_entries(lay: &Layout, qp: &StageQp, values: bool, mut emit: impl FnMut(Opti
         }
     }
     // Slack columns.
-    for k in 0..lay.n_slack() {
+    for k in 0..lay.ns() {
         if k < m * lay.ls {
             for l in 0..lay.l {
                 emit(Some((lay.row_lin(k + 1, l), -1.0)));
@@ -177,7 +127,7 @@ fn a_entries(lay: &Layout, qp: &StageQp, values: bool, mut emit: impl FnMut(Opti
 impl BandedQp {
     /// Lays out the QP for the layout of `qp` and builds the Clarabel solver once.
     pub fn new(qp: &StageQp, settings: &ClarabelSettings) -> Result<Self, RhcError> {
-        let lay = Layout::new(qp.horizon(), qp.linear_count(), qp.diver_count());
+        let lay = Layout::new(qp, 6 * qp.horizon());
         let n = lay.n();
         let rows = lay.rows();
         // A, with placeholder values of the right pattern.
@@ -219,7 +169,7 @@ impl BandedQp {
                 colptr.push(rowval.len());
             }
         }
-        for _ in 0..lay.n_slack() {
+        for _ in 0..lay.ns() {
             colptr.push(rowval.len());
         }
         let p = CscMatrix::new(n, n, colptr, rowval, nzval);
@@ -271,7 +221,7 @@ impl QpSolver for BandedQp {
             }
         }
         let (price_lin, price_col) = stage.slack_prices();
-        for kk in 0..lay.n_slack() {
+        for kk in 0..lay.ns() {
             self.qp.q[9 * m + kk] = if kk < m * lay.ls {
                 price_lin
             } else {
@@ -296,7 +246,7 @@ impl QpSolver for BandedQp {
                 self.qp.b[lay.row_col(i, d)] = stage.collision_bounds()[(i - 1) * lay.d + d];
             }
         }
-        for kk in 0..lay.n_slack() {
+        for kk in 0..lay.ns() {
             self.qp.b[lay.row_slack(kk)] = 0.0;
         }
         for i in 1..=m {

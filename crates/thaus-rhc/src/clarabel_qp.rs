@@ -97,6 +97,74 @@ impl ClarabelSettings {
     }
 }
 
+/// The index arithmetic both Clarabel layouts share: after the `first` rows (the
+/// linearised dynamics of the banded layout, none in the condensed one), the same
+/// inequality rows in the same order — control box upper and lower, the linear chance
+/// rows, the collision rows, the slack bounds, the yaw trust region — and the elastic
+/// slacks, one per stage for the linear constraints (their ℓ₁ penalty is on the stage's
+/// largest violation) and one per collision constraint.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Layout {
+    pub m: usize,
+    /// Linear constraints per stage.
+    pub l: usize,
+    /// Divers.
+    pub d: usize,
+    /// Linear-constraint slacks per stage (1 if there are linear constraints).
+    pub ls: usize,
+    /// Rows before the inequalities.
+    first: usize,
+}
+
+impl Layout {
+    pub fn new(qp: &crate::stage_qp::StageQp, first: usize) -> Self {
+        let l = qp.linear_count();
+        Self {
+            m: qp.horizon(),
+            l,
+            d: qp.diver_count(),
+            ls: usize::from(l > 0),
+            first,
+        }
+    }
+    /// The number of elastic slacks.
+    pub fn ns(&self) -> usize {
+        self.m * (self.ls + self.d)
+    }
+    /// Upper control-box row of stage j's component c.
+    pub fn row_ub(&self, j: usize, c: usize) -> usize {
+        self.first + 3 * j + c
+    }
+    /// Lower control-box row of stage j's component c.
+    pub fn row_lb(&self, j: usize, c: usize) -> usize {
+        self.first + 3 * self.m + 3 * j + c
+    }
+    /// Row of linear constraint l at stage i ∈ 1..=m.
+    pub fn row_lin(&self, i: usize, l: usize) -> usize {
+        self.first + 6 * self.m + (i - 1) * self.l + l
+    }
+    /// Row of diver d's collision constraint at stage i ∈ 1..=m.
+    pub fn row_col(&self, i: usize, d: usize) -> usize {
+        self.first + 6 * self.m + self.m * self.l + (i - 1) * self.d + d
+    }
+    /// First row of the chance constraints, and their count.
+    pub fn chance_rows(&self) -> (usize, usize) {
+        (self.first + 6 * self.m, self.m * (self.l + self.d))
+    }
+    /// Row of the bound s_k ≥ 0.
+    pub fn row_slack(&self, k: usize) -> usize {
+        self.first + 6 * self.m + self.m * (self.l + self.d) + k
+    }
+    /// Trust-region rows on the yaw deviation of stage i: upper (s = 0), lower (s = 1).
+    pub fn row_psi(&self, i: usize, s: usize) -> usize {
+        self.first + 6 * self.m + self.m * (self.l + self.d) + self.ns() + 2 * (i - 1) + s
+    }
+    /// The number of rows.
+    pub fn rows(&self) -> usize {
+        self.first + 6 * self.m + self.m * (self.l + self.d) + self.ns() + 2 * self.m
+    }
+}
+
 /// A QP in Clarabel's form, its persistent solver, and scratch for the KKT residual:
 /// shared by the banded and the condensed formulations.
 pub(crate) struct ClarabelQp {

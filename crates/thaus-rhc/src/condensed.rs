@@ -12,18 +12,9 @@ use clarabel::algebra::CscMatrix;
 use clarabel::solver::{NonnegativeConeT, SupportedConeT};
 use nalgebra::{Matrix2x3, Matrix6x3, Vector3, Vector6};
 
-use crate::clarabel_qp::{ClarabelQp, ClarabelSettings, placeholder};
+use crate::clarabel_qp::{ClarabelQp, ClarabelSettings, Layout, placeholder};
 use crate::error::RhcError;
 use crate::stage_qp::{LayoutMismatch, QpLayout, QpSolution, QpSolver, StageQp};
-
-/// Index arithmetic of the condensed layout.
-#[derive(Debug, Clone, Copy)]
-struct Layout {
-    m: usize,
-    l: usize,
-    d: usize,
-    ls: usize,
-}
 
 /// The condensed QP and its persistent solver.
 pub(crate) struct CondensedQp {
@@ -45,33 +36,6 @@ pub(crate) struct CondensedQp {
 
 fn phi_index(i: usize, j: usize) -> usize {
     (i - 1) * i / 2 + j
-}
-
-impl Layout {
-    fn ns(&self) -> usize {
-        self.m * (self.ls + self.d)
-    }
-    fn row_ub(&self, j: usize, c: usize) -> usize {
-        3 * j + c
-    }
-    fn row_lb(&self, j: usize, c: usize) -> usize {
-        3 * self.m + 3 * j + c
-    }
-    fn row_lin(&self, i: usize, l: usize) -> usize {
-        6 * self.m + (i - 1) * self.l + l
-    }
-    fn row_col(&self, i: usize, d: usize) -> usize {
-        6 * self.m + self.m * self.l + (i - 1) * self.d + d
-    }
-    fn row_slack(&self, k: usize) -> usize {
-        6 * self.m + self.m * (self.l + self.d) + k
-    }
-    fn row_psi(&self, i: usize, s: usize) -> usize {
-        6 * self.m + self.m * (self.l + self.d) + self.ns() + 2 * (i - 1) + s
-    }
-    fn rows(&self) -> usize {
-        6 * self.m + self.m * (self.l + self.d) + self.ns() + 2 * self.m
-    }
 }
 
 /// Emits A column by column, rows increasing; `None` closes a column. With `values`
@@ -139,14 +103,7 @@ impl CondensedQp {
     /// Lays out the condensed QP for the layout of `qp` and builds its solver once.
     pub fn new(qp: &StageQp, settings: &ClarabelSettings) -> Result<Self, RhcError> {
         let m = qp.horizon();
-        let l = qp.linear_count();
-        let d = qp.diver_count();
-        let me = Layout {
-            m,
-            l,
-            d,
-            ls: usize::from(l > 0),
-        };
+        let me = Layout::new(qp, 0);
         let phi = vec![Matrix6x3::zeros(); m * (m + 1) / 2];
         let n = 3 * m + me.ns();
         let rows = me.rows();
@@ -309,10 +266,9 @@ impl QpSolver for CondensedQp {
             self.qp.b[r] = 0.0;
         }
         Ok(match self.qp.solve(true) {
-            Some(it) => {
-                let chance = (6 * m, m * (lay.l + lay.d));
-                self.qp.finish(it, &mut self.step, 3 * m, chance, m * lay.l)
-            }
+            Some(it) => self
+                .qp
+                .finish(it, &mut self.step, 3 * m, lay.chance_rows(), m * lay.l),
             None => QpSolution::failed(),
         })
     }
