@@ -11,6 +11,7 @@ mod journal;
 mod out;
 mod plan;
 mod run;
+mod serve;
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -43,6 +44,9 @@ enum Command {
     /// Run N closed-loop episodes per controller in parallel; write episodes.csv,
     /// timing.csv, summary.json, records.jsonl. `campaign merge` pools shards.
     Campaign(campaign::CampaignCommand),
+    /// Serve one controller of a closed-loop scenario live: JSON Lines on standard input
+    /// and output, or TCP with --listen (docs/serve.md).
+    Serve(serve::ServeArgs),
 }
 
 #[derive(Debug, Subcommand)]
@@ -67,6 +71,7 @@ fn run(cli: Cli) -> Result<Option<u8>> {
         Command::Run(args) => run::run(&args).map(|()| None),
         Command::Plan(args) => plan::plan(&args).map(|()| None),
         Command::Campaign(cmd) => campaign::command(&cmd),
+        Command::Serve(args) => serve::serve(&args).map(|()| None),
     }
 }
 

@@ -128,6 +128,8 @@ pub fn run(args: &RunArgs) -> Result<()> {
             "paths.svg",
             paths_svg(&scenario.name, &traj, &cl)?.into_bytes(),
         ),
+        ("measurements.csv", measurements_csv(&traj)?),
+        ("controls.csv", controls_csv(&traj)?),
     ];
     if traj.robot_beliefs.iter().any(Option::is_some) {
         files.push(("beliefs.csv", beliefs_csv(&traj)?));
@@ -250,6 +252,52 @@ fn beliefs_csv(t: &Trajectory) -> Result<Vec<u8>, NonFinite> {
         rows.push(row);
     }
     Ok(csv_bytes(&header, rows))
+}
+
+/// What the controller received at each step, for a replay through `thaus serve`: the
+/// pose and each diver's position, empty cells where no measurement arrived.
+fn measurements_csv(t: &Trajectory) -> Result<Vec<u8>, NonFinite> {
+    let n = t.diver_measurements.len();
+    let mut header = "step,t,pose_x,pose_y,pose_psi".to_owned();
+    for i in 0..n {
+        header.push_str(&format!(",diver{i}_x,diver{i}_y"));
+    }
+    let cols: Vec<&str> = header.split(',').skip(1).collect();
+    let mut rows = Vec::with_capacity(t.times.len());
+    for k in 0..t.times.len() {
+        let what = || format!("measurements.csv row {}", k + 1);
+        let mut row = vec![k.to_string()];
+        row.extend(nums(what, &cols[..1], &[t.times[k]])?);
+        match t.robot_measurements[k] {
+            Some(y) => row.extend(nums(what, &cols[1..4], y.as_slice())?),
+            None => row.extend(std::iter::repeat_n(String::new(), 3)),
+        }
+        for (i, d) in t.diver_measurements.iter().enumerate() {
+            match d[k] {
+                Some(y) => row.extend(nums(what, &cols[4 + 2 * i..6 + 2 * i], y.as_slice())?),
+                None => row.extend(std::iter::repeat_n(String::new(), 2)),
+            }
+        }
+        rows.push(row);
+    }
+    Ok(csv_bytes(&header, rows))
+}
+
+/// The command of each step as applied (saturated) and the controller's status, as
+/// `thaus serve` answers them.
+fn controls_csv(t: &Trajectory) -> Result<Vec<u8>, NonFinite> {
+    const COLS: [&str; 4] = ["t", "X", "Y", "N"];
+    let mut rows = Vec::with_capacity(t.times.len());
+    for k in 0..t.times.len() {
+        let what = || format!("controls.csv row {}", k + 1);
+        let c = &t.commands[k];
+        let mut row = vec![k.to_string()];
+        row.extend(nums(what, &COLS, &[t.times[k], c[0], c[1], c[2]])?);
+        let record = t.planner.get(k).copied().flatten();
+        row.push(crate::serve::status_name(record.as_ref(), t.status[k]).to_owned());
+        rows.push(row);
+    }
+    Ok(csv_bytes("step,t,X,Y,N,status", rows))
 }
 
 fn planner_csv(t: &Trajectory) -> Result<Vec<u8>, NonFinite> {

@@ -2,6 +2,8 @@
 //!
 //! * [`angle`] — the yaw convention of docs/spec.md §1: ψ ∈ [−π, π), zero along +x, positive
 //!   clockwise (from +x toward +y). [`angle::wrap`] maps any angle into that interval.
+//! * [`frame`] — the conversion to and from the ENU world and FLU body frames of ROS
+//!   (REP 103/105), for poses, positions, commands, states and covariances.
 //! * [`Gaussian`] — a belief 𝒩(μ̂, Σ) over a fixed-size state, stack allocated
 //!   (nalgebra `SVector`/`SMatrix`), with the mean and covariance of paper eq. 26.
 //! * [`params`] — the single source of truth for every number of docs/spec.md §3 (Tables I–IV of
@@ -31,6 +33,7 @@
 //! ```
 
 pub mod angle;
+pub mod frame;
 mod gaussian;
 pub mod params;
 pub mod testing;

@@ -100,6 +100,12 @@ pub trait Controller {
     fn planner_record(&self) -> Option<crate::PlannerRecord> {
         None
     }
+
+    /// The plan behind the last command, for a controller that plans and did plan at its
+    /// last step; `None` otherwise.
+    fn plan(&self) -> Option<&thaus_rhc::Plan> {
+        None
+    }
 }
 
 /// Settings of the [`BeliefTracker`]: the filter models and priors.

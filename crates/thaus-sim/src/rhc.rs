@@ -235,6 +235,12 @@ impl Controller for RhcController {
         &self.name
     }
 
+    fn plan(&self) -> Option<&thaus_rhc::Plan> {
+        self.record
+            .filter(|r| r.outcome != PlanOutcome::Failed)
+            .map(|_| self.planner.plan())
+    }
+
     fn reset(&mut self) {
         self.tracker.reset();
         self.planner.reset();

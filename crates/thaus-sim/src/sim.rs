@@ -1,6 +1,6 @@
 //! The closed loop: truth, sensors and a controller, stepped at a fixed dt.
 
-use nalgebra::Vector2;
+use nalgebra::{Vector2, Vector3};
 use sha2::{Digest, Sha256};
 use thaus_diver::DiverState;
 use thaus_dynamics::coupled::{Input, State};
@@ -54,6 +54,12 @@ pub struct Trajectory {
     /// Whether diver i's position measurement of row k carried an outlier spike,
     /// `diver_outliers[i][k]`.
     pub diver_outliers: Vec<Vec<bool>>,
+    /// The pose measurement (x, y, ψ) the controller received at row k, `None` where none
+    /// arrived (between sensor samples, in a dropout): with [`Trajectory::diver_measurements`]
+    /// exactly the controller's input, which a replay (`thaus serve`) sends again.
+    pub robot_measurements: Vec<Option<Vector3<f64>>>,
+    /// Diver i's position measurement at row k, `diver_measurements[i][k]`.
+    pub diver_measurements: Vec<Vec<Option<Vector2<f64>>>>,
 }
 
 impl Trajectory {
@@ -138,6 +144,8 @@ pub fn run(world: &WorldConfig, controller: &mut dyn Controller) -> Result<Traje
         planner: Vec::with_capacity(n),
         robot_outliers: Vec::with_capacity(n),
         diver_outliers: vec![Vec::with_capacity(n); world.divers.len()],
+        robot_measurements: Vec::with_capacity(n),
+        diver_measurements: vec![Vec::with_capacity(n); world.divers.len()],
     };
     let mut measurements: Vec<Option<Vector2<f64>>> = vec![None; world.divers.len()];
     let mut x = world.initial_robot;
@@ -182,6 +190,10 @@ pub fn run(world: &WorldConfig, controller: &mut dyn Controller) -> Result<Traje
             });
         }
         let tau = world.plant.saturate(&out.tau);
+        log.robot_measurements.push(robot_y);
+        for (l, m) in log.diver_measurements.iter_mut().zip(&measurements) {
+            l.push(*m);
+        }
         log.times.push(t);
         log.robot.push(x);
         log.commands.push(tau);

@@ -53,7 +53,27 @@ impl ClosedLoop {
     /// # Errors
     /// No controller of that name, or (not after [`crate::load`]) bad settings.
     pub fn controller(&self, name: Option<&str>) -> Result<Box<dyn Controller>, SimError> {
-        build_controller(self.spec(name)?, &self.world, self.planning.as_ref())
+        build_controller(self.spec(name)?, &self.world, self.planning.as_ref(), None)
+    }
+
+    /// As [`ClosedLoop::controller`], with a planner's wall-time budget per step of
+    /// `deadline` (replacing `[planning.solver] time_budget_ms`); the other controllers
+    /// do not plan and ignore it. A planner whose budget runs out returns its best safe
+    /// plan, flagged (`thaus serve --deadline-ms`).
+    ///
+    /// # Errors
+    /// As [`ClosedLoop::controller`].
+    pub fn controller_with_deadline(
+        &self,
+        name: Option<&str>,
+        deadline: std::time::Duration,
+    ) -> Result<Box<dyn Controller>, SimError> {
+        build_controller(
+            self.spec(name)?,
+            &self.world,
+            self.planning.as_ref(),
+            Some(deadline),
+        )
     }
 
     /// A fresh copy of the belief tracker of controller `name` (the first with `None`):
@@ -505,7 +525,7 @@ fn build(s: &Scenario) -> Result<ClosedLoop, InputError> {
                 &format!("< the number of divers, {}", divers.len()),
             ));
         }
-        build_controller(c, &world, s.planning.as_ref()).map_err(|e| prefixed(&f, e))?;
+        build_controller(c, &world, s.planning.as_ref(), None).map_err(|e| prefixed(&f, e))?;
     }
     if m.reference_diver >= divers.len() {
         return Err(out_of_range(

@@ -58,6 +58,7 @@ pub(super) fn build_controller(
     c: &ControllerSpec,
     world: &WorldConfig,
     planning: Option<&PlanningSpec>,
+    deadline: Option<std::time::Duration>,
 ) -> Result<Box<dyn Controller>, SimError> {
     let tracker = build_tracker(c, world)?;
     // An error of a lower crate about the value of `key`, under that key.
@@ -115,6 +116,9 @@ pub(super) fn build_controller(
                 settings
                     .validate()
                     .map_err(|e| rename("rhc.max_iterations", e))?;
+            }
+            if deadline.is_some() {
+                settings.time_budget = deadline;
             }
             Box::new(thaus_sim::RhcController::new(
                 &c.name, problem, settings, tracker,

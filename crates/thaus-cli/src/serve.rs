@@ -1,0 +1,623 @@
+//! `thaus serve SCENARIO.toml [--controller NAME] [--listen 127.0.0.1:PORT] [--frame ned|enu]
+//! [--deadline-ms D]`: one controller of a closed-loop scenario, live, over a line protocol
+//! (JSON Lines). The protocol, its fields and units are in `docs/serve.md`.
+//!
+//! A session holds the controller the simulator would run (built by the same
+//! `ClosedLoop::controller`, so its estimator, planner and settings are the file's) and
+//! turns each `step` request into the [`Observation`] the simulator would give it: the
+//! measurements of the request, and as the previous command the one the request says was
+//! applied, or else the last one this session returned. The command returned is
+//! saturated to the limits of the scenario's plant, as the simulator applies it, so that
+//! sending the rows of `thaus run`'s `measurements.csv` to a fresh session returns the
+//! commands of its `controls.csv` bit for bit.
+//!
+//! Standard input and output by default; with `--listen`, TCP on a loopback address, one
+//! independent session per connection (each on its own thread, with its own controller).
+//! A line that is not a valid request is answered with an error naming the field and the
+//! value, and leaves the session as it was.
+
+use std::io::{BufRead, BufReader, Write};
+use std::net::{SocketAddr, TcpListener};
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, Result, anyhow, bail};
+use clap::{Args, ValueEnum};
+use nalgebra::{Matrix4, Matrix6, Vector2, Vector3, Vector4, Vector6};
+use serde_json::{Map, Value, json};
+use thaus::core::frame;
+use thaus::scenario::ClosedLoop;
+use thaus::sim::{ControlStatus, Controller, Observation, PlanOutcome, PlannerRecord};
+
+/// The protocol version of the `hello` line.
+pub const VERSION: u64 = 1;
+
+/// The longest request line accepted (bytes, without its line break).
+pub const MAX_LINE: usize = 1 << 20;
+
+/// Arguments of `thaus serve`.
+#[derive(Debug, Args)]
+pub struct ServeArgs {
+    /// A closed-loop scenario file (`[world]`, `[[divers]]`, `[[controllers]]`).
+    pub scenario: PathBuf,
+    /// Which `[[controllers]]` entry to serve (default: the first).
+    #[arg(long)]
+    pub controller: Option<String>,
+    /// Serve TCP connections on this loopback address (e.g. 127.0.0.1:7878; port 0 picks
+    /// a free port, printed on standard error), one session per connection, instead of
+    /// standard input and output.
+    #[arg(long, value_name = "ADDR")]
+    pub listen: Option<String>,
+    /// The frames of the requests and answers: ned (THAUS's: x north, y east, yaw
+    /// clockwise; body FRD) or enu (ROS REP 103/105: x east, y north, yaw anticlockwise
+    /// from east; body FLU).
+    #[arg(long, value_enum, default_value = "ned")]
+    pub frame: FrameArg,
+    /// A wall-time budget per planning step (ms); on expiry the planner returns its best
+    /// safe command, flagged. Off by default, so that a session is reproducible bit for
+    /// bit.
+    #[arg(long, value_name = "D")]
+    pub deadline_ms: Option<f64>,
+}
+
+/// `--frame`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum FrameArg {
+    /// x north, y east, yaw clockwise from north; body x forward, y right.
+    Ned,
+    /// x east, y north, yaw anticlockwise from east; body x forward, y left.
+    Enu,
+}
+
+impl FrameArg {
+    fn name(self) -> &'static str {
+        match self {
+            FrameArg::Ned => "ned",
+            FrameArg::Enu => "enu",
+        }
+    }
+}
+
+/// What every session of one `thaus serve` shares: the scenario and the options.
+struct Server {
+    cl: ClosedLoop,
+    controller: Option<String>,
+    frame: FrameArg,
+    deadline: Option<Duration>,
+}
+
+impl Server {
+    fn controller(&self) -> Result<Box<dyn Controller>> {
+        let name = self.controller.as_deref();
+        Ok(match self.deadline {
+            None => self.cl.controller(name)?,
+            Some(d) => self.cl.controller_with_deadline(name, d)?,
+        })
+    }
+
+    fn session(&self) -> Result<Session<'_>> {
+        Ok(Session {
+            server: self,
+            controller: self.controller()?,
+            last_tau: Vector3::zeros(),
+            last: None,
+        })
+    }
+}
+
+/// One session: a controller and what it was last told.
+struct Session<'a> {
+    server: &'a Server,
+    controller: Box<dyn Controller>,
+    /// The last command returned (NED/FRD), the default `applied` of the next step.
+    last_tau: Vector3<f64>,
+    /// The last step answered, (step, t).
+    last: Option<(u64, f64)>,
+}
+
+/// The status of a controller step, as `thaus serve` answers it and `controls.csv` logs
+/// it: a planner's outcome (`converged`, `budget_exceeded`, `infeasible`, `failed`), else
+/// the controller's status (`nominal`, `no_estimate`, `fallback`).
+pub fn status_name(record: Option<&PlannerRecord>, status: ControlStatus) -> &'static str {
+    match record.map(|r| r.outcome) {
+        Some(PlanOutcome::Converged) => "converged",
+        Some(PlanOutcome::BudgetExceeded) => "budget_exceeded",
+        Some(PlanOutcome::Infeasible) => "infeasible",
+        Some(_) => "failed",
+        None => match status {
+            ControlStatus::NoEstimate => "no_estimate",
+            ControlStatus::Fallback => "fallback",
+            _ => "nominal",
+        },
+    }
+}
+
+/// An error line.
+fn error_line(message: &str) -> String {
+    json!({ "type": "error", "message": message }).to_string()
+}
+
+/// `v` as an array of `N` finite numbers; `field` names it in the error.
+fn numbers<const N: usize>(field: &str, v: &Value) -> Result<[f64; N], String> {
+    let a = v
+        .as_array()
+        .ok_or_else(|| format!("{field} = {}: must be an array of {N} numbers", short(v)))?;
+    if a.len() != N {
+        return Err(format!(
+            "{field} = {}: must have {N} numbers, not {}",
+            short(v),
+            a.len()
+        ));
+    }
+    let mut out = [0.0; N];
+    for (i, (o, x)) in out.iter_mut().zip(a).enumerate() {
+        *o = x
+            .as_f64()
+            .filter(|x| x.is_finite())
+            .ok_or_else(|| format!("{field}[{i}] = {}: must be a finite number", short(x)))?;
+    }
+    Ok(out)
+}
+
+/// A value as a message quotes it: at most 80 characters.
+fn short(v: &Value) -> String {
+    let s = v.to_string();
+    if s.chars().count() <= 80 {
+        s
+    } else {
+        format!("{}…", s.chars().take(80).collect::<String>())
+    }
+}
+
+/// A matrix, row-major, as a JSON array.
+fn row_major<const N: usize>(m: &nalgebra::SMatrix<f64, N, N>) -> Value {
+    Value::from(m.transpose().as_slice().to_vec())
+}
+
+/// A step request, checked.
+struct Step {
+    step: u64,
+    t: f64,
+    pose: Option<Vector3<f64>>,
+    divers: Vec<Option<Vector2<f64>>>,
+    applied: Option<Vector3<f64>>,
+    plan: bool,
+}
+
+impl Session<'_> {
+    fn hello(&self) -> String {
+        let s = self.server;
+        json!({
+            "type": "hello",
+            "version": VERSION,
+            "controller": self.controller.name(),
+            "dt": s.cl.world.dt,
+            "divers": s.cl.world.divers.len(),
+            "frame": s.frame.name(),
+        })
+        .to_string()
+    }
+
+    /// The answer to one line, and whether the session ends with it.
+    fn handle(&mut self, line: &str) -> (String, bool) {
+        let v: Value = match serde_json::from_str(line) {
+            Ok(v) => v,
+            Err(e) => return (error_line(&format!("not a JSON object: {e}")), false),
+        };
+        let Some(obj) = v.as_object() else {
+            return (
+                error_line(&format!("{}: a request must be a JSON object", short(&v))),
+                false,
+            );
+        };
+        let ty = match obj.get("type") {
+            Some(Value::String(t)) => t.as_str(),
+            Some(other) => {
+                return (
+                    error_line(&format!("type = {}: must be a string", short(other))),
+                    false,
+                );
+            }
+            None => return (error_line("missing field `type`"), false),
+        };
+        match ty {
+            "step" => match self.parse_step(obj).and_then(|s| self.step(&s)) {
+                Ok(answer) => (answer, false),
+                Err(message) => (error_line(&message), false),
+            },
+            "reset" => {
+                self.controller.reset();
+                self.last_tau = Vector3::zeros();
+                self.last = None;
+                (self.hello(), false)
+            }
+            "shutdown" => (json!({ "type": "bye" }).to_string(), true),
+            other => (
+                error_line(&format!(
+                    "type = {other:?}: must be one of \"step\", \"reset\", \"shutdown\""
+                )),
+                false,
+            ),
+        }
+    }
+
+    /// The fields of a step request, checked and in THAUS's frames.
+    fn parse_step(&self, obj: &Map<String, Value>) -> Result<Step, String> {
+        const KEYS: [&str; 7] = ["type", "step", "t", "pose", "divers", "applied", "plan"];
+        if let Some(k) = obj.keys().find(|k| !KEYS.contains(&k.as_str())) {
+            return Err(format!(
+                "unknown field `{k}` (a step has {})",
+                KEYS[1..].join(", ")
+            ));
+        }
+        let field = |k: &str| obj.get(k).ok_or_else(|| format!("missing field `{k}`"));
+        let step_v = field("step")?;
+        let step = step_v
+            .as_u64()
+            .ok_or_else(|| format!("step = {}: must be an integer ≥ 0", short(step_v)))?;
+        let t_v = field("t")?;
+        let t = t_v
+            .as_f64()
+            .filter(|t| t.is_finite())
+            .ok_or_else(|| format!("t = {}: must be a finite number (s)", short(t_v)))?;
+        if let Some((k0, t0)) = self.last
+            && (step <= k0 || t <= t0)
+        {
+            return Err(format!(
+                "step = {step}, t = {}: not after the last step (step = {k0}, t = {}); send \
+                 {{\"type\":\"reset\"}} to start again",
+                crate::compact(t),
+                crate::compact(t0)
+            ));
+        }
+        let enu = self.server.frame == FrameArg::Enu;
+        let pose = match field("pose")? {
+            Value::Null => None,
+            v => {
+                let p = Vector3::from(numbers::<3>("pose", v)?);
+                Some(if enu { frame::pose(&p) } else { p })
+            }
+        };
+        let n = self.server.cl.world.divers.len();
+        let divers_v = field("divers")?;
+        let list = divers_v.as_array().ok_or_else(|| {
+            format!(
+                "divers = {}: must be an array of {n} entries ([x, y] or null)",
+                short(divers_v)
+            )
+        })?;
+        if list.len() != n {
+            return Err(format!(
+                "divers = {}: must have {n} entries (one per diver), not {}",
+                short(divers_v),
+                list.len()
+            ));
+        }
+        let divers = list
+            .iter()
+            .enumerate()
+            .map(|(i, v)| match v {
+                Value::Null => Ok(None),
+                v => {
+                    let p = Vector2::from(numbers::<2>(&format!("divers[{i}]"), v)?);
+                    Ok(Some(if enu { frame::position(&p) } else { p }))
+                }
+            })
+            .collect::<Result<Vec<_>, String>>()?;
+        let applied = match obj.get("applied") {
+            None | Some(Value::Null) => None,
+            Some(v) => {
+                let a = Vector3::from(numbers::<3>("applied", v)?);
+                Some(if enu { frame::body(&a) } else { a })
+            }
+        };
+        let plan = match obj.get("plan") {
+            None | Some(Value::Null) => false,
+            Some(Value::Bool(b)) => *b,
+            Some(v) => return Err(format!("plan = {}: must be true or false", short(v))),
+        };
+        Ok(Step {
+            step,
+            t,
+            pose,
+            divers,
+            applied,
+            plan,
+        })
+    }
+
+    /// One controller step: the answer line.
+    fn step(&mut self, s: &Step) -> Result<String, String> {
+        let world = &self.server.cl.world;
+        let obs = Observation {
+            step: usize::try_from(s.step).unwrap_or(usize::MAX),
+            t: s.t,
+            dt: world.dt,
+            last_command: s.applied.unwrap_or(self.last_tau),
+            robot: s.pose,
+            divers: &s.divers,
+        };
+        let start = Instant::now();
+        let out = self
+            .controller
+            .control(&obs)
+            .map_err(|e| format!("step = {}: the controller failed: {e}", s.step))?;
+        let solve_time = start.elapsed();
+        let tau = world.plant.saturate(&out.tau);
+        if let Some(v) = tau.iter().find(|v| !v.is_finite()) {
+            return Err(format!(
+                "step = {}: the controller's command is not finite ({})",
+                s.step,
+                crate::compact(*v)
+            ));
+        }
+        let record = self.controller.planner_record();
+        let status = status_name(record.as_ref(), out.status);
+        let enu = self.server.frame == FrameArg::Enu;
+        let robot = self.controller.robot_belief().map(|b| {
+            let (mean, cov): (Vector6<f64>, Matrix6<f64>) = if enu {
+                (frame::robot_state(&b.mean), frame::robot_cov(&b.cov))
+            } else {
+                (b.mean, b.cov)
+            };
+            json!({ "mean": mean.as_slice(), "cov": row_major(&cov) })
+        });
+        let divers: Vec<Value> = self
+            .controller
+            .diver_beliefs()
+            .iter()
+            .map(|b| match b {
+                None => Value::Null,
+                Some(b) => {
+                    let (mean, cov): (Vector4<f64>, Matrix4<f64>) = if enu {
+                        (frame::diver_state(&b.mean), frame::diver_cov(&b.cov))
+                    } else {
+                        (b.mean, b.cov)
+                    };
+                    json!({ "mean": mean.as_slice(), "cov": row_major(&cov) })
+                }
+            })
+            .collect();
+        let tau_out = if enu { frame::body(&tau) } else { tau };
+        let mut answer = json!({
+            "type": "control",
+            "step": s.step,
+            "t": s.t,
+            "tau": tau_out.as_slice(),
+            "status": status,
+            "fallback": record.and_then(|r| r.fallback).map(|f| f.name()),
+            "solve_time_us": solve_time.as_secs_f64() * 1e6,
+            "belief": { "robot": robot, "divers": divers },
+        });
+        if s.plan {
+            answer["plan"] = match self.controller.plan() {
+                None => Value::Null,
+                Some(p) => {
+                    let t = &p.trajectory;
+                    let means: Vec<Value> = t
+                        .means()
+                        .iter()
+                        .map(|x| {
+                            let x = if enu { frame::robot_state(x) } else { *x };
+                            Value::from(x.as_slice().to_vec())
+                        })
+                        .collect();
+                    let controls: Vec<Value> = t
+                        .controls()
+                        .iter()
+                        .map(|u| {
+                            let u = if enu { frame::body(u) } else { *u };
+                            Value::from(u.as_slice().to_vec())
+                        })
+                        .collect();
+                    json!({ "means": means, "controls": controls })
+                }
+            };
+        }
+        if let Some(k) = first_null(&answer, "") {
+            return Err(format!(
+                "step = {}: the answer's {k} is not a finite number",
+                s.step
+            ));
+        }
+        self.last_tau = tau;
+        self.last = Some((s.step, s.t));
+        Ok(answer.to_string())
+    }
+}
+
+/// The path of the first `null` in an answer where a number belongs (JSON writes NaN and
+/// ∞ as null); `fallback`, a belief not yet formed and a missing plan are null by design.
+fn first_null(v: &Value, path: &str) -> Option<String> {
+    match v {
+        Value::Null => {
+            let allowed = path == ".fallback"
+                || path == ".plan"
+                || path == ".belief.robot"
+                || (path.starts_with(".belief.divers[") && path.ends_with(']'));
+            (!allowed).then(|| path.trim_start_matches('.').to_owned())
+        }
+        Value::Array(a) => a
+            .iter()
+            .enumerate()
+            .find_map(|(i, x)| first_null(x, &format!("{path}[{i}]"))),
+        Value::Object(o) => o
+            .iter()
+            .find_map(|(k, x)| first_null(x, &format!("{path}.{k}"))),
+        _ => None,
+    }
+}
+
+/// Reads one line of at most [`MAX_LINE`] bytes into `buf` (without the line break):
+/// `Ok(None)` at the end of the input, `Ok(Some(false))` for a longer line, which is
+/// consumed to its end.
+fn read_line(r: &mut impl BufRead, buf: &mut Vec<u8>) -> std::io::Result<Option<bool>> {
+    buf.clear();
+    let (mut any, mut too_long) = (false, false);
+    loop {
+        let chunk = match r.fill_buf() {
+            Ok(c) => c,
+            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => continue,
+            Err(e) => return Err(e),
+        };
+        if chunk.is_empty() {
+            return Ok(any.then_some(!too_long));
+        }
+        any = true;
+        let (take, done) = match chunk.iter().position(|&b| b == b'\n') {
+            Some(i) => (i + 1, true),
+            None => (chunk.len(), false),
+        };
+        if !too_long {
+            let part = &chunk[..if done { take - 1 } else { take }];
+            if buf.len() + part.len() > MAX_LINE {
+                too_long = true;
+                buf.clear();
+            } else {
+                buf.extend_from_slice(part);
+            }
+        }
+        r.consume(take);
+        if done {
+            if buf.last() == Some(&b'\r') {
+                buf.pop();
+            }
+            return Ok(Some(!too_long));
+        }
+    }
+}
+
+/// Serves one session on `input` and `output` until the end of the input or a
+/// `shutdown`.
+fn session(server: &Server, mut input: impl BufRead, mut output: impl Write) -> Result<()> {
+    let mut s = server.session()?;
+    writeln!(output, "{}", s.hello())?;
+    output.flush()?;
+    let mut buf = Vec::new();
+    while let Some(ok) = read_line(&mut input, &mut buf)? {
+        let (answer, end) = if !ok {
+            (
+                error_line(&format!(
+                    "a line of more than {MAX_LINE} bytes (1 MiB): not read"
+                )),
+                false,
+            )
+        } else {
+            match std::str::from_utf8(&buf) {
+                Ok(line) if line.trim().is_empty() => continue,
+                Ok(line) => s.handle(line),
+                Err(e) => (error_line(&format!("not UTF-8: {e}")), false),
+            }
+        };
+        writeln!(output, "{answer}")?;
+        output.flush()?;
+        if end {
+            break;
+        }
+    }
+    Ok(())
+}
+
+/// Runs the command.
+pub fn serve(args: &ServeArgs) -> Result<()> {
+    let scenario = thaus::scenario::load(&args.scenario)?;
+    let file = || args.scenario.display().to_string();
+    let cl = scenario.closed_loop()?.ok_or_else(|| {
+        anyhow!(
+            "{}: not a closed-loop scenario (no [world] section)",
+            file()
+        )
+    })?;
+    let deadline = match args.deadline_ms {
+        None => None,
+        Some(ms) if ms.is_finite() && ms > 0.0 && ms <= 8.64e7 => {
+            Some(Duration::from_secs_f64(ms / 1e3))
+        }
+        Some(ms) => bail!(
+            "--deadline-ms = {}: must be a number of milliseconds in (0, 86400000]",
+            crate::compact(ms)
+        ),
+    };
+    let server = Arc::new(Server {
+        cl,
+        controller: args.controller.clone(),
+        frame: args.frame,
+        deadline,
+    });
+    // A bad controller name or setting fails now, with exit status 2, not per session.
+    server.controller().with_context(file)?;
+    match &args.listen {
+        None => session(&server, std::io::stdin().lock(), std::io::stdout().lock()),
+        Some(addr) => listen(server, addr),
+    }
+}
+
+/// Accepts connections on `addr` (loopback only), one thread and session each.
+fn listen(server: Arc<Server>, addr: &str) -> Result<()> {
+    let parsed: SocketAddr = addr
+        .parse()
+        .map_err(|e| anyhow!("--listen = {addr:?}: not an address and port ({e})"))?;
+    if !parsed.ip().is_loopback() {
+        bail!(
+            "--listen = {addr:?}: must be a loopback address (127.0.0.1 or ::1); the protocol \
+             has no authentication"
+        );
+    }
+    let listener = TcpListener::bind(parsed).with_context(|| format!("--listen = {addr:?}"))?;
+    eprintln!("listening on {}", listener.local_addr()?);
+    for stream in listener.incoming() {
+        let stream = match stream {
+            Ok(s) => s,
+            Err(e) => {
+                eprintln!("warning: a connection failed: {e}");
+                continue;
+            }
+        };
+        let server = Arc::clone(&server);
+        std::thread::spawn(move || {
+            let peer = stream
+                .peer_addr()
+                .map_or_else(|_| "?".to_owned(), |a| a.to_string());
+            let _ = stream.set_nodelay(true);
+            let result = stream
+                .try_clone()
+                .map_err(anyhow::Error::from)
+                .and_then(|w| session(&server, BufReader::new(stream), w));
+            if let Err(e) = result {
+                eprintln!("warning: session {peer}: {e:#}");
+            }
+        });
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn lines_are_read_whole_and_too_long_ones_skipped() {
+        let long = "x".repeat(MAX_LINE + 1);
+        let text = format!("a\r\n{long}\nb\nc");
+        let mut r = std::io::Cursor::new(text.into_bytes());
+        let mut buf = Vec::new();
+        assert_eq!(read_line(&mut r, &mut buf).unwrap(), Some(true));
+        assert_eq!(buf, b"a");
+        assert_eq!(read_line(&mut r, &mut buf).unwrap(), Some(false));
+        assert_eq!(read_line(&mut r, &mut buf).unwrap(), Some(true));
+        assert_eq!(buf, b"b");
+        assert_eq!(read_line(&mut r, &mut buf).unwrap(), Some(true));
+        assert_eq!(buf, b"c");
+        assert_eq!(read_line(&mut r, &mut buf).unwrap(), None);
+    }
+
+    #[test]
+    fn a_line_of_exactly_the_limit_is_read() {
+        let text = format!("{}\n", "y".repeat(MAX_LINE));
+        let mut r = std::io::Cursor::new(text.into_bytes());
+        let mut buf = Vec::new();
+        assert_eq!(read_line(&mut r, &mut buf).unwrap(), Some(true));
+        assert_eq!(buf.len(), MAX_LINE);
+    }
+}
