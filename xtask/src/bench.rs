@@ -4,7 +4,8 @@
 //! runs `cargo bench` for the workspace and then gathers every estimate into
 //! `target/bench/summary.json` (median and its confidence bounds, in nanoseconds), so
 //! that numbers can be compared across commits as ratios. Then it measures benchmark B1
-//! (see `horizon.rs`) and writes `target/bench/horizon.json`.
+//! (see `horizon.rs`) and writes `target/bench/horizon.json`, and the overhead of
+//! `thaus serve` per step (`serve_bench.rs`, `target/bench/serve.json`).
 
 use std::path::Path;
 use std::process::Command;
@@ -13,6 +14,10 @@ use anyhow::{Context, Result, bail};
 use serde_json::{Value, json};
 
 pub fn run(args: &[String]) -> Result<()> {
+    // `--serve-only` measures the overhead of `thaus serve` alone.
+    if args.iter().any(|a| a == "--serve-only") {
+        return crate::serve_bench::run();
+    }
     // `--b1-only` skips the criterion benches and measures B1 alone.
     if args.iter().any(|a| a == "--b1-only") {
         let cases = crate::horizon::run_cases(&|m| eprintln!("{m}"))?;
@@ -51,7 +56,7 @@ pub fn run(args: &[String]) -> Result<()> {
     let cases = crate::horizon::run_cases(&|m| eprintln!("{m}"))?;
     crate::horizon::write(&cases)?;
     println!("wrote {}", root.join("target/bench/horizon.json").display());
-    Ok(())
+    crate::serve_bench::run()
 }
 
 /// Walks `dir` for `new/estimates.json` files written by criterion.

@@ -21,6 +21,7 @@ mod kappa;
 mod layering;
 mod plot;
 mod repro;
+mod serve_bench;
 
 use std::path::PathBuf;
 

@@ -37,7 +37,8 @@ enum Command {
     Kappa(chance::KappaArgs),
     /// The exact probability that the combined disc overlaps, as JSON.
     CollisionProbability(chance::CollisionArgs),
-    /// Run a closed-loop scenario; write truth.csv, divers.csv, summary.json, paths.svg.
+    /// Run a closed-loop scenario; write truth.csv, divers.csv, summary.json, paths.svg,
+    /// measurements.csv and controls.csv (the replay of thaus serve).
     Run(run::RunArgs),
     /// One receding-horizon solve of a scenario's planning problem, as JSON.
     Plan(plan::PlanArgs),

@@ -7,7 +7,11 @@
 //! error's `tracking_median`/`tracking_p95` over rows 1.., for a swimming reference diver
 //! the three measures of Fig. 13, and for a planning controller `planner`: its outcome
 //! counts and solve-time median/p99/max) and `DIR/paths.svg` (the robot's and the
-//! divers' paths, the 0.5 m circle around each diver's start and the final goal).
+//! divers' paths, the 0.5 m circle around each diver's start and the final goal), and for
+//! a replay through `thaus serve` (`docs/serve.md`) `DIR/measurements.csv`
+//! (`step,t,pose_x,pose_y,pose_psi,diver0_x,diver0_y,…`: what the controller received,
+//! empty cells where nothing arrived) and `DIR/controls.csv` (`step,t,X,Y,N,status`: the
+//! applied command and the status as `thaus serve` names it).
 //!
 //! A controller that keeps beliefs adds `DIR/beliefs.csv`:
 //! `t,x,y,psi,std_x,std_y` (the robot belief's mean and position standard deviations)

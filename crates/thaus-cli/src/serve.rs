@@ -354,6 +354,34 @@ impl Session<'_> {
         }
         let record = self.controller.planner_record();
         let status = status_name(record.as_ref(), out.status);
+        // JSON has no NaN or ∞ (serde_json would write null, which reads as a value).
+        let finite = |what: &str, xs: &[f64]| match xs.iter().find(|x| !x.is_finite()) {
+            None => Ok(()),
+            Some(x) => Err(format!(
+                "step = {}: the {what} is not finite ({})",
+                s.step,
+                crate::compact(*x)
+            )),
+        };
+        if let Some(b) = self.controller.robot_belief() {
+            finite("robot belief", b.mean.as_slice())?;
+            finite("robot belief", b.cov.as_slice())?;
+        }
+        for b in self.controller.diver_beliefs().iter().flatten() {
+            finite("diver belief", b.mean.as_slice())?;
+            finite("diver belief", b.cov.as_slice())?;
+        }
+        if s.plan
+            && let Some(p) = self.controller.plan()
+        {
+            let t = &p.trajectory;
+            for x in t.means() {
+                finite("plan", x.as_slice())?;
+            }
+            for u in t.controls() {
+                finite("plan", u.as_slice())?;
+            }
+        }
         let enu = self.server.frame == FrameArg::Enu;
         let robot = self.controller.robot_belief().map(|b| {
             let (mean, cov): (Vector6<f64>, Matrix6<f64>) = if enu {
@@ -415,37 +443,9 @@ impl Session<'_> {
                 }
             };
         }
-        if let Some(k) = first_null(&answer, "") {
-            return Err(format!(
-                "step = {}: the answer's {k} is not a finite number",
-                s.step
-            ));
-        }
         self.last_tau = tau;
         self.last = Some((s.step, s.t));
         Ok(answer.to_string())
-    }
-}
-
-/// The path of the first `null` in an answer where a number belongs (JSON writes NaN and
-/// ∞ as null); `fallback`, a belief not yet formed and a missing plan are null by design.
-fn first_null(v: &Value, path: &str) -> Option<String> {
-    match v {
-        Value::Null => {
-            let allowed = path == ".fallback"
-                || path == ".plan"
-                || path == ".belief.robot"
-                || (path.starts_with(".belief.divers[") && path.ends_with(']'));
-            (!allowed).then(|| path.trim_start_matches('.').to_owned())
-        }
-        Value::Array(a) => a
-            .iter()
-            .enumerate()
-            .find_map(|(i, x)| first_null(x, &format!("{path}[{i}]"))),
-        Value::Object(o) => o
-            .iter()
-            .find_map(|(k, x)| first_null(x, &format!("{path}.{k}"))),
-        _ => None,
     }
 }
 
@@ -492,8 +492,15 @@ fn read_line(r: &mut impl BufRead, buf: &mut Vec<u8>) -> std::io::Result<Option<
 /// `shutdown`.
 fn session(server: &Server, mut input: impl BufRead, mut output: impl Write) -> Result<()> {
     let mut s = server.session()?;
-    writeln!(output, "{}", s.hello())?;
-    output.flush()?;
+    // Each answer goes out in one write (a TCP stream is unbuffered, and a line in two
+    // writes is two wake-ups of the client).
+    let mut send = |line: String| -> std::io::Result<()> {
+        let mut bytes = line.into_bytes();
+        bytes.push(b'\n');
+        output.write_all(&bytes)?;
+        output.flush()
+    };
+    send(s.hello())?;
     let mut buf = Vec::new();
     while let Some(ok) = read_line(&mut input, &mut buf)? {
         let (answer, end) = if !ok {
@@ -510,8 +517,7 @@ fn session(server: &Server, mut input: impl BufRead, mut output: impl Write) -> 
                 Err(e) => (error_line(&format!("not UTF-8: {e}")), false),
             }
         };
-        writeln!(output, "{answer}")?;
-        output.flush()?;
+        send(answer)?;
         if end {
             break;
         }

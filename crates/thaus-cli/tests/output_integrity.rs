@@ -61,7 +61,9 @@ fn a_non_empty_out_is_refused_without_force_and_replaced_whole_with_force() {
             "run",
             vec![
                 "beliefs.csv",
+                "controls.csv",
                 "divers.csv",
+                "measurements.csv",
                 "paths.svg",
                 "summary.json",
                 "truth.csv",

@@ -65,8 +65,18 @@ fn good_run_writes_files_with_the_right_headers() {
         .unwrap()
         .map(|e| e.unwrap().file_name())
         .collect();
-    // truth, divers, summary, paths, and the potential field's beliefs.
-    assert_eq!(names.len(), 5, "{names:?}");
+    // truth, divers, summary, paths, measurements, controls, and the potential field's
+    // beliefs.
+    assert_eq!(names.len(), 7, "{names:?}");
+    let measurements = std::fs::read_to_string(out.join("measurements.csv")).unwrap();
+    assert_eq!(
+        measurements.lines().next(),
+        Some("step,t,pose_x,pose_y,pose_psi,diver0_x,diver0_y")
+    );
+    assert_eq!(measurements.lines().count(), 1 + 361);
+    let controls = std::fs::read_to_string(out.join("controls.csv")).unwrap();
+    assert_eq!(controls.lines().next(), Some("step,t,X,Y,N,status"));
+    assert_eq!(controls.lines().count(), 1 + 361);
     let beliefs = std::fs::read_to_string(out.join("beliefs.csv")).unwrap();
     assert_eq!(
         beliefs.lines().next(),
