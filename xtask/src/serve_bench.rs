@@ -33,11 +33,21 @@ fn requests(path: &Path) -> Result<Vec<String>> {
     Ok(out)
 }
 
-/// Round trips less the controller's time (µs), over `REPEATS` replays of `reqs`.
-fn measure(mut w: impl Write, mut r: impl BufRead, reqs: &[String]) -> Result<Vec<f64>> {
+/// Round trips (µs) of `REPEATS` replays of `reqs`. Through `thaus serve` (`serve`), less
+/// the controller's time each answer reports, with the hello read first and a reset
+/// between replays; else through an echo (`cat`, or a TCP echo thread): the cost of the
+/// transport alone on this machine, the floor under any server's overhead.
+fn round_trips(
+    mut w: impl Write,
+    mut r: impl BufRead,
+    reqs: &[String],
+    serve: bool,
+) -> Result<Vec<f64>> {
     let mut line = String::new();
-    r.read_line(&mut line)?; // hello
-    let mut overhead = Vec::with_capacity(REPEATS * reqs.len());
+    if serve {
+        r.read_line(&mut line)?;
+    }
+    let mut out = Vec::with_capacity(REPEATS * reqs.len());
     for _ in 0..REPEATS {
         for q in reqs {
             let t0 = Instant::now();
@@ -46,36 +56,24 @@ fn measure(mut w: impl Write, mut r: impl BufRead, reqs: &[String]) -> Result<Ve
             line.clear();
             r.read_line(&mut line)?;
             let rtt = t0.elapsed().as_secs_f64() * 1e6;
-            let a: Value = serde_json::from_str(&line)?;
-            let solve = a["solve_time_us"]
-                .as_f64()
-                .with_context(|| format!("not a control answer: {line}"))?;
-            overhead.push(rtt - solve);
+            let solve = if serve {
+                let a: Value = serde_json::from_str(&line)?;
+                a["solve_time_us"]
+                    .as_f64()
+                    .with_context(|| format!("not a control answer: {line}"))?
+            } else {
+                0.0
+            };
+            out.push(rtt - solve);
         }
-        writeln!(w, r#"{{"type":"reset"}}"#)?;
-        w.flush()?;
-        line.clear();
-        r.read_line(&mut line)?;
-    }
-    Ok(overhead)
-}
-
-/// Round trips (µs) of `reqs` through an echo (`cat`, or a TCP echo thread): the cost of
-/// the transport alone on this machine, the floor under any server's overhead.
-fn echo(mut w: impl Write, mut r: impl BufRead, reqs: &[String]) -> Result<Vec<f64>> {
-    let mut line = String::new();
-    let mut rtt = Vec::with_capacity(REPEATS * reqs.len());
-    for _ in 0..REPEATS {
-        for q in reqs {
-            let t0 = Instant::now();
-            w.write_all(q.as_bytes())?;
+        if serve {
+            w.write_all(b"{\"type\":\"reset\"}\n")?;
             w.flush()?;
             line.clear();
             r.read_line(&mut line)?;
-            rtt.push(t0.elapsed().as_secs_f64() * 1e6);
         }
     }
-    Ok(rtt)
+    Ok(out)
 }
 
 fn median(v: &mut [f64]) -> f64 {
@@ -119,7 +117,7 @@ pub fn run() -> Result<()> {
     let mut child = serve(&[])?;
     let w = child.stdin.take().context("stdin")?;
     let r = BufReader::new(child.stdout.take().context("stdout")?);
-    let mut stdio = measure(w, r, &reqs)?;
+    let mut stdio = round_trips(w, r, &reqs, true)?;
     child.wait()?;
     let mut child = serve(&["--listen", "127.0.0.1:0"])?;
     let mut err = BufReader::new(child.stderr.take().context("stderr")?);
@@ -132,7 +130,7 @@ pub fn run() -> Result<()> {
         .to_owned();
     let s = TcpStream::connect(&addr)?;
     s.set_nodelay(true)?;
-    let mut tcp = measure(s.try_clone()?, BufReader::new(s), &reqs)?;
+    let mut tcp = round_trips(s.try_clone()?, BufReader::new(s), &reqs, true)?;
     child.kill()?;
     child.wait()?;
     // The transports alone: `cat` on pipes, and an echo thread on loopback TCP.
@@ -143,7 +141,7 @@ pub fn run() -> Result<()> {
         .context("running cat")?;
     let w = cat.stdin.take().context("stdin")?;
     let r = BufReader::new(cat.stdout.take().context("stdout")?);
-    let mut stdio_echo = echo(w, r, &reqs)?;
+    let mut stdio_echo = round_trips(w, r, &reqs, false)?;
     cat.kill()?;
     cat.wait()?;
     let listener = std::net::TcpListener::bind("127.0.0.1:0")?;
@@ -162,7 +160,7 @@ pub fn run() -> Result<()> {
     });
     let s = TcpStream::connect(addr)?;
     s.set_nodelay(true)?;
-    let mut tcp_echo = echo(s.try_clone()?, BufReader::new(s), &reqs)?;
+    let mut tcp_echo = round_trips(s.try_clone()?, BufReader::new(s), &reqs, false)?;
     let n = stdio.len();
     let (m_stdio, m_tcp) = (median(&mut stdio), median(&mut tcp));
     let (e_stdio, e_tcp) = (median(&mut stdio_echo), median(&mut tcp_echo));
