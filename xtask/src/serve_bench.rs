@@ -23,6 +23,13 @@ fn requests(path: &Path) -> Result<Vec<String>> {
     let mut out = Vec::new();
     for l in text.lines().skip(1) {
         let c: Vec<&str> = l.split(',').collect();
+        if c.len() != 7 {
+            bail!(
+                "{}: a row of {} columns, not 7: {l}",
+                path.display(),
+                c.len()
+            );
+        }
         let num = |i: usize| -> Option<f64> { c[i].parse().ok() };
         let pose = num(2).map(|x| json!([x, num(3), num(4)]));
         let diver = num(5).map(|x| json!([x, num(6)]));
@@ -54,7 +61,9 @@ fn round_trips(
             w.write_all(q.as_bytes())?;
             w.flush()?;
             line.clear();
-            r.read_line(&mut line)?;
+            if r.read_line(&mut line)? == 0 {
+                bail!("the server closed the stream");
+            }
             let rtt = t0.elapsed().as_secs_f64() * 1e6;
             let solve = if serve {
                 let a: Value = serde_json::from_str(&line)?;

@@ -339,19 +339,21 @@ impl Session<'_> {
             divers: &s.divers,
         };
         let start = Instant::now();
-        let out = self
-            .controller
-            .control(&obs)
-            .map_err(|e| format!("step = {}: the controller failed: {e}", s.step))?;
+        let out = self.controller.control(&obs);
         let solve_time = start.elapsed();
-        let tau = world.plant.saturate(&out.tau);
-        if let Some(v) = tau.iter().find(|v| !v.is_finite()) {
+        // The controller has taken the step, whatever it answers: the step order moves on
+        // (and the default `applied` stays the last command returned).
+        self.last = Some((s.step, s.t));
+        let out = out.map_err(|e| format!("step = {}: the controller failed: {e}", s.step))?;
+        // Checked before the saturation, which would clamp ±∞ to full thrust.
+        if let Some(v) = out.tau.iter().find(|v| !v.is_finite()) {
             return Err(format!(
                 "step = {}: the controller's command is not finite ({})",
                 s.step,
                 crate::compact(*v)
             ));
         }
+        let tau = world.plant.saturate(&out.tau);
         let record = self.controller.planner_record();
         let status = status_name(record.as_ref(), out.status);
         // JSON has no NaN or ∞ (serde_json would write null, which reads as a value).
@@ -371,17 +373,12 @@ impl Session<'_> {
             finite("diver belief", b.mean.as_slice())?;
             finite("diver belief", b.cov.as_slice())?;
         }
-        if s.plan
-            && let Some(p) = self.controller.plan()
-        {
+        // A plan with a number that is not finite is not sent (`"plan": null`).
+        let plan = self.controller.plan().filter(|p| {
             let t = &p.trajectory;
-            for x in t.means() {
-                finite("plan", x.as_slice())?;
-            }
-            for u in t.controls() {
-                finite("plan", u.as_slice())?;
-            }
-        }
+            t.means().iter().all(|x| x.iter().all(|v| v.is_finite()))
+                && t.controls().iter().all(|u| u.iter().all(|v| v.is_finite()))
+        });
         let enu = self.server.frame == FrameArg::Enu;
         let robot = self.controller.robot_belief().map(|b| {
             let (mean, cov): (Vector6<f64>, Matrix6<f64>) = if enu {
@@ -419,7 +416,7 @@ impl Session<'_> {
             "belief": { "robot": robot, "divers": divers },
         });
         if s.plan {
-            answer["plan"] = match self.controller.plan() {
+            answer["plan"] = match plan {
                 None => Value::Null,
                 Some(p) => {
                     let t = &p.trajectory;
@@ -444,7 +441,6 @@ impl Session<'_> {
             };
         }
         self.last_tau = tau;
-        self.last = Some((s.step, s.t));
         Ok(answer.to_string())
     }
 }
@@ -455,6 +451,17 @@ impl Session<'_> {
 fn read_line(r: &mut impl BufRead, buf: &mut Vec<u8>) -> std::io::Result<Option<bool>> {
     buf.clear();
     let (mut any, mut too_long) = (false, false);
+    // The line as read, `\r` included: at most MAX_LINE + 1 bytes are kept.
+    let ends = |buf: &mut Vec<u8>, too_long: bool| {
+        if buf.last() == Some(&b'\r') {
+            buf.pop();
+        }
+        let ok = !too_long && buf.len() <= MAX_LINE;
+        if !ok {
+            buf.clear();
+        }
+        ok
+    };
     loop {
         let chunk = match r.fill_buf() {
             Ok(c) => c,
@@ -462,7 +469,7 @@ fn read_line(r: &mut impl BufRead, buf: &mut Vec<u8>) -> std::io::Result<Option<
             Err(e) => return Err(e),
         };
         if chunk.is_empty() {
-            return Ok(any.then_some(!too_long));
+            return Ok(any.then(|| ends(buf, too_long)));
         }
         any = true;
         let (take, done) = match chunk.iter().position(|&b| b == b'\n') {
@@ -471,7 +478,7 @@ fn read_line(r: &mut impl BufRead, buf: &mut Vec<u8>) -> std::io::Result<Option<
         };
         if !too_long {
             let part = &chunk[..if done { take - 1 } else { take }];
-            if buf.len() + part.len() > MAX_LINE {
+            if buf.len() + part.len() > MAX_LINE + 1 {
                 too_long = true;
                 buf.clear();
             } else {
@@ -480,10 +487,7 @@ fn read_line(r: &mut impl BufRead, buf: &mut Vec<u8>) -> std::io::Result<Option<
         }
         r.consume(take);
         if done {
-            if buf.last() == Some(&b'\r') {
-                buf.pop();
-            }
-            return Ok(Some(!too_long));
+            return Ok(Some(ends(buf, too_long)));
         }
     }
 }
@@ -576,12 +580,14 @@ fn listen(server: Arc<Server>, addr: &str) -> Result<()> {
         let stream = match stream {
             Ok(s) => s,
             Err(e) => {
+                // E.g. out of file descriptors: wait rather than spin.
                 eprintln!("warning: a connection failed: {e}");
+                std::thread::sleep(Duration::from_millis(100));
                 continue;
             }
         };
         let server = Arc::clone(&server);
-        std::thread::spawn(move || {
+        let spawned = std::thread::Builder::new().spawn(move || {
             let peer = stream
                 .peer_addr()
                 .map_or_else(|_| "?".to_owned(), |a| a.to_string());
@@ -594,6 +600,10 @@ fn listen(server: Arc<Server>, addr: &str) -> Result<()> {
                 eprintln!("warning: session {peer}: {e:#}");
             }
         });
+        if let Err(e) = spawned {
+            // The connection is dropped (closed); the server goes on.
+            eprintln!("warning: no thread for a new session: {e}");
+        }
     }
     Ok(())
 }
@@ -615,6 +625,23 @@ mod tests {
         assert_eq!(buf, b"b");
         assert_eq!(read_line(&mut r, &mut buf).unwrap(), Some(true));
         assert_eq!(buf, b"c");
+        assert_eq!(read_line(&mut r, &mut buf).unwrap(), None);
+    }
+
+    #[test]
+    fn the_limit_holds_with_a_carriage_return_and_at_the_end_of_the_input() {
+        let text = format!(
+            "{}\r\n{}\r\n{}",
+            "y".repeat(MAX_LINE),
+            "z".repeat(MAX_LINE + 1),
+            "w".repeat(MAX_LINE + 1)
+        );
+        let mut r = std::io::Cursor::new(text.into_bytes());
+        let mut buf = Vec::new();
+        assert_eq!(read_line(&mut r, &mut buf).unwrap(), Some(true));
+        assert_eq!(buf.len(), MAX_LINE);
+        assert_eq!(read_line(&mut r, &mut buf).unwrap(), Some(false));
+        assert_eq!(read_line(&mut r, &mut buf).unwrap(), Some(false));
         assert_eq!(read_line(&mut r, &mut buf).unwrap(), None);
     }
 

@@ -1,7 +1,8 @@
 //! `thaus serve`: a replay of `thaus run`'s measurements returns its commands bit for bit
-//! (potential field and PCLRHC, NED; ENU to 1e-12), bad lines are answered and change
-//! nothing, reset, shutdown, the end of the input, and TCP sessions that do not disturb
-//! each other. Every wait is bounded.
+//! (potential field and PCLRHC, NED; ENU to 1e-12 and 1e-8), bad lines are answered and
+//! change nothing, reset, shutdown, the end of the input, and TCP sessions that do not
+//! disturb each other. Waits for the server's exit are bounded (20 s) and TCP reads time
+//! out (60 s); a pipe read blocks until the server answers or exits.
 
 mod common;
 
