@@ -212,7 +212,7 @@ fn journal_records(out: &Path) -> usize {
 }
 
 #[test]
-fn sigint_then_resume_gives_the_uninterrupted_campaign_bit_for_bit() {
+fn sigint_or_sigterm_then_resume_gives_the_uninterrupted_campaign_bit_for_bit() {
     let dir = scratch("shards", "resume");
     let file = short_s5cl(&dir);
     let args = |out: &Path| -> Vec<String> {
@@ -233,79 +233,82 @@ fn sigint_then_resume_gives_the_uninterrupted_campaign_bit_for_bit() {
     let whole = dir.join("whole");
     ok(&thaus().args(args(&whole)).output().unwrap());
 
-    let out = dir.join("out");
-    let mut child = thaus()
-        .args(args(&out))
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let t = Instant::now();
-    while journal_records(&out) < 2 {
-        assert!(t.elapsed() < Duration::from_secs(120), "no progress");
+    // SIGINT (a terminal's Ctrl-C) and SIGTERM (a batch system's stop) alike.
+    for signal in ["-INT", "-TERM"] {
+        let out = dir.join(format!("out{signal}"));
+        let mut child = thaus()
+            .args(args(&out))
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        let t = Instant::now();
+        while journal_records(&out) < 2 {
+            assert!(t.elapsed() < Duration::from_secs(120), "no progress");
+            assert!(
+                child.try_wait().unwrap().is_none(),
+                "finished before the signal"
+            );
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        let kill = std::process::Command::new("kill")
+            .args([signal, &child.id().to_string()])
+            .status()
+            .unwrap();
+        assert!(kill.success());
+        let o = child.wait_with_output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(130), "{err}");
         assert!(
-            child.try_wait().unwrap().is_none(),
-            "finished before the signal"
+            err.contains("interrupted") && err.contains("--resume"),
+            "{err}"
         );
-        std::thread::sleep(Duration::from_millis(20));
-    }
-    let kill = std::process::Command::new("kill")
-        .args(["-INT", &child.id().to_string()])
-        .status()
-        .unwrap();
-    assert!(kill.success());
-    let o = child.wait_with_output().unwrap();
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert_eq!(o.status.code(), Some(130), "{err}");
-    assert!(
-        err.contains("interrupted") && err.contains("--resume"),
-        "{err}"
-    );
-    assert!(err.contains("of 12 jobs"), "{err}");
-    assert!(!out.exists(), "an interrupted campaign made --out visible");
-    let kept = journal_records(&out);
-    assert!((2..12).contains(&kept), "{kept} records kept");
-    let kept_lines: Vec<String> = std::fs::read_to_string(journal(&out))
-        .unwrap()
-        .lines()
-        .skip(1)
-        .map(String::from)
-        .collect();
+        assert!(err.contains("of 12 jobs"), "{err}");
+        assert!(!out.exists(), "an interrupted campaign made --out visible");
+        let kept = journal_records(&out);
+        assert!((2..12).contains(&kept), "{kept} records kept");
+        let kept_lines: Vec<String> = std::fs::read_to_string(journal(&out))
+            .unwrap()
+            .lines()
+            .skip(1)
+            .map(String::from)
+            .collect();
 
-    // Without --resume, the journal is not silently discarded; with another seed, it is
-    // refused with the reason.
-    let o = thaus().args(args(&out)).output().unwrap();
-    fails(&o, &["--resume", "journal"]);
-    let mut other = args(&out);
-    other.extend(["--resume".into()]);
-    let seed = other.iter().position(|a| a == "5").unwrap();
-    other[seed] = "6".into();
-    fails(
-        &thaus().args(&other).output().unwrap(),
-        &["another campaign", "--seed 5, not 6"],
-    );
-    assert_eq!(
-        journal_records(&out),
-        kept,
-        "a refused resume touched the journal"
-    );
+        // Without --resume, the journal is not silently discarded; with another seed, it is
+        // refused with the reason.
+        let o = thaus().args(args(&out)).output().unwrap();
+        fails(&o, &["--resume", "journal"]);
+        let mut other = args(&out);
+        other.extend(["--resume".into()]);
+        let seed = other.iter().position(|a| a == "5").unwrap();
+        other[seed] = "6".into();
+        fails(
+            &thaus().args(&other).output().unwrap(),
+            &["another campaign", "--seed 5, not 6"],
+        );
+        assert_eq!(
+            journal_records(&out),
+            kept,
+            "a refused resume touched the journal"
+        );
 
-    let mut resume = args(&out);
-    resume.push("--resume".into());
-    ok(&thaus().args(&resume).output().unwrap());
-    assert_eq!(
-        read(&out.join("episodes.csv")),
-        read(&whole.join("episodes.csv"))
-    );
-    assert_eq!(statistics(&out), statistics(&whole));
-    assert_eq!(journal_records(&out), 0, "the journal was left behind");
-    // The kept jobs were carried over, not run again: their records, wall times
-    // included (which a second run would not reproduce), stand in records.jsonl as the
-    // journal had them.
-    let records = String::from_utf8(read(&out.join("records.jsonl"))).unwrap();
-    let lines: std::collections::HashSet<&str> = records.lines().collect();
-    for l in &kept_lines {
-        assert!(lines.contains(l.as_str()), "a kept job was run again: {l}");
+        let mut resume = args(&out);
+        resume.push("--resume".into());
+        ok(&thaus().args(&resume).output().unwrap());
+        assert_eq!(
+            read(&out.join("episodes.csv")),
+            read(&whole.join("episodes.csv"))
+        );
+        assert_eq!(statistics(&out), statistics(&whole));
+        assert_eq!(journal_records(&out), 0, "the journal was left behind");
+        // The kept jobs were carried over, not run again: their records, wall times
+        // included (which a second run would not reproduce), stand in records.jsonl as the
+        // journal had them.
+        let records = String::from_utf8(read(&out.join("records.jsonl"))).unwrap();
+        let lines: std::collections::HashSet<&str> = records.lines().collect();
+        for l in &kept_lines {
+            assert!(lines.contains(l.as_str()), "a kept job was run again: {l}");
+        }
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
