@@ -182,12 +182,7 @@ pub fn campaign(args: &CampaignArgs) -> Result<Option<u8>> {
     // The content hash that ties the journal and the shards to this very file.
     let bytes = std::fs::read(&args.scenario)
         .with_context(|| format!("reading {}", args.scenario.display()))?;
-    let cl = scenario.closed_loop()?.ok_or_else(|| {
-        anyhow!(
-            "{}: not a closed-loop scenario (no [world] section)",
-            args.scenario.display()
-        )
-    })?;
+    let cl = crate::closed_loop(&scenario, &args.scenario)?;
     let names: Vec<String> = if args.controllers.is_empty() {
         cl.controller_names()
             .iter()

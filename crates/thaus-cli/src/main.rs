@@ -76,6 +76,19 @@ fn run(cli: Cli) -> Result<Option<u8>> {
     }
 }
 
+/// The closed loop of `scenario` (read from `path`), for the commands that run one.
+fn closed_loop(
+    scenario: &thaus::scenario::Scenario,
+    path: &std::path::Path,
+) -> Result<thaus::scenario::ClosedLoop> {
+    scenario.closed_loop()?.ok_or_else(|| {
+        anyhow::anyhow!(
+            "{}: not a closed-loop scenario (no [world] section)",
+            path.display()
+        )
+    })
+}
+
 /// The longest message printed: a scenario file's line can be megabytes long, and an
 /// error that quotes it shows only its start and end.
 const MAX_MESSAGE: usize = 600;

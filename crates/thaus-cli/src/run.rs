@@ -83,12 +83,7 @@ pub enum Vehicle {
 pub fn run(args: &RunArgs) -> Result<()> {
     let scenario = thaus::scenario::load(&args.scenario)?;
     let staged = Staged::prepare("--out", &args.out, args.force, Temp::Private)?;
-    let cl = scenario.closed_loop()?.ok_or_else(|| {
-        anyhow!(
-            "{}: not a closed-loop scenario (no [world] section)",
-            args.scenario.display()
-        )
-    })?;
+    let cl = crate::closed_loop(&scenario, &args.scenario)?;
     let cl = match args.vehicle {
         None => cl,
         Some(Vehicle::Coupled) => cl.with_vehicle(VehicleKind::Coupled)?,

@@ -90,10 +90,7 @@ struct Server {
 impl Server {
     fn controller(&self) -> Result<Box<dyn Controller>> {
         let name = self.controller.as_deref();
-        Ok(match self.deadline {
-            None => self.cl.controller(name)?,
-            Some(d) => self.cl.controller_with_deadline(name, d)?,
-        })
+        Ok(self.cl.controller_with_deadline(name, self.deadline)?)
     }
 
     fn session(&self) -> Result<Session<'_>> {
@@ -121,15 +118,10 @@ struct Session<'a> {
 /// the controller's status (`nominal`, `no_estimate`, `fallback`).
 pub fn status_name(record: Option<&PlannerRecord>, status: ControlStatus) -> &'static str {
     match record.map(|r| r.outcome) {
-        Some(PlanOutcome::Converged) => "converged",
+        // `budget` in planner.csv; spelt out here as `thaus plan` does.
         Some(PlanOutcome::BudgetExceeded) => "budget_exceeded",
-        Some(PlanOutcome::Infeasible) => "infeasible",
-        Some(_) => "failed",
-        None => match status {
-            ControlStatus::NoEstimate => "no_estimate",
-            ControlStatus::Fallback => "fallback",
-            _ => "nominal",
-        },
+        Some(outcome) => outcome.name(),
+        None => status.name(),
     }
 }
 
@@ -374,11 +366,15 @@ impl Session<'_> {
             finite("diver belief", b.cov.as_slice())?;
         }
         // A plan with a number that is not finite is not sent (`"plan": null`).
-        let plan = self.controller.plan().filter(|p| {
-            let t = &p.trajectory;
-            t.means().iter().all(|x| x.iter().all(|v| v.is_finite()))
-                && t.controls().iter().all(|u| u.iter().all(|v| v.is_finite()))
-        });
+        let plan = s
+            .plan
+            .then(|| self.controller.plan())
+            .flatten()
+            .filter(|p| {
+                let t = &p.trajectory;
+                t.means().iter().all(|x| x.iter().all(|v| v.is_finite()))
+                    && t.controls().iter().all(|u| u.iter().all(|v| v.is_finite()))
+            });
         let enu = self.server.frame == FrameArg::Enu;
         let robot = self.controller.robot_belief().map(|b| {
             let (mean, cov): (Vector6<f64>, Matrix6<f64>) = if enu {
@@ -492,10 +488,9 @@ fn read_line(r: &mut impl BufRead, buf: &mut Vec<u8>) -> std::io::Result<Option<
     }
 }
 
-/// Serves one session on `input` and `output` until the end of the input or a
+/// Serves session `s` on `input` and `output` until the end of the input or a
 /// `shutdown`.
-fn session(server: &Server, mut input: impl BufRead, mut output: impl Write) -> Result<()> {
-    let mut s = server.session()?;
+fn session(mut s: Session<'_>, mut input: impl BufRead, mut output: impl Write) -> Result<()> {
     // Each answer goes out in one write (a TCP stream is unbuffered, and a line in two
     // writes is two wake-ups of the client).
     let mut send = |line: String| -> std::io::Result<()> {
@@ -533,22 +528,11 @@ fn session(server: &Server, mut input: impl BufRead, mut output: impl Write) -> 
 pub fn serve(args: &ServeArgs) -> Result<()> {
     let scenario = thaus::scenario::load(&args.scenario)?;
     let file = || args.scenario.display().to_string();
-    let cl = scenario.closed_loop()?.ok_or_else(|| {
-        anyhow!(
-            "{}: not a closed-loop scenario (no [world] section)",
-            file()
-        )
-    })?;
-    let deadline = match args.deadline_ms {
-        None => None,
-        Some(ms) if ms.is_finite() && ms > 0.0 && ms <= 8.64e7 => {
-            Some(Duration::from_secs_f64(ms / 1e3))
-        }
-        Some(ms) => bail!(
-            "--deadline-ms = {}: must be a number of milliseconds in (0, 86400000]",
-            crate::compact(ms)
-        ),
-    };
+    let cl = crate::closed_loop(&scenario, &args.scenario)?;
+    let deadline = args
+        .deadline_ms
+        .map(|ms| thaus::scenario::time_budget("--deadline-ms", ms))
+        .transpose()?;
     let server = Arc::new(Server {
         cl,
         controller: args.controller.clone(),
@@ -556,10 +540,13 @@ pub fn serve(args: &ServeArgs) -> Result<()> {
         deadline,
     });
     // A bad controller name or setting fails now, with exit status 2, not per session.
-    server.controller().with_context(file)?;
+    let first = server.session().with_context(file)?;
     match &args.listen {
-        None => session(&server, std::io::stdin().lock(), std::io::stdout().lock()),
-        Some(addr) => listen(server, addr),
+        None => session(first, std::io::stdin().lock(), std::io::stdout().lock()),
+        Some(addr) => {
+            drop(first);
+            listen(server, addr)
+        }
     }
 }
 
@@ -595,7 +582,7 @@ fn listen(server: Arc<Server>, addr: &str) -> Result<()> {
             let result = stream
                 .try_clone()
                 .map_err(anyhow::Error::from)
-                .and_then(|w| session(&server, BufReader::new(stream), w));
+                .and_then(|w| session(server.session()?, BufReader::new(stream), w));
             if let Err(e) = result {
                 eprintln!("warning: session {peer}: {e:#}");
             }

@@ -224,7 +224,7 @@ fn bad_lines() -> Vec<(String, &'static str)> {
     let ok_step = |extra: &str| {
         format!(r#"{{"type":"step","step":100,"t":25.0,"pose":null,"divers":[null]{extra}}}"#)
     };
-    let mut v: Vec<(String, &str)> = vec![
+    vec![
         ("not json".into(), "JSON"),
         ("[1, 2, 3]".into(), "object"),
         (r#"{"step": 1}"#.into(), "`type`"),
@@ -292,12 +292,11 @@ fn bad_lines() -> Vec<(String, &'static str)> {
             "1 MiB",
         ),
         ("\u{1b}[31m".into(), "JSON"),
-    ];
-    v.push((
-        format!("{{\"type\":\"{}\"}}", "é".repeat(10)),
-        "must be one of",
-    ));
-    v
+        (
+            format!("{{\"type\":\"{}\"}}", "é".repeat(10)),
+            "must be one of",
+        ),
+    ]
 }
 
 #[test]

@@ -18,7 +18,7 @@ use nalgebra::Vector3;
 use thaus_core::{InputError, validate};
 
 use crate::error::RhcError;
-use crate::stage_qp::{QpSolution, slack_price};
+use crate::stage_qp::{QpSolution, StageQp, slack_price};
 
 /// `v` when the values are laid out, else the placeholder 1 that marks an entry of the
 /// pattern.
@@ -117,7 +117,7 @@ pub(crate) struct Layout {
 }
 
 impl Layout {
-    pub fn new(qp: &crate::stage_qp::StageQp, first: usize) -> Self {
+    pub fn new(qp: &StageQp, first: usize) -> Self {
         let l = qp.linear_count();
         Self {
             m: qp.horizon(),

@@ -46,7 +46,7 @@ mod fields;
 pub mod world;
 pub use world::{ClosedLoop, ControllerSpec, DiverSpec, MetricsSpec, WorldSpec};
 pub mod planning;
-pub use planning::PlanningSpec;
+pub use planning::{PlanningSpec, time_budget};
 
 /// The largest scenario file read (bytes): the shipped files are under 10 kB, and a file
 /// of [`MAX_DIVERS`] divers in each list stays far below it. [`load`] reads at most this

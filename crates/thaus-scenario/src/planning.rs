@@ -598,19 +598,10 @@ impl PlanningSpec {
         let s = &self.solver;
         let settings = ScpSettings {
             max_iterations: s.max_iterations.unwrap_or(d.max_iterations),
-            time_budget: match s.time_budget_ms {
-                Some(ms) => {
-                    let key = format!("{path}.solver.time_budget_ms");
-                    validate::positive(&key, ms)?;
-                    // At most a day: anything longer is a typo, and Duration overflows
-                    // somewhere above 1e19 s.
-                    if ms > 8.64e7 {
-                        return Err(validate::out_of_range(&key, ms, "<= 86400000 (one day)"));
-                    }
-                    Some(std::time::Duration::from_secs_f64(ms / 1e3))
-                }
-                None => None,
-            },
+            time_budget: s
+                .time_budget_ms
+                .map(|ms| time_budget(&format!("{path}.solver.time_budget_ms"), ms))
+                .transpose()?,
             trust_initial: s.trust_initial.unwrap_or(d.trust_initial),
             reduction_tolerance: s.reduction_tolerance.unwrap_or(d.reduction_tolerance),
             step_tolerance: s.step_tolerance.unwrap_or(d.step_tolerance),
@@ -627,4 +618,18 @@ impl PlanningSpec {
 /// `scp.x` → `x`, for messages under `planning.solver`.
 fn rename_scp(e: InputError) -> InputError {
     e.map_field(|f| f.strip_prefix("scp.").unwrap_or(f).to_owned())
+}
+
+/// A planner's wall-time budget per step, `ms` milliseconds under the name `field`: a
+/// number in (0, 86400000]. At most a day: anything longer is a typo, and `Duration`
+/// overflows somewhere above 1e19 s.
+///
+/// # Errors
+/// `InputError` naming `field` and `ms` when it is not finite, ≤ 0 or above a day.
+pub fn time_budget(field: &str, ms: f64) -> Result<std::time::Duration, InputError> {
+    validate::positive(field, ms)?;
+    if ms > 8.64e7 {
+        return Err(validate::out_of_range(field, ms, "<= 86400000 (one day)"));
+    }
+    Ok(std::time::Duration::from_secs_f64(ms / 1e3))
 }

@@ -57,8 +57,8 @@ impl ClosedLoop {
     }
 
     /// As [`ClosedLoop::controller`], with a planner's wall-time budget per step of
-    /// `deadline` (replacing `[planning.solver] time_budget_ms`); the other controllers
-    /// do not plan and ignore it. A planner whose budget runs out returns its best safe
+    /// `deadline` if given (replacing `[planning.solver] time_budget_ms`; `None` keeps the
+    /// file's); the other controllers do not plan and ignore it. A planner whose budget runs out returns its best safe
     /// plan, flagged (`thaus serve --deadline-ms`).
     ///
     /// # Errors
@@ -66,13 +66,13 @@ impl ClosedLoop {
     pub fn controller_with_deadline(
         &self,
         name: Option<&str>,
-        deadline: std::time::Duration,
+        deadline: Option<std::time::Duration>,
     ) -> Result<Box<dyn Controller>, SimError> {
         build_controller(
             self.spec(name)?,
             &self.world,
             self.planning.as_ref(),
-            Some(deadline),
+            deadline,
         )
     }
 
