@@ -24,7 +24,8 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, anyhow, bail};
 use clap::{Args, ValueEnum};
-use nalgebra::{Matrix4, Matrix6, Vector2, Vector3, Vector4, Vector6};
+use nalgebra::{SMatrix, SVector, Vector2, Vector3};
+use serde::Serialize;
 use serde_json::{Map, Value, json};
 use thaus::core::frame;
 use thaus::scenario::ClosedLoop;
@@ -162,9 +163,53 @@ fn short(v: &Value) -> String {
     }
 }
 
-/// A matrix, row-major, as a JSON array.
-fn row_major<const N: usize>(m: &nalgebra::SMatrix<f64, N, N>) -> Value {
-    Value::from(m.transpose().as_slice().to_vec())
+/// A Gaussian as an answer sends it: the mean, and the covariance row-major.
+#[derive(Serialize)]
+struct Moments {
+    cov: Vec<f64>,
+    mean: Vec<f64>,
+}
+
+impl Moments {
+    fn of<const N: usize>(mean: &SVector<f64, N>, cov: &SMatrix<f64, N, N>) -> Self {
+        Moments {
+            cov: cov.transpose().as_slice().to_vec(),
+            mean: mean.as_slice().to_vec(),
+        }
+    }
+}
+
+/// The beliefs of an answer.
+#[derive(Serialize)]
+struct BeliefOut {
+    divers: Vec<Option<Moments>>,
+    robot: Option<Moments>,
+}
+
+/// The plan of an answer: the planned means and controls.
+#[derive(Serialize)]
+struct PlanOut {
+    controls: Vec<[f64; 3]>,
+    means: Vec<[f64; 6]>,
+}
+
+/// A `control` answer, serialised directly (no `serde_json::Value` is built: that was
+/// most of the server's own time per step). The fields are in sorted order, as the
+/// other lines' keys are (`docs/serve.md`).
+#[derive(Serialize)]
+struct ControlLine {
+    belief: BeliefOut,
+    fallback: Option<&'static str>,
+    /// Present only when the request asked for the plan (`null` when there is none).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    plan: Option<Option<PlanOut>>,
+    solve_time_us: f64,
+    status: &'static str,
+    step: u64,
+    t: f64,
+    tau: [f64; 3],
+    #[serde(rename = "type")]
+    kind: &'static str,
 }
 
 /// A step request, checked.
@@ -377,67 +422,56 @@ impl Session<'_> {
             });
         let enu = self.server.frame == FrameArg::Enu;
         let robot = self.controller.robot_belief().map(|b| {
-            let (mean, cov): (Vector6<f64>, Matrix6<f64>) = if enu {
-                (frame::robot_state(&b.mean), frame::robot_cov(&b.cov))
+            if enu {
+                Moments::of(&frame::robot_state(&b.mean), &frame::robot_cov(&b.cov))
             } else {
-                (b.mean, b.cov)
-            };
-            json!({ "mean": mean.as_slice(), "cov": row_major(&cov) })
+                Moments::of(&b.mean, &b.cov)
+            }
         });
-        let divers: Vec<Value> = self
+        let divers = self
             .controller
             .diver_beliefs()
             .iter()
-            .map(|b| match b {
-                None => Value::Null,
-                Some(b) => {
-                    let (mean, cov): (Vector4<f64>, Matrix4<f64>) = if enu {
-                        (frame::diver_state(&b.mean), frame::diver_cov(&b.cov))
+            .map(|b| {
+                b.as_ref().map(|b| {
+                    if enu {
+                        Moments::of(&frame::diver_state(&b.mean), &frame::diver_cov(&b.cov))
                     } else {
-                        (b.mean, b.cov)
-                    };
-                    json!({ "mean": mean.as_slice(), "cov": row_major(&cov) })
-                }
+                        Moments::of(&b.mean, &b.cov)
+                    }
+                })
             })
             .collect();
-        let tau_out = if enu { frame::body(&tau) } else { tau };
-        let mut answer = json!({
-            "type": "control",
-            "step": s.step,
-            "t": s.t,
-            "tau": tau_out.as_slice(),
-            "status": status,
-            "fallback": record.and_then(|r| r.fallback).map(|f| f.name()),
-            "solve_time_us": solve_time.as_secs_f64() * 1e6,
-            "belief": { "robot": robot, "divers": divers },
-        });
-        if s.plan {
-            answer["plan"] = match plan {
-                None => Value::Null,
-                Some(p) => {
-                    let t = &p.trajectory;
-                    let means: Vec<Value> = t
+        let plan = s.plan.then(|| {
+            plan.map(|p| {
+                let t = &p.trajectory;
+                PlanOut {
+                    means: t
                         .means()
                         .iter()
-                        .map(|x| {
-                            let x = if enu { frame::robot_state(x) } else { *x };
-                            Value::from(x.as_slice().to_vec())
-                        })
-                        .collect();
-                    let controls: Vec<Value> = t
+                        .map(|x| (if enu { frame::robot_state(x) } else { *x }).into())
+                        .collect(),
+                    controls: t
                         .controls()
                         .iter()
-                        .map(|u| {
-                            let u = if enu { frame::body(u) } else { *u };
-                            Value::from(u.as_slice().to_vec())
-                        })
-                        .collect();
-                    json!({ "means": means, "controls": controls })
+                        .map(|u| (if enu { frame::body(u) } else { *u }).into())
+                        .collect(),
                 }
-            };
-        }
+            })
+        });
+        let answer = ControlLine {
+            belief: BeliefOut { divers, robot },
+            fallback: record.and_then(|r| r.fallback).map(|f| f.name()),
+            plan,
+            solve_time_us: solve_time.as_secs_f64() * 1e6,
+            status,
+            step: s.step,
+            t: s.t,
+            tau: (if enu { frame::body(&tau) } else { tau }).into(),
+            kind: "control",
+        };
         self.last_tau = tau;
-        Ok(answer.to_string())
+        serde_json::to_string(&answer).map_err(|e| format!("step = {}: {e}", s.step))
     }
 }
 
