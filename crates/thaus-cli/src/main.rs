@@ -10,6 +10,7 @@ mod chance;
 mod journal;
 mod out;
 mod plan;
+mod recording;
 mod run;
 mod serve;
 
@@ -38,7 +39,8 @@ enum Command {
     /// The exact probability that the combined disc overlaps, as JSON.
     CollisionProbability(chance::CollisionArgs),
     /// Run a closed-loop scenario; write truth.csv, divers.csv, summary.json, paths.svg,
-    /// measurements.csv and controls.csv (the replay of thaus serve).
+    /// measurements.csv and controls.csv (the replay of thaus serve); --mcap FILE records
+    /// it for Foxglove.
     Run(run::RunArgs),
     /// One receding-horizon solve of a scenario's planning problem, as JSON.
     Plan(plan::PlanArgs),

@@ -32,7 +32,7 @@
 //! file.
 
 use std::fmt::Write as _;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, anyhow};
 use clap::{Args, ValueEnum};
@@ -40,12 +40,14 @@ use plotters::prelude::*;
 use serde_json::json;
 
 use crate::out::{Staged, Temp};
+use crate::recording::{self, Frame, Recorder};
+use nalgebra::Vector6;
 use thaus::scenario::world::{ClosedLoop, VehicleKind};
 use thaus::sim::campaign::{
     NonFinite, OutcomeCounts, csv_bytes, episode_metrics, finite, percentile,
 };
 use thaus::sim::{
-    EpisodeMetrics, Summary, TrackingMetrics, Trajectory, run as simulate, summarize,
+    EpisodeMetrics, Summary, TrackingMetrics, Trajectory, run as simulate, run_observed, summarize,
     tracking_metrics,
 };
 
@@ -68,6 +70,10 @@ pub struct RunArgs {
     /// Override the scenario's plant.
     #[arg(long, value_enum)]
     pub vehicle: Option<Vehicle>,
+    /// Also write the run as an MCAP file, for Foxglove (channels in `docs/serve.md`); an
+    /// existing file is replaced only with --force.
+    #[arg(long, value_name = "FILE")]
+    pub mcap: Option<PathBuf>,
 }
 
 /// The plant, for `--vehicle`.
@@ -82,6 +88,9 @@ pub enum Vehicle {
 /// Runs the command.
 pub fn run(args: &RunArgs) -> Result<()> {
     let scenario = thaus::scenario::load(&args.scenario)?;
+    if let Some(m) = &args.mcap {
+        recording::check_destination("--mcap", m, args.force)?;
+    }
     let staged = Staged::prepare("--out", &args.out, args.force, Temp::Private)?;
     let cl = crate::closed_loop(&scenario, &args.scenario)?;
     let cl = match args.vehicle {
@@ -93,7 +102,16 @@ pub fn run(args: &RunArgs) -> Result<()> {
     let mut controller = cl
         .controller(args.controller.as_deref())
         .with_context(file)?;
-    let traj = simulate(&cl.world, controller.as_mut()).with_context(file)?;
+    // The plan of each step, for the recording (the trajectory keeps none).
+    let mut plans: Vec<Option<Vec<Vector6<f64>>>> = Vec::new();
+    let traj = if args.mcap.is_some() {
+        run_observed(&cl.world, controller.as_mut(), &mut |_, c| {
+            plans.push(c.plan().map(|p| p.trajectory.means().to_vec()));
+        })
+    } else {
+        simulate(&cl.world, controller.as_mut())
+    }
+    .with_context(file)?;
     let summary = summarize(&traj, &cl.goal, &cl.summary)?;
     let tracking = match cl.swim {
         Some((a, b)) => Some(tracking_metrics(
@@ -138,6 +156,11 @@ pub fn run(args: &RunArgs) -> Result<()> {
     }
     for (name, bytes) in &files {
         staged.write(name, bytes)?;
+    }
+    // The recording is finished (renamed onto its name) just before the directory is
+    // committed; an error before leaves neither.
+    if let Some(m) = &args.mcap {
+        record(m, &traj, plans)?;
     }
     staged.commit()?;
     let f = |k: &str, x: f64| finite(|| format!("summary.json: {k}"), x);
@@ -284,6 +307,34 @@ fn measurements_csv(t: &Trajectory) -> Result<Vec<u8>, NonFinite> {
 
 /// The command of each step as applied (saturated) and the controller's status, as
 /// `thaus serve` answers them.
+/// Writes the MCAP recording of a run (`recording.rs`): every row, with its truth, its
+/// measurement, the beliefs, the step's plan, the command and the status.
+fn record(dest: &Path, t: &Trajectory, mut plans: Vec<Option<Vec<Vector6<f64>>>>) -> Result<()> {
+    let mut rec = Recorder::create(dest, true)?;
+    for k in 0..t.times.len() {
+        let record = t.planner.get(k).copied().flatten();
+        let divers: Vec<_> = t.diver_beliefs.iter().map(|d| d[k]).collect();
+        rec.record(&Frame {
+            step: k as u64,
+            t: t.times[k],
+            truth: Some((
+                &t.robot[k],
+                t.divers.iter().map(|d| d[k].state.xy()).collect(),
+            )),
+            pose: t.robot_measurements[k],
+            robot: t.robot_beliefs[k].as_ref(),
+            divers: &divers,
+            plan: plans.get_mut(k).and_then(Option::take),
+            tau: t.commands[k],
+            status: crate::serve::status_name(record.as_ref(), t.status[k]),
+            fallback: record.and_then(|r| r.fallback).map(|f| f.name()),
+            solve_time_us: record.map(|r| r.solve_time.as_secs_f64() * 1e6),
+        })
+        .with_context(|| format!("--mcap {}", dest.display()))?;
+    }
+    rec.finish()
+}
+
 fn controls_csv(t: &Trajectory) -> Result<Vec<u8>, NonFinite> {
     const COLS: [&str; 4] = ["t", "X", "Y", "N"];
     let mut rows = Vec::with_capacity(t.times.len());

@@ -18,10 +18,12 @@
 
 use std::io::{BufRead, BufReader, Write};
 use std::net::{SocketAddr, TcpListener};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
+use crate::recording::{self, Frame, Recorder};
 use anyhow::{Context, Result, anyhow, bail};
 use clap::{Args, ValueEnum};
 use nalgebra::{SMatrix, SVector, Vector2, Vector3};
@@ -60,6 +62,15 @@ pub struct ServeArgs {
     /// bit.
     #[arg(long, value_name = "D")]
     pub deadline_ms: Option<f64>,
+    /// Record each session as an MCAP file (channels in `docs/serve.md`): FILE on
+    /// standard input and output; with --listen, session n (from 1) goes to FILE with
+    /// `-n` before its extension. Written beside FILE and renamed onto it when the
+    /// session ends.
+    #[arg(long, value_name = "FILE")]
+    pub record: Option<PathBuf>,
+    /// Replace existing recordings.
+    #[arg(long)]
+    pub force: bool,
 }
 
 /// `--frame`.
@@ -86,6 +97,10 @@ struct Server {
     controller: Option<String>,
     frame: FrameArg,
     deadline: Option<Duration>,
+    record: Option<PathBuf>,
+    force: bool,
+    /// TCP sessions accepted so far (numbering the recordings).
+    sessions: AtomicU64,
 }
 
 impl Server {
@@ -94,12 +109,22 @@ impl Server {
         Ok(self.cl.controller_with_deadline(name, self.deadline)?)
     }
 
-    fn session(&self) -> Result<Session<'_>> {
+    /// A new session, recorded to `record` if given.
+    fn session(&self, record: Option<&Path>) -> Result<Session<'_>> {
+        let controller = self.controller()?;
+        let recorder = match record {
+            None => None,
+            Some(dest) => {
+                recording::check_destination("--record", dest, self.force)?;
+                Some(Recorder::create(dest, false)?)
+            }
+        };
         Ok(Session {
             server: self,
-            controller: self.controller()?,
+            controller,
             last_tau: Vector3::zeros(),
             last: None,
+            recorder,
         })
     }
 }
@@ -112,6 +137,8 @@ struct Session<'a> {
     last_tau: Vector3<f64>,
     /// The last step answered, (step, t).
     last: Option<(u64, f64)>,
+    /// The session's recording (`--record`).
+    recorder: Option<Recorder>,
 }
 
 /// The status of a controller step, as `thaus serve` answers it and `controls.csv` logs
@@ -298,6 +325,9 @@ impl Session<'_> {
             .as_f64()
             .filter(|t| t.is_finite())
             .ok_or_else(|| format!("t = {}: must be a finite number (s)", short(t_v)))?;
+        if self.recorder.is_some() {
+            recording::nanoseconds(t).map_err(|e| format!("{e} (--record)"))?;
+        }
         if let Some((k0, t0)) = self.last
             && (step <= k0 || t <= t0)
         {
@@ -411,8 +441,7 @@ impl Session<'_> {
             finite("diver belief", b.cov.as_slice())?;
         }
         // A plan with a number that is not finite is not sent (`"plan": null`).
-        let plan = s
-            .plan
+        let plan = (s.plan || self.recorder.is_some())
             .then(|| self.controller.plan())
             .flatten()
             .filter(|p| {
@@ -442,6 +471,27 @@ impl Session<'_> {
                 })
             })
             .collect();
+        if let Some(rec) = &mut self.recorder {
+            let frame = Frame {
+                step: s.step,
+                t: s.t,
+                truth: None,
+                pose: s.pose,
+                robot: self.controller.robot_belief(),
+                divers: self.controller.diver_beliefs(),
+                plan: plan.map(|p| p.trajectory.means().to_vec()),
+                tau,
+                status,
+                fallback: record.and_then(|r| r.fallback).map(|f| f.name()),
+                solve_time_us: Some(solve_time.as_secs_f64() * 1e6),
+            };
+            // The vehicle's control goes on: a recording that fails is given up (its
+            // temporary file removed), not the session.
+            if let Err(e) = rec.record(&frame) {
+                eprintln!("warning: --record: {e:#}; the recording is given up");
+                self.recorder = None;
+            }
+        }
         let plan = s.plan.then(|| {
             plan.map(|p| {
                 let t = &p.trajectory;
@@ -523,8 +573,14 @@ fn read_line(r: &mut impl BufRead, buf: &mut Vec<u8>) -> std::io::Result<Option<
 }
 
 /// Serves session `s` on `input` and `output` until the end of the input or a
-/// `shutdown`.
-fn session(mut s: Session<'_>, mut input: impl BufRead, mut output: impl Write) -> Result<()> {
+/// `shutdown` (or a failure of either), then finishes its recording.
+fn session(mut s: Session<'_>, input: impl BufRead, output: impl Write) -> Result<()> {
+    let served = serve_lines(&mut s, input, output);
+    let finished = s.recorder.take().map_or(Ok(()), Recorder::finish);
+    served.and(finished)
+}
+
+fn serve_lines(s: &mut Session<'_>, mut input: impl BufRead, mut output: impl Write) -> Result<()> {
     // Each answer goes out in one write (a TCP stream is unbuffered, and a line in two
     // writes is two wake-ups of the client).
     let mut send = |line: String| -> std::io::Result<()> {
@@ -572,9 +628,22 @@ pub fn serve(args: &ServeArgs) -> Result<()> {
         controller: args.controller.clone(),
         frame: args.frame,
         deadline,
+        record: args.record.clone(),
+        force: args.force,
+        sessions: AtomicU64::new(0),
     });
-    // A bad controller name or setting fails now, with exit status 2, not per session.
-    let first = server.session().with_context(file)?;
+    // A bad controller name or setting, or a recording that cannot be made, fails now,
+    // with exit status 2, not per session.
+    let first = match &args.listen {
+        None => server.session(args.record.as_deref()),
+        Some(_) => {
+            if let Some(dest) = &args.record {
+                recording::check_destination("--record", &numbered(dest, 1), args.force)?;
+            }
+            server.session(None)
+        }
+    }
+    .with_context(file)?;
     match &args.listen {
         None => session(first, std::io::stdin().lock(), std::io::stdout().lock()),
         Some(addr) => {
@@ -582,6 +651,16 @@ pub fn serve(args: &ServeArgs) -> Result<()> {
             listen(server, addr)
         }
     }
+}
+
+/// The recording of TCP session `n`: `dest` with `-n` before its extension.
+fn numbered(dest: &Path, n: u64) -> PathBuf {
+    let stem = dest.file_stem().unwrap_or_default().to_string_lossy();
+    let name = match dest.extension() {
+        Some(ext) => format!("{stem}-{n}.{}", ext.to_string_lossy()),
+        None => format!("{stem}-{n}"),
+    };
+    dest.with_file_name(name)
 }
 
 /// Accepts connections on `addr` (loopback only), one thread and session each.
@@ -613,10 +692,15 @@ fn listen(server: Arc<Server>, addr: &str) -> Result<()> {
                 .peer_addr()
                 .map_or_else(|_| "?".to_owned(), |a| a.to_string());
             let _ = stream.set_nodelay(true);
+            let n = server.sessions.fetch_add(1, Ordering::Relaxed) + 1;
+            let dest = server.record.as_deref().map(|d| numbered(d, n));
             let result = stream
                 .try_clone()
                 .map_err(anyhow::Error::from)
-                .and_then(|w| session(server.session()?, BufReader::new(stream), w));
+                .and_then(|w| {
+                    let s = server.session(dest.as_deref())?;
+                    session(s, BufReader::new(stream), w)
+                });
             if let Err(e) = result {
                 eprintln!("warning: session {peer}: {e:#}");
             }

@@ -157,7 +157,7 @@ pub use metrics::{
     GoalGeometry, Summary, SummarySettings, TrackingMetrics, summarize, tracking_metrics,
 };
 pub use rhc::{FallbackKind, PlanOutcome, PlannerRecord, RhcController};
-pub use sim::{DiverSample, Trajectory, run};
+pub use sim::{DiverSample, Trajectory, run, run_observed};
 /// The estimation crate the controllers use, for callers that build their settings.
 pub use thaus_estimation as estimation;
 /// The potential-field crate, for callers that build its settings.

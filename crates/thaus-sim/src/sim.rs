@@ -119,6 +119,21 @@ impl Trajectory {
 /// A bad `world` ([`WorldConfig::validate`]), a failing controller, a non-finite
 /// command ([`SimError::NonFiniteCommand`]) or a diverging truth ([`SimError::Diverged`]).
 pub fn run(world: &WorldConfig, controller: &mut dyn Controller) -> Result<Trajectory, SimError> {
+    run_observed(world, controller, &mut |_, _| {})
+}
+
+/// [`run`], calling `observe(k, controller)` after the controller's step of row k (and
+/// the row's logging): a caller that wants more of the controller than the
+/// [`Trajectory`] keeps (its plan of each step, say, for a recording) reads it there.
+/// The run is the same as [`run`]'s, bit for bit.
+///
+/// # Errors
+/// As [`run`].
+pub fn run_observed(
+    world: &WorldConfig,
+    controller: &mut dyn Controller,
+    observe: &mut dyn FnMut(usize, &dyn Controller),
+) -> Result<Trajectory, SimError> {
     world.validate()?;
     controller.reset();
     let n = world.steps + 1;
@@ -209,6 +224,7 @@ pub fn run(world: &WorldConfig, controller: &mut dyn Controller) -> Result<Traje
             l.push(beliefs.get(i).copied().flatten());
         }
         log.planner.push(controller.planner_record());
+        observe(k, &*controller);
         for (l, d) in log.divers.iter_mut().zip(&divers) {
             l.push(DiverSample {
                 state: d.state,
