@@ -7,9 +7,11 @@
 //! |---|---|
 //! | `mode`, `kappa`, `dt`, `horizon` | the problem solved |
 //! | `status` | `converged`, `budget_exceeded` (stopped before converging, with a feasible plan) or `infeasible` |
-//! | `stop_reason` | `null`, or for `budget_exceeded` why the SCP stopped: `iteration_budget`, `time_budget` or `stalled` |
+//! | `stop_reason` | `null`, or for `budget_exceeded` why the SCP stopped: `iteration_budget`, `time_budget`, `stalled`, or `not_stationary` (it stopped making progress at a feasible plan whose `nlp_kkt` is above the tolerance) |
 //! | `fallback` | `null`, or for `infeasible` the fallback returned: `previous_tail`, `stop_and_keep_clear` or `last_iterate` |
 //! | `iterations`, `qp_iterations`, `solve_time_us`, `kkt_residual`, `penalty` | SCP iterations, interior-point iterations over all subproblems, wall time, KKT residual of the last convex subproblem, the final ℓ₁ penalty ρ |
+//! | `nlp_kkt` | the first-order certificate of the planning problem itself (exact gradients with the covariance sensitivities, least-squares multipliers): the largest of the three measures of `nlp_kkt_parts` |
+//! | `nlp_kkt_parts` | `stationarity` (‖∇J − Σλ∇c‖∞ / max(1, ‖∇J‖∞)), `feasibility` (largest chance-constraint violation), `complementarity` (max λ\|c\| / max(1, \|J\|)), `active` (constraints and input limits in the estimate), `binding` (those with λ > 0) |
 //! | `cost`, `max_violation` | exact expected cost; largest constraint violation (0 when feasible) |
 //! | `controls` | m rows of [X, Y, N] |
 //! | `means` | m+1 rows of [x, y, psi, u, v, r] |
@@ -142,6 +144,7 @@ pub fn plan_json(planner: &Planner, plan: &Plan) -> Result<Value> {
         ("cost", t.cost()),
         ("max_violation", t.max_violation()),
         ("kkt_residual", info.kkt_residual),
+        ("nlp_kkt", info.nlp_kkt.residual),
         ("penalty", info.penalty),
     ];
     for (k, x) in scalars {
@@ -173,6 +176,7 @@ pub fn plan_json(planner: &Planner, plan: &Plan) -> Result<Value> {
             StopReason::IterationBudget => "iteration_budget",
             StopReason::TimeBudget => "time_budget",
             StopReason::Stalled => "stalled",
+            StopReason::NotStationary => "not_stationary",
             _ => "other",
         }),
         "fallback": plan.status.fallback().map(|f| match f {
@@ -184,6 +188,14 @@ pub fn plan_json(planner: &Planner, plan: &Plan) -> Result<Value> {
         "qp_iterations": plan.info.qp_iterations,
         "solve_time_us": plan.info.solve_time.as_secs_f64() * 1e6,
         "kkt_residual": plan.info.kkt_residual,
+        "nlp_kkt": plan.info.nlp_kkt.residual,
+        "nlp_kkt_parts": {
+            "stationarity": plan.info.nlp_kkt.stationarity,
+            "feasibility": plan.info.nlp_kkt.feasibility,
+            "complementarity": plan.info.nlp_kkt.complementarity,
+            "active": plan.info.nlp_kkt.active,
+            "binding": plan.info.nlp_kkt.binding,
+        },
         "penalty": plan.info.penalty,
         "cost": t.cost(),
         "max_violation": t.max_violation(),

@@ -155,6 +155,20 @@ fn unknown_keys_wrong_types_and_missing_fields() {
                 "max_iter",
                 "unknown field",
             ),
+            case(
+                S5,
+                "[planning.solver]\n",
+                "[planning.solver]\nkkt_tolerance = -1\n",
+                "planning.solver.kkt_tolerance",
+                "= -1",
+            ),
+            case(
+                S5,
+                "[planning.solver]\n",
+                "[planning.solver]\nconstraint_sensitivity = 1\n",
+                "constraint_sensitivity",
+                "integer `1`",
+            ),
             // Wrong types.
             case(
                 S1,

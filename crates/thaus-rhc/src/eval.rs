@@ -209,7 +209,7 @@ pub(crate) fn stage_q(problem: &Problem, i: usize) -> Matrix2<f64> {
 
 /// The measurement factor L = I − K C of the PCL update, from the posterior: K = Σ⁺CᵀV⁻¹.
 #[inline]
-fn pcl_factor(post: &Matrix6<f64>, v_inv: &nalgebra::Matrix3<f64>) -> Matrix6<f64> {
+pub(crate) fn pcl_factor(post: &Matrix6<f64>, v_inv: &nalgebra::Matrix3<f64>) -> Matrix6<f64> {
     let mut kc = Matrix6::zeros();
     // C = [I₃ 0], so K C has K = Σ⁺[:, 0..3] V⁻¹ in its first three columns.
     let k = post.fixed_view::<6, 3>(0, 0) * v_inv;

@@ -30,7 +30,10 @@
 //!     heading: 0.0,
 //! };
 //! let plan = planner.step(&robot, &[diver])?;
-//! assert_eq!(plan.status, PlanStatus::Converged);
+//! // `Converged` only at a certified first-order point of the problem (`plan.info.nlp_kkt`
+//! // below `ScpSettings::kkt_tolerance`); a feasible plan short of one is `Stopped` with
+//! // its reason, and a step with no feasible plan `Infeasible` with its flagged fallback.
+//! assert!(!matches!(plan.status, PlanStatus::Infeasible(_)));
 //! let tau = plan.trajectory.control(0); // apply τ₀, then plan again at the next step
 //! assert!(tau.iter().all(|t| t.is_finite()));
 //! # Ok::<(), Box<dyn std::error::Error>>(())
@@ -118,6 +121,19 @@
 //! its matrices. Tests keep the three in agreement (on single subproblems and on whole
 //! solves); their speeds are compared in `docs/performance.md` (benchmark B1).
 //!
+//! ## What `Converged` claims
+//!
+//! A plan is [`PlanStatus::Converged`] only when it is a first-order point of the
+//! planning problem itself: its certificate [`SolveInfo::nlp_kkt`] ([`NlpKkt`]) —
+//! stationarity of the Lagrangian with the exact gradients of the cost and of every
+//! chance-constraint margin (covariance sensitivities included, by reverse mode) and
+//! nonnegative least-squares multipliers, primal feasibility, complementarity — is at most
+//! [`ScpSettings::kkt_tolerance`]. An SCP that stops making progress above it reports
+//! [`StopReason::NotStationary`]. [`ScpSettings::constraint_sensitivity`] adds the chance
+//! constraints' covariance sensitivities to the subproblems' linear terms (the zero-order
+//! subproblems above miss them). What each variant reaches on S5 is measured in
+//! `docs/optimality.md`.
+//!
 //! # Safety choices beyond the paper
 //!
 //! [`Problem::s5`] constrains the stage covariance as the paper does. In closed loop
@@ -164,6 +180,7 @@
 //! plan: the least violating candidate, flagged, never labelled safe).
 
 mod banded;
+mod certificate;
 mod clarabel_qp;
 mod condensed;
 mod dense;
@@ -179,6 +196,7 @@ mod scp;
 mod settings;
 mod stage_qp;
 
+pub use certificate::NlpKkt;
 pub use clarabel_qp::ClarabelSettings;
 
 pub use error::RhcError;

@@ -8,6 +8,7 @@ use thaus_core::Gaussian;
 use thaus_diver::DiverState;
 use thaus_dynamics::coupled::{Input, State};
 
+use crate::certificate::NlpKkt;
 use crate::eval::{Evaluation, Prediction};
 use crate::problem::Problem;
 
@@ -74,6 +75,10 @@ pub enum StopReason {
     /// constraint: the trust region collapsed, the subproblem predicted no reduction,
     /// or the convex solver failed. An earlier iterate was feasible.
     Stalled,
+    /// The SCP stopped making progress (small steps, or small predicted reductions) at
+    /// a feasible plan that is not first-order optimal: its certificate
+    /// [`SolveInfo::nlp_kkt`] is above [`crate::ScpSettings::kkt_tolerance`].
+    NotStationary,
 }
 
 /// Which fallback an infeasible step returned.
@@ -102,6 +107,11 @@ pub struct SolveInfo {
     pub kkt_residual: f64,
     /// The ℓ₁ penalty ρ on constraint violation the SCP ended with.
     pub penalty: f64,
+    /// First-order optimality of the planning problem at the returned plan, with exact
+    /// gradients (covariance sensitivities included) and least-squares multipliers:
+    /// the certificate of the problem itself, where `kkt_residual` is the last
+    /// subproblem's ([`NlpKkt`]).
+    pub nlp_kkt: NlpKkt,
     /// Wall time of the step (machine dependent).
     pub solve_time: Duration,
 }
@@ -389,6 +399,7 @@ impl Plan {
                 scp_iterations: 0,
                 qp_iterations: 0,
                 kkt_residual: f64::NAN,
+                nlp_kkt: NlpKkt::unknown(),
                 penalty: f64::NAN,
                 solve_time: Duration::ZERO,
             },

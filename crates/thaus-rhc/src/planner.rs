@@ -8,6 +8,7 @@ use thaus_dynamics::coupled::Input;
 use thaus_estimation::{BeliefPropagator, RobotModel};
 
 use crate::RhcError;
+use crate::certificate::Sensitivity;
 use crate::eval::{Evaluation, Evaluator, Prediction};
 use crate::fallback::stop_and_keep_clear_plan;
 use crate::kappa::KappaEval;
@@ -107,6 +108,7 @@ impl Planner {
             trial: Evaluation::new(&problem),
             trial_controls: vec![Input::zeros(); m],
             best_controls: vec![Input::zeros(); m],
+            sensitivity: Sensitivity::new(m, m * (problem.linear.len() + problem.divers.len())),
             last_trust: settings.scp.trust_initial,
         };
         Ok(Self {
@@ -398,6 +400,8 @@ impl Planner {
         let status = if converged {
             self.plan
                 .set_trajectory(&self.controls, &self.scp.current, &self.prediction);
+            // `trial` evaluates the returned plan in every branch, for the certificate.
+            std::mem::swap(&mut self.scp.current, &mut self.scp.trial);
             PlanStatus::Converged
         } else if best_found {
             self.controls.copy_from_slice(&self.scp.best_controls);
@@ -448,11 +452,26 @@ impl Planner {
                 .set_trajectory(&self.controls, &self.scp.trial, &self.prediction);
             PlanStatus::Infeasible(choice.0)
         };
+        let nlp_kkt = self
+            .scp
+            .sensitivity
+            .certify(&ev, &self.controls, &self.scp.trial);
+        // `converged` is a claim about the planning problem: its certificate decides.
+        let status = match status {
+            PlanStatus::Converged
+                if nlp_kkt.residual.is_nan()
+                    || nlp_kkt.residual > self.fixed.settings.scp.kkt_tolerance =>
+            {
+                PlanStatus::Stopped(StopReason::NotStationary)
+            }
+            s => s,
+        };
         self.plan.status = status;
         self.plan.info = SolveInfo {
             scp_iterations: stats.iterations,
             qp_iterations: stats.qp_iterations,
             kkt_residual: stats.kkt_residual,
+            nlp_kkt,
             penalty: stats.rho,
             solve_time: start.elapsed(),
         };
@@ -609,5 +628,118 @@ mod tests {
             }
         }
         assert_eq!(checked, 16);
+    }
+
+    /// The reverse-mode gradients of the certificate (`certificate.rs`) of the cost and
+    /// of every chance-constraint margin, against central differences of the exact
+    /// evaluation along directions in the controls, for OL and PCL, both κ sources, the
+    /// predicted and the updated chance covariance and open-loop first stages.
+    #[test]
+    fn exact_gradients_match_the_slopes_of_the_cost_and_every_margin() {
+        use crate::{ChanceCovariance, KappaSource};
+        let (robot, diver) = beliefs();
+        let mut worst: f64 = 0.0;
+        let mut checked = 0;
+        let mut collisions = 0;
+        for mode in [Propagation::PartiallyClosedLoop, Propagation::OpenLoop] {
+            for kappa in [KappaSource::Table, KappaSource::SmallObject] {
+                for (cc, ol_stages) in [
+                    (ChanceCovariance::Predicted, 0),
+                    (ChanceCovariance::Updated, 0),
+                    (ChanceCovariance::Predicted, 3),
+                ] {
+                    let mut problem = Problem::s5(mode);
+                    problem.collision.kappa = kappa;
+                    problem.chance_covariance = cc;
+                    problem.open_loop_stages = ol_stages;
+                    let m = problem.horizon;
+                    let mut planner =
+                        Planner::new(problem.clone(), ScpSettings::default()).unwrap();
+                    let solved = planner
+                        .step(&robot, &[diver])
+                        .unwrap()
+                        .trajectory
+                        .controls()
+                        .to_vec();
+                    let ev = planner.fixed.evaluator(&planner.prediction, &robot, true);
+                    let mut e = Evaluation::new(&problem);
+                    let mut probe = Evaluation::new(&problem);
+                    let mut sens = Sensitivity::new(m, m * (problem.linear.len() + 1));
+                    // The robot driven towards the diver, so that collision margins are
+                    // small and κ is exercised in its grid.
+                    let towards: Vec<Input> = (0..m)
+                        .map(|j| {
+                            let j = j as f64;
+                            Input::new(12.0 + 3.0 * (0.7 * j).sin(), -6.0, 1.5 * (0.5 * j).sin())
+                        })
+                        .collect();
+                    for controls in [solved, towards] {
+                        ev.evaluate(&controls, &mut e).unwrap();
+                        sens.prepare(&ev, &controls, &e);
+                        // Function f: 0 the cost, 1 + k the linear margin k, then the
+                        // collision margins.
+                        let nl = e.lin_margin.len();
+                        let nc = e.col_margin.len();
+                        for f in 0..1 + nl + nc {
+                            sens.clear();
+                            if f == 0 {
+                                sens.add_cost(&ev, &controls, &e, 1.0);
+                            } else if f <= nl {
+                                let k = f - 1;
+                                let l = problem.linear.len();
+                                sens.add_linear(&ev, &e, k / l + 1, k % l, 1.0, true);
+                            } else {
+                                let k = f - 1 - nl;
+                                if e.col_margin[k].is_nan() || e.col_margin[k] >= 3.0 {
+                                    continue; // far from the diver: skip the expensive κ
+                                }
+                                collisions += 1;
+                                sens.add_collision(&ev, &e, k + 1, 0, 1.0, true);
+                            }
+                            sens.reverse(&ev, &e);
+                            let value = |e: &Evaluation| match f {
+                                0 => e.cost,
+                                f if f <= nl => e.lin_margin[f - 1],
+                                f => e.col_margin[f - 1 - nl],
+                            };
+                            for k in 0..2 {
+                                let dir: Vec<Input> = (0..m)
+                                    .map(|j| {
+                                        let t = (j * 7 + k * 13 + f) as f64;
+                                        Input::new(t.sin(), (1.3 * t).cos(), 0.2 * (0.7 * t).sin())
+                                    })
+                                    .collect();
+                                let predicted: f64 =
+                                    sens.grad.iter().zip(&dir).map(|(g, d)| g.dot(d)).sum();
+                                let h = 1e-4;
+                                let mut at = |sign: f64| {
+                                    let c: Vec<Input> = controls
+                                        .iter()
+                                        .zip(&dir)
+                                        .map(|(c, d)| c + d * (sign * h))
+                                        .collect();
+                                    ev.evaluate(&c, &mut probe).unwrap();
+                                    value(&probe)
+                                };
+                                let slope = (at(1.0) - at(-1.0)) / (2.0 * h);
+                                let err = (slope - predicted).abs() / (slope.abs().max(1e-2));
+                                worst = worst.max(err);
+                                assert!(
+                                    err <= 1e-4,
+                                    "{mode:?} {kappa:?} {cc:?} ol={ol_stages} function {f}: \
+                                     slope {slope} against {predicted}"
+                                );
+                                checked += 1;
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        assert!(checked > 500, "{checked}");
+        assert!(collisions > 50, "{collisions} collision margins checked");
+        eprintln!(
+            "worst relative difference {worst:e} over {checked} slopes, {collisions} collision margins"
+        );
     }
 }

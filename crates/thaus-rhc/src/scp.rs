@@ -5,6 +5,7 @@ use std::time::{Duration, Instant};
 use nalgebra::Vector3;
 use thaus_core::{InputError, validate};
 
+use crate::certificate::Sensitivity;
 use crate::error::RhcError;
 use crate::eval::{Evaluation, Evaluator};
 use crate::stage_qp::{QpSolver, StageQp};
@@ -62,6 +63,19 @@ pub struct ScpSettings {
     /// Include the gradient of tr(QΣ) with respect to the plan (the adjoint pass; default
     /// on).
     pub covariance_gradient: bool,
+    /// First-order-correct subproblems: add to each subproblem's linear terms the
+    /// chance constraints' covariance sensitivities (∂Σ/∂τ through the tightening √(αᵀΣα),
+    /// Σ_C and κ), weighted by the least-squares multipliers at the current plan, so
+    /// that a fixed point of the SCP meets the first-order conditions of the planning
+    /// problem, not only of its zero-order model (`certificate.rs`; default off: the
+    /// zero-order subproblems of acados' zoRO, which hold Σ, κ and the tightening at the
+    /// plan they are built at). Needs [`covariance_gradient`](Self::covariance_gradient).
+    pub constraint_sensitivity: bool,
+    /// A plan is [`Converged`](crate::PlanStatus::Converged) only when its certificate
+    /// [`SolveInfo::nlp_kkt`](crate::SolveInfo::nlp_kkt) is at most this (default 1e-3);
+    /// an SCP that stops making progress above it reports
+    /// [`StopReason::NotStationary`](crate::StopReason::NotStationary).
+    pub kkt_tolerance: f64,
     /// Print one line per SCP iteration on standard error: trust radius, penalty, merit,
     /// predicted and actual reduction, the QP solver's iteration count and wall time,
     /// penalty raises, failed subproblems (default off). It changes no result.
@@ -88,6 +102,8 @@ impl Default for ScpSettings {
             reduction_tolerance: 1e-3,
             accept_ratio: 0.1,
             covariance_gradient: true,
+            constraint_sensitivity: false,
+            kkt_tolerance: 1e-3,
             trace: false,
         }
     }
@@ -145,6 +161,7 @@ impl ScpSettings {
         validate::positive("scp.violation_tolerance", self.violation_tolerance)?;
         validate::positive("scp.reduction_tolerance", self.reduction_tolerance)?;
         validate::open_interval("scp.accept_ratio", self.accept_ratio, 0.0, 1.0)?;
+        validate::positive("scp.kkt_tolerance", self.kkt_tolerance)?;
         Ok(())
     }
 }
@@ -189,6 +206,8 @@ pub(crate) struct Scp {
     pub trial: Evaluation,
     pub trial_controls: Vec<Vector3<f64>>,
     pub best_controls: Vec<Vector3<f64>>,
+    /// The exact gradients and the certificate.
+    pub sensitivity: Sensitivity,
     /// The trust radius the last solve ended with: a warm start begins there, since the
     /// shifted plan is close to the optimum and the first full-size step would mostly be
     /// rejected.
@@ -240,7 +259,15 @@ impl Scp {
                 break;
             }
             stats.iterations += 1;
-            ev.ensure_gradient(controls, &mut self.current);
+            if settings.constraint_sensitivity && ev.with_cov_gradient {
+                if !self.current.gradient_valid {
+                    self.sensitivity.certify(ev, controls, &self.current);
+                    self.sensitivity
+                        .corrected_gradient(ev, controls, &mut self.current);
+                }
+            } else {
+                ev.ensure_gradient(controls, &mut self.current);
+            }
             let t0 = trace.then(Instant::now);
             self.stage.load(
                 problem,

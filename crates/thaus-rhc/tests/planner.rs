@@ -11,12 +11,19 @@ use thaus_core::Gaussian;
 use thaus_estimation::{Ekf, FilterSettings, Model, RobotModel};
 use thaus_rhc::{KappaSource, PlanStatus, Planner, Problem, Propagation, ScpSettings, StopReason};
 
+/// SCP tolerances tight enough that the S5 PCL solve reaches a certified first-order
+/// point (with the defaults it stops earlier, flagged `NotStationary`).
+fn tight() -> ScpSettings {
+    ScpSettings {
+        max_iterations: 200,
+        reduction_tolerance: 1e-10,
+        step_tolerance: 1e-7,
+        ..ScpSettings::default()
+    }
+}
+
 fn pcl_plan() -> (Planner, thaus_rhc::Plan) {
-    let mut planner = Planner::new(
-        Problem::s5(Propagation::PartiallyClosedLoop),
-        ScpSettings::default(),
-    )
-    .unwrap();
+    let mut planner = Planner::new(Problem::s5(Propagation::PartiallyClosedLoop), tight()).unwrap();
     let plan = planner.step(&s5_robot(), &[s5_diver()]).unwrap().clone();
     (planner, plan)
 }
@@ -25,6 +32,11 @@ fn pcl_plan() -> (Planner, thaus_rhc::Plan) {
 fn pcl_s5_converges_feasible_and_reaches_the_goal() {
     let (planner, plan) = pcl_plan();
     assert_eq!(plan.status, PlanStatus::Converged);
+    assert!(
+        plan.info.nlp_kkt.residual <= 1e-4,
+        "{:?}",
+        plan.info.nlp_kkt
+    );
     assert!(plan.trajectory.max_violation() <= planner.settings().scp.violation_tolerance);
     assert!(
         plan.info.kkt_residual <= 1e-6,
@@ -86,14 +98,7 @@ fn means_and_covariances_are_consistent_with_the_controls() {
 /// optimality of the SCP fixed point, not the early stop.
 #[test]
 fn no_feasible_descent_direction_at_the_solution() {
-    let settings = ScpSettings {
-        max_iterations: 200,
-        reduction_tolerance: 1e-10,
-        step_tolerance: 1e-7,
-        ..ScpSettings::default()
-    };
-    let mut planner =
-        Planner::new(Problem::s5(Propagation::PartiallyClosedLoop), settings).unwrap();
+    let mut planner = Planner::new(Problem::s5(Propagation::PartiallyClosedLoop), tight()).unwrap();
     let robot = s5_robot();
     let diver = [s5_diver()];
     let plan = planner.step(&robot, &diver).unwrap().clone();
@@ -292,22 +297,37 @@ fn a_start_inside_the_combined_disc_is_flagged() {
 }
 
 /// The warm start: a receding-horizon step from the predicted stage-1 beliefs starts
-/// from the previous plan shifted, and converges in a few iterations.
+/// from the previous plan shifted: to the tight tolerances it reaches a certified point
+/// in fewer iterations than the cold solve (measured 16 against 26), and with the
+/// defaults it stops within a few iterations, feasible.
 #[test]
 fn warm_start_converges_in_few_iterations() {
-    let (mut planner, plan) = pcl_plan();
-    let cold_iterations = plan.info.scp_iterations;
-    let robot = plan.trajectory.robot(1);
-    let mut diver = s5_diver();
-    diver.belief.mean = plan.trajectory.diver(1, 0).mean;
-    let warm = planner.step(&robot, &[diver]).unwrap();
-    assert_eq!(warm.status, PlanStatus::Converged);
-    let warm = warm.info.scp_iterations;
-    assert!(
-        warm < cold_iterations,
-        "warm {warm} vs cold {cold_iterations}"
-    );
-    assert!(warm <= 5, "warm start took {warm} iterations");
+    for settings in [tight(), ScpSettings::default()] {
+        let mut planner =
+            Planner::new(Problem::s5(Propagation::PartiallyClosedLoop), settings).unwrap();
+        let plan = planner.step(&s5_robot(), &[s5_diver()]).unwrap().clone();
+        let cold_iterations = plan.info.scp_iterations;
+        let robot = plan.trajectory.robot(1);
+        let mut diver = s5_diver();
+        diver.belief.mean = plan.trajectory.diver(1, 0).mean;
+        let warm = planner.step(&robot, &[diver]).unwrap();
+        let iterations = warm.info.scp_iterations;
+        assert!(
+            iterations < cold_iterations,
+            "warm {iterations} vs cold {cold_iterations}"
+        );
+        if settings == tight() {
+            assert_eq!(
+                warm.status,
+                PlanStatus::Converged,
+                "{:?}",
+                warm.info.nlp_kkt
+            );
+        } else {
+            assert!(warm.status.fallback().is_none(), "{:?}", warm.status);
+            assert!(iterations <= 5, "warm start took {iterations} iterations");
+        }
+    }
 }
 
 #[test]
@@ -517,4 +537,65 @@ fn trajectory_margins_are_indexed_by_stage_and_diver() {
 fn a_collision_index_past_the_divers_panics() {
     let (_, plan) = pcl_plan();
     let _ = plan.trajectory.kappa(1, 1);
+}
+
+/// The certificate is small where the plan is a first-order point — PCL on S5 at
+/// m = 10, 20 and 40, both κ sources, solved to tight SCP tolerances (measured: 1.5e-5 …
+/// 3.8e-5) — and a `Converged` status always carries a certificate below the tolerance.
+#[test]
+fn the_certificate_is_small_at_m_10_20_and_40() {
+    for m in [10, 20, 40] {
+        for kappa in [KappaSource::Table, KappaSource::SmallObject] {
+            let mut problem = Problem::s5(Propagation::PartiallyClosedLoop);
+            problem.horizon = m;
+            problem.collision.kappa = kappa;
+            let mut planner = Planner::new(problem, tight()).unwrap();
+            let plan = planner.step(&s5_robot(), &[s5_diver()]).unwrap();
+            let c = plan.info.nlp_kkt;
+            assert_eq!(
+                plan.status,
+                PlanStatus::Converged,
+                "m = {m} {kappa:?}: {c:?}"
+            );
+            assert!(c.residual <= 1e-4, "m = {m} {kappa:?}: {c:?}");
+            assert_eq!(c.feasibility, 0.0);
+            assert!(c.binding > 0 && c.binding <= c.active);
+        }
+    }
+}
+
+/// The certificate is honest the other way too: a solve cut off after one SCP iteration,
+/// and the default tolerances' early stop, are not first-order points, and are not
+/// labelled converged.
+#[test]
+fn a_plan_that_is_not_stationary_is_not_labelled_converged() {
+    let problem = Problem::s5(Propagation::PartiallyClosedLoop);
+    let one = ScpSettings {
+        max_iterations: 1,
+        ..ScpSettings::default()
+    };
+    let mut planner = Planner::new(problem.clone(), one).unwrap();
+    let plan = planner.step(&s5_robot(), &[s5_diver()]).unwrap();
+    assert_eq!(
+        plan.status,
+        PlanStatus::Stopped(StopReason::IterationBudget)
+    );
+    assert!(
+        plan.info.nlp_kkt.stationarity > 1e-2,
+        "{:?}",
+        plan.info.nlp_kkt
+    );
+    for mode in [Propagation::PartiallyClosedLoop, Propagation::OpenLoop] {
+        let mut planner = Planner::new(Problem::s5(mode), ScpSettings::default()).unwrap();
+        let tol = planner.settings().scp.kkt_tolerance;
+        let plan = planner.step(&s5_robot(), &[s5_diver()]).unwrap();
+        let c = plan.info.nlp_kkt;
+        match plan.status {
+            PlanStatus::Converged => assert!(c.residual <= tol, "{mode:?}: {c:?}"),
+            PlanStatus::Stopped(StopReason::NotStationary) => {
+                assert!(c.residual > tol, "{mode:?}: {c:?}")
+            }
+            other => panic!("{mode:?}: {other:?}"),
+        }
+    }
 }

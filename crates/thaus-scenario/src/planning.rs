@@ -228,6 +228,12 @@ pub struct SolverSpec {
     pub step_tolerance: Option<f64>,
     /// Constraint-violation tolerance.
     pub violation_tolerance: Option<f64>,
+    /// First-order-correct subproblems (`ScpSettings::constraint_sensitivity`).
+    pub constraint_sensitivity: Option<bool>,
+    /// One line per SCP iteration on standard error (`ScpSettings::trace`).
+    pub trace: Option<bool>,
+    /// The certificate a converged plan must meet (`ScpSettings::kkt_tolerance`).
+    pub kkt_tolerance: Option<f64>,
 }
 
 /// The `[planning]` section.
@@ -606,6 +612,9 @@ impl PlanningSpec {
             reduction_tolerance: s.reduction_tolerance.unwrap_or(d.reduction_tolerance),
             step_tolerance: s.step_tolerance.unwrap_or(d.step_tolerance),
             violation_tolerance: s.violation_tolerance.unwrap_or(d.violation_tolerance),
+            constraint_sensitivity: s.constraint_sensitivity.unwrap_or(d.constraint_sensitivity),
+            trace: s.trace.unwrap_or(d.trace),
+            kkt_tolerance: s.kkt_tolerance.unwrap_or(d.kkt_tolerance),
             ..d
         };
         settings

@@ -240,15 +240,13 @@ fn a_budget_of_one_iteration_is_kept_by_either_key() {
             "{how}"
         );
     }
-    // The unmodified file's planner does converge within its budget of 30.
+    // The unmodified file's planner iterates beyond one and ends within its budget of
+    // 30 (its steps are `Converged` when certified, else stopped `NotStationary`).
     let cl = variant(|_| {});
     let t = run(&cl.world, cl.controller(Some("pclrhc")).unwrap().as_mut()).unwrap();
-    assert!(
-        t.planner
-            .iter()
-            .flatten()
-            .any(|p| p.outcome == PlanOutcome::Converged && p.iterations > 1)
-    );
+    let records: Vec<PlannerRecord> = t.planner.iter().flatten().copied().collect();
+    assert!(records.iter().any(|p| p.iterations > 1));
+    assert!(records.iter().all(|p| p.iterations < 30), "{records:?}");
 }
 
 /// Position variance (x, y) of a belief.
