@@ -1,5 +1,8 @@
 //! The coupled planar 3-DOF hydrodynamic model of the vLBV300 (paper Sec. V-A,
-//! eqs. 17–22, Table IV, errata E1 and E2 of docs/spec.md §2).
+//! eqs. 17–22, Table IV, errata E1 and E2 of docs/spec.md §2), for any valid hull:
+//! [`VehicleParams`] holds the coefficients, Table IV ([`VehicleParams::table_iv`]) is one
+//! hull among others, and optional linear damping X_u, Y_v, N_r extends eq. 20 (zero for
+//! Table IV, the quadratic-only hull of the paper).
 //!
 //! # State, input and frames (docs/spec.md §1)
 //!
@@ -26,15 +29,20 @@
 //! M = diag(M₁₁, M₂₂, M₃₃) = diag(m − X_u̇, m − Y_v̇, I_z − N_ṙ)
 //! ```
 //!
-//! and quadratic damping in Fossen's form, erratum **E2** (the printed "−X_{u|u}|u|"
-//! does not oppose motion for u < 0; with the negative Table IV coefficients the terms
-//! X_{u|u|}|u|u, Y_{v|v|}|v|v, N_{r|r|}|r|r always do):
+//! and damping in Fossen's form D(ν)ν = −(D_L + D_Q(ν))ν, linear plus quadratic, erratum
+//! **E2** (the printed "−X_{u|u}|u|" does not oppose motion for u < 0; with negative
+//! coefficients the terms X_u u + X_{u|u|}|u|u, … always do):
 //!
 //! ```text
-//! u̇ = ( M₂₂ v r            + X_{u|u|} |u| u + X ) / M₁₁
-//! v̇ = (−M₁₁ u r            + Y_{v|v|} |v| v + Y ) / M₂₂
-//! ṙ = ( (M₁₁ − M₂₂) u v    + N_{r|r|} |r| r + N ) / M₃₃
+//! u̇ = ( M₂₂ v r            + X_{u|u|} |u| u + X_u u + X ) / M₁₁
+//! v̇ = (−M₁₁ u r            + Y_{v|v|} |v| v + Y_v v + Y ) / M₂₂
+//! ṙ = ( (M₁₁ − M₂₂) u v    + N_{r|r|} |r| r + N_r r + N ) / M₃₃
 //! ```
+//!
+//! The linear coefficients X_u, Y_v, N_r are 0 for Table IV (the paper's eq. 20 is the
+//! quadratic-only special case). A hull whose three are all zero computes exactly the
+//! arithmetic of the quadratic-only model, bit for bit (the linear terms are skipped, not
+//! added as zeros), so that the reference trajectories do not move.
 //!
 //! The Coriolis and centripetal terms are Fossen's 3-DOF rigid-body plus added-mass
 //! terms, −C(ν)ν with C = C_RB + C_A. In the yaw equation
@@ -45,11 +53,12 @@
 //! ```text
 //! dE/dt = νᵀMν̇ = u·M₂₂vr − v·M₁₁ur + r·(M₁₁ − M₂₂)uv      (= 0, C is skew)
 //!               + X_{u|u|}|u|u² + Y_{v|v|}|v|v² + N_{r|r|}|r|r²   (≤ 0)
+//!               + X_u u² + Y_v v² + N_r r²                        (≤ 0)
 //!               + uX + vY + rN,
 //! ```
 //!
 //! so the Coriolis terms exchange energy between the axes without creating any, the
-//! damping only removes it, and with τ = 0 the kinetic energy never increases. The
+//! damping (every coefficient ≤ 0, [`VehicleParams::validate`]) only removes it, and with τ = 0 the kinetic energy never increases. The
 //! opposite yaw sign would leave 2(M₁₁ − M₂₂)uvr of spurious power. Eq. 21 stacks the
 //! two parts as μ̇ = f(μ, τ) + ω ([`CoupledModel::derivative`] is f).
 //!
@@ -81,9 +90,9 @@
 //! ```text
 //! ∂ẋ/∂ψ = −sin ψ·u − cos ψ·v   ∂ẋ/∂u = cos ψ   ∂ẋ/∂v = −sin ψ
 //! ∂ẏ/∂ψ =  cos ψ·u − sin ψ·v   ∂ẏ/∂u = sin ψ   ∂ẏ/∂v =  cos ψ      ∂ψ̇/∂r = 1
-//! ∂u̇/∂u = 2X_{u|u|}|u|/M₁₁     ∂u̇/∂v = M₂₂r/M₁₁  ∂u̇/∂r = M₂₂v/M₁₁
-//! ∂v̇/∂u = −M₁₁r/M₂₂            ∂v̇/∂v = 2Y_{v|v|}|v|/M₂₂  ∂v̇/∂r = −M₁₁u/M₂₂
-//! ∂ṙ/∂u = (M₁₁−M₂₂)v/M₃₃       ∂ṙ/∂v = (M₁₁−M₂₂)u/M₃₃   ∂ṙ/∂r = 2N_{r|r|}|r|/M₃₃
+//! ∂u̇/∂u = (2X_{u|u|}|u| + X_u)/M₁₁   ∂u̇/∂v = M₂₂r/M₁₁  ∂u̇/∂r = M₂₂v/M₁₁
+//! ∂v̇/∂u = −M₁₁r/M₂₂            ∂v̇/∂v = (2Y_{v|v|}|v| + Y_v)/M₂₂  ∂v̇/∂r = −M₁₁u/M₂₂
+//! ∂ṙ/∂u = (M₁₁−M₂₂)v/M₃₃       ∂ṙ/∂v = (M₁₁−M₂₂)u/M₃₃   ∂ṙ/∂r = (2N_{r|r|}|r| + N_r)/M₃₃
 //! ```
 //!
 //! and F_τ = [0; M⁻¹]; at the end of a substep S ← S + h/6·(K₁ + 2K₂ + 2K₃ + K₄), and
@@ -130,6 +139,7 @@ use rand::Rng;
 use rand_distr::{Distribution, StandardNormal};
 use thaus_core::{InputError, angle, params, validate};
 
+use crate::channel::{Channel, FirstOrderPlant};
 use crate::error::DynamicsError;
 
 /// The state μ = (x, y, ψ, u, v, r): world pose and body velocities.
@@ -137,10 +147,12 @@ pub type State = Vector6<f64>;
 /// The input τ = (X, Y, N): body force (N) and yaw moment (N·m).
 pub type Input = Vector3<f64>;
 
-/// Rigid-body and hydrodynamic coefficients of the planar model (paper Table IV).
+/// Rigid-body and hydrodynamic coefficients of the planar model (a hull; paper Table IV
+/// is [`VehicleParams::table_iv`]).
 ///
 /// Added-mass and damping coefficients use the SNAME sign convention: they are
-/// negative for a real vehicle.
+/// negative for a real vehicle. The linear damping `x_u`, `y_v`, `n_r` is an extension of
+/// eq. 20 (0 for Table IV).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct VehicleParams {
     /// In-air mass m (kg).
@@ -159,10 +171,17 @@ pub struct VehicleParams {
     pub y_vv: f64,
     /// Quadratic yaw damping N_{r|r|} (kg·m²/rad²), ≤ 0.
     pub n_rr: f64,
+    /// Linear surge damping X_u (kg/s), ≤ 0.
+    pub x_u: f64,
+    /// Linear sway damping Y_v (kg/s), ≤ 0.
+    pub y_v: f64,
+    /// Linear yaw damping N_r (kg·m²/(s·rad)), ≤ 0.
+    pub n_r: f64,
 }
 
 impl VehicleParams {
-    /// The vLBV300 coefficients of paper Table IV (docs/spec.md §3).
+    /// The vLBV300 coefficients of paper Table IV (docs/spec.md §3), which has no linear
+    /// damping (`x_u`, `y_v`, `n_r` are 0).
     pub fn table_iv() -> Self {
         use params::table_iv as t;
         Self {
@@ -174,6 +193,9 @@ impl VehicleParams {
             x_uu: t::X_UU,
             y_vv: t::Y_VV,
             n_rr: t::N_RR,
+            x_u: 0.0,
+            y_v: 0.0,
+            n_r: 0.0,
         }
     }
 
@@ -187,14 +209,16 @@ impl VehicleParams {
     }
 
     /// Checks that every coefficient is finite, the mass and inertia are positive, the
-    /// mass matrix M is positive definite and the damping coefficients are ≤ 0 (so that
+    /// mass matrix M is positive definite (effective mass m − X_u̇, m − Y_v̇ and inertia
+    /// I_z − N_ṙ > 0) and every damping coefficient, quadratic and linear, is ≤ 0 (so that
     /// damping opposes motion, erratum E2). The error names the first offending field.
     ///
     /// # Errors
     ///
     /// `InputError` naming the first bad field: `m` or `iz` not finite or ≤ 0; `x_udot`, `y_vdot`
-    /// or `n_rdot` not finite, or not below `m` (`iz` for `n_rdot`); `x_uu`, `y_vv` or `n_rr` not
-    /// finite or > 0. `NotFinite` for a NaN or infinite value, `OutOfRange` otherwise.
+    /// or `n_rdot` not finite, or not below `m` (`iz` for `n_rdot`); `x_uu`, `y_vv`, `n_rr`, `x_u`,
+    /// `y_v` or `n_r` not finite or > 0. `NotFinite` for a NaN or infinite value, `OutOfRange`
+    /// otherwise.
     pub fn validate(&self) -> Result<(), InputError> {
         validate::positive("m", self.m)?;
         validate::positive("iz", self.iz)?;
@@ -227,6 +251,9 @@ impl VehicleParams {
             ("x_uu", self.x_uu),
             ("y_vv", self.y_vv),
             ("n_rr", self.n_rr),
+            ("x_u", self.x_u),
+            ("y_v", self.y_v),
+            ("n_r", self.n_r),
         ] {
             validate::finite(field, value)?;
             if value > 0.0 {
@@ -238,6 +265,40 @@ impl VehicleParams {
             }
         }
         Ok(())
+    }
+
+    /// The linear damping (X_u, Y_v, N_r).
+    pub fn linear_damping(&self) -> Vector3<f64> {
+        Vector3::new(self.x_u, self.y_v, self.n_r)
+    }
+
+    /// The decoupled channel of this hull along `channel` (surge u, sway v or yaw r), in
+    /// force units. Along one axis alone (the other two velocities zero, so the Coriolis
+    /// terms vanish) the kinetics reduce to M_jj ν̇ = D_j ν + D_jj|ν|ν + τ_j, which without
+    /// quadratic damping is the first-order plant b/(s + a) of the S1 channels with
+    /// b = 1/M_jj (per N, or per N·m for yaw) and a = −D_j/M_jj, D_j the linear damping
+    /// (`x_u`, `y_v`, `n_r`). With quadratic damping it is the linearisation at rest.
+    ///
+    /// # Errors
+    ///
+    /// [`DynamicsError::Input`] naming the channel's linear-damping field (`x_u`, `y_v` or
+    /// `n_r`) when it is 0 (at rest the channel is then an integrator, with no first-order
+    /// plant) or the hull fails [`VehicleParams::validate`].
+    pub fn channel_plant(&self, channel: Channel) -> Result<FirstOrderPlant, DynamicsError> {
+        self.validate()?;
+        let j = channel.index();
+        let (field, d) = [("x_u", self.x_u), ("y_v", self.y_v), ("n_r", self.n_r)][j];
+        if d == 0.0 {
+            return Err(validate::out_of_range(
+                field,
+                d,
+                "< 0 (without linear damping the channel at rest is an integrator, not a \
+                 first-order plant)",
+            )
+            .into());
+        }
+        let m = self.mass_diagonal()[j];
+        FirstOrderPlant::new(1.0 / m, -d / m)
     }
 }
 
@@ -260,6 +321,11 @@ struct Coeffs {
     c_uv: f64,
     /// X_{u|u|}/M₁₁, Y_{v|v|}/M₂₂, N_{r|r|}/M₃₃.
     damp: [f64; 3],
+    /// X_u/M₁₁, Y_v/M₂₂, N_r/M₃₃.
+    lin: [f64; 3],
+    /// Whether any linear damping is non-zero; without, the linear terms are skipped so
+    /// that the quadratic-only hull computes exactly as eq. 20 (bit for bit).
+    linear: bool,
 }
 
 impl Coeffs {
@@ -271,7 +337,23 @@ impl Coeffs {
             b_ur: -md[0] / md[1],
             c_uv: (md[0] - md[1]) / md[2],
             damp: [p.x_uu / md[0], p.y_vv / md[1], p.n_rr / md[2]],
+            lin: [p.x_u / md[0], p.y_v / md[1], p.n_r / md[2]],
+            linear: p.x_u != 0.0 || p.y_v != 0.0 || p.n_r != 0.0,
         }
+    }
+
+    /// `s` plus the linear damping term of kinetic row `j` at the velocity `nu`, or `s`
+    /// itself for a hull without linear damping (no `+ 0.0`, which would turn a −0 into
+    /// +0 and so differ from eq. 20 in the last bit).
+    #[inline(always)]
+    fn plus_linear(&self, j: usize, s: f64, nu: f64) -> f64 {
+        if self.linear { s + self.lin[j] * nu } else { s }
+    }
+
+    /// `s` plus the linear damping's derivative of kinetic row `j` (as [`Self::plus_linear`]).
+    #[inline(always)]
+    fn plus_linear_rate(&self, j: usize, s: f64) -> f64 {
+        if self.linear { s + self.lin[j] } else { s }
     }
 }
 
@@ -464,9 +546,9 @@ impl CoupledModel {
             c * u - s * v,
             s * u + c * v,
             r,
-            k.a_vr * v * r + k.damp[0] * u.abs() * u + k.inv_m[0] * tau[0],
-            k.b_ur * u * r + k.damp[1] * v.abs() * v + k.inv_m[1] * tau[1],
-            k.c_uv * u * v + k.damp[2] * r.abs() * r + k.inv_m[2] * tau[2],
+            k.plus_linear(0, k.a_vr * v * r + k.damp[0] * u.abs() * u, u) + k.inv_m[0] * tau[0],
+            k.plus_linear(1, k.b_ur * u * r + k.damp[1] * v.abs() * v, v) + k.inv_m[1] * tau[1],
+            k.plus_linear(2, k.c_uv * u * v + k.damp[2] * r.abs() * r, r) + k.inv_m[2] * tau[2],
         )
     }
 
@@ -484,15 +566,15 @@ impl CoupledModel {
         fx[(1, 3)] = s;
         fx[(1, 4)] = c;
         fx[(2, 5)] = 1.0;
-        fx[(3, 3)] = 2.0 * k.damp[0] * u.abs();
+        fx[(3, 3)] = k.plus_linear_rate(0, 2.0 * k.damp[0] * u.abs());
         fx[(3, 4)] = k.a_vr * r;
         fx[(3, 5)] = k.a_vr * v;
         fx[(4, 3)] = k.b_ur * r;
-        fx[(4, 4)] = 2.0 * k.damp[1] * v.abs();
+        fx[(4, 4)] = k.plus_linear_rate(1, 2.0 * k.damp[1] * v.abs());
         fx[(4, 5)] = k.b_ur * u;
         fx[(5, 3)] = k.c_uv * v;
         fx[(5, 4)] = k.c_uv * u;
-        fx[(5, 5)] = 2.0 * k.damp[2] * r.abs();
+        fx[(5, 5)] = k.plus_linear_rate(2, 2.0 * k.damp[2] * r.abs());
         let mut fu = Matrix6x3::zeros();
         for j in 0..3 {
             fu[(3 + j, j)] = k.inv_m[j];
@@ -511,16 +593,28 @@ impl CoupledModel {
             cs * u - sn * v,
             sn * u + cs * v,
             r,
-            k.a_vr * v * r + k.damp[0] * au * u + k.inv_m[0] * tau[0],
-            k.b_ur * u * r + k.damp[1] * av * v + k.inv_m[1] * tau[1],
-            k.c_uv * u * v + k.damp[2] * ar * r + k.inv_m[2] * tau[2],
+            k.plus_linear(0, k.a_vr * v * r + k.damp[0] * au * u, u) + k.inv_m[0] * tau[0],
+            k.plus_linear(1, k.b_ur * u * r + k.damp[1] * av * v, v) + k.inv_m[1] * tau[1],
+            k.plus_linear(2, k.c_uv * u * v + k.damp[2] * ar * r, r) + k.inv_m[2] * tau[2],
         );
         let jac = StageJac {
             kin: [[-sn * u - cs * v, cs, -sn], [cs * u - sn * v, sn, cs]],
             kinetic: [
-                [2.0 * k.damp[0] * au, k.a_vr * r, k.a_vr * v],
-                [k.b_ur * r, 2.0 * k.damp[1] * av, k.b_ur * u],
-                [k.c_uv * v, k.c_uv * u, 2.0 * k.damp[2] * ar],
+                [
+                    k.plus_linear_rate(0, 2.0 * k.damp[0] * au),
+                    k.a_vr * r,
+                    k.a_vr * v,
+                ],
+                [
+                    k.b_ur * r,
+                    k.plus_linear_rate(1, 2.0 * k.damp[1] * av),
+                    k.b_ur * u,
+                ],
+                [
+                    k.c_uv * v,
+                    k.c_uv * u,
+                    k.plus_linear_rate(2, 2.0 * k.damp[2] * ar),
+                ],
             ],
         };
         (f, jac)
@@ -617,7 +711,7 @@ impl CoupledModel {
         next
     }
 
-    /// The kinetic energy ½νᵀMν (J), which damping can only decrease.
+    /// The kinetic energy ½νᵀMν (J), which damping (linear and quadratic) can only decrease.
     #[inline]
     pub fn kinetic_energy(&self, x: &State) -> f64 {
         let md = self.params.mass_diagonal();

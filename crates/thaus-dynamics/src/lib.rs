@@ -6,9 +6,10 @@
 //! * [`coupled`] — the coupled planar 3-DOF hydrodynamic model of Sec. V-A
 //!   (eqs. 17–22, Table IV, errata E1–E2), its RK4 discrete map and exact Jacobians:
 //!   η̇ = J(ψ)ν with J the body-to-world rotation (E1, eqs. 17–18);
-//!   Mν̇ = −C(ν)ν + (X_{u|u|}|u|u, Y_{v|v|}|v|v, N_{r|r|}|r|r) + τ (eqs. 19–20) with
+//!   Mν̇ = −C(ν)ν + (X_{u|u|}|u|u + X_u u, Y_{v|v|}|v|v + Y_v v, N_{r|r|}|r|r + N_r r) + τ
+//!   (eqs. 19–20, with linear damping X_u, Y_v, N_r added, 0 for Table IV) with
 //!   M = diag(m − X_u̇, m − Y_v̇, I_z − N_ṙ), Fossen's skew-symmetric Coriolis matrix C and
-//!   damping that opposes motion (E2); μᵢ = f_d(μᵢ₋₁, τᵢ₋₁) + ω (eq. 22) with f_d classic
+//!   damping that opposes motion (E2), for any hull [`VehicleParams`] that validates; μᵢ = f_d(μᵢ₋₁, τᵢ₋₁) + ω (eq. 22) with f_d classic
 //!   RK4 under zero-order hold, A = ∂f_d/∂μ and B = ∂f_d/∂τ exact, input saturation and
 //!   seeded process noise ω ~ 𝒩(0, W).
 //!

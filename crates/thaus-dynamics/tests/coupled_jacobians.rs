@@ -1,4 +1,7 @@
-//! The exact Jacobians of the coupled model agree with central finite differences.
+//! The exact Jacobians of the coupled model agree with central finite differences, for
+//! Table IV and for random valid hulls with linear damping.
+
+mod support;
 
 use nalgebra::{Matrix6, Matrix6x3};
 use proptest::prelude::*;
@@ -100,9 +103,31 @@ proptest! {
         check("B", &b, &b_fd)?;
     }
 
+    /// The same over random valid hulls (linear damping included): nothing in the exact
+    /// Jacobians is specific to Table IV.
     #[test]
-    fn continuous_jacobians_match_central_differences(x in state(), tau in input()) {
-        let model = CoupledModel::reference();
+    fn step_jacobians_match_central_differences_for_any_hull(
+        p in support::hull(),
+        x in state(),
+        tau in input(),
+        dt in 0.05..0.5f64,
+        substeps in 1usize..=4,
+    ) {
+        let model = CoupledModel::new(p, dt, substeps).unwrap();
+        let (next, a, b) = model.step_with_jacobians(&x, &tau);
+        prop_assert_eq!(next, model.step(&x, &tau));
+        let (a_fd, b_fd) = fd_step_jacobians(&model, &x, &tau);
+        check("A", &a, &a_fd)?;
+        check("B", &b, &b_fd)?;
+    }
+
+    #[test]
+    fn continuous_jacobians_match_central_differences(
+        p in support::hull(),
+        x in state(),
+        tau in input(),
+    ) {
+        let model = CoupledModel::new(p, 0.25, 1).unwrap();
         let (fx, fu) = model.derivative_jacobians(&x, &tau);
         let mut fx_fd = Matrix6::zeros();
         for j in 0..6 {
@@ -154,4 +179,30 @@ fn jacobian_at_rest_has_no_damping_or_coriolis() {
     let m11 = VehicleParams::table_iv().mass_diagonal()[0];
     assert!(is_close(0.25 / m11, b[(3, 0)], 1e-14, 0.0));
     assert!(is_close(0.25 * 0.25 / (2.0 * m11), b[(0, 0)], 1e-14, 0.0));
+}
+
+/// Linear damping enters the diagonal of ∂ν̇/∂ν as D/M at any speed, also at rest where
+/// the quadratic terms vanish: there the one-step Jacobian of a linear hull is that of
+/// the linear system ν̇ = (D/M)ν under RK4, (1 + z + z²/2 + z³/6 + z⁴/24), z = h·D/M.
+#[test]
+fn linear_damping_at_rest_gives_the_rk4_amplification() {
+    let p = VehicleParams {
+        x_u: -8.0,
+        y_v: -3.0,
+        n_r: -0.5,
+        ..VehicleParams::table_iv()
+    };
+    let model = CoupledModel::new(p, 0.25, 1).unwrap();
+    let (x1, a, _) = model.step_with_jacobians(&State::zeros(), &Input::zeros());
+    assert_eq!(x1, State::zeros());
+    let md = p.mass_diagonal();
+    for (j, d) in [p.x_u, p.y_v, p.n_r].into_iter().enumerate() {
+        let z = 0.25 * d / md[j];
+        let rk4 = 1.0 + z + z * z / 2.0 + z.powi(3) / 6.0 + z.powi(4) / 24.0;
+        assert!(is_close(rk4, a[(3 + j, 3 + j)], 1e-14, 0.0), "axis {j}");
+    }
+    // Table IV has none: the same entries are exactly 1 (jacobian_at_rest_… above).
+    let (_, a_iv, _) =
+        CoupledModel::reference().step_with_jacobians(&State::zeros(), &Input::zeros());
+    assert_eq!(a_iv[(3, 3)], 1.0);
 }

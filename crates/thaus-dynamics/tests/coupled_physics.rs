@@ -1,5 +1,8 @@
 //! Physical properties of the coupled model: energy, frames (E1), damping (E2), the
-//! steady surge speed, RK4 accuracy and yaw wrapping.
+//! steady surge speed, RK4 accuracy and yaw wrapping; the energy properties also for
+//! random valid hulls with linear damping.
+
+mod support;
 
 use std::f64::consts::{FRAC_PI_2, PI};
 
@@ -36,18 +39,28 @@ fn power_balance(model: &CoupledModel, x: &State, tau: &Input) -> (f64, f64) {
     let f = model.derivative(x, tau);
     let (u, v, r) = (x[3], x[4], x[5]);
     let de_dt = md[0] * u * f[3] + md[1] * v * f[4] + md[2] * r * f[5];
-    let damping = p.x_uu * u.abs() * u * u + p.y_vv * v.abs() * v * v + p.n_rr * r.abs() * r * r;
+    let damping = p.x_uu * u.abs() * u * u
+        + p.y_vv * v.abs() * v * v
+        + p.n_rr * r.abs() * r * r
+        + p.x_u * u * u
+        + p.y_v * v * v
+        + p.n_r * r * r;
     (de_dt, damping + u * tau[0] + v * tau[1] + r * tau[2])
 }
 
 proptest! {
     #[test]
-    fn continuous_energy_rate_is_damping_plus_input_power(x in envelope_state(), tau in input()) {
-        let model = CoupledModel::reference();
+    fn continuous_energy_rate_is_damping_plus_input_power(
+        p in support::hull(),
+        x in envelope_state(),
+        tau in input(),
+    ) {
+        let model = CoupledModel::new(p, 0.25, 1).unwrap();
         let (de_dt, expected) = power_balance(&model, &x, &tau);
         // Scale of the individual terms, for a rounding tolerance on their cancellation.
         let md = model.params().mass_diagonal();
-        let scale = md.amax() * x.fixed_rows::<3>(3).amax().powi(3) + 30.0 * 3.5;
+        let speed = x.fixed_rows::<3>(3).amax();
+        let scale = md.amax() * (speed.powi(3) + speed.powi(2)) + 30.0 * 3.5;
         prop_assert!(is_close(expected, de_dt, 0.0, 1e-13 * scale), "{de_dt} vs {expected}");
         let (de_dt0, damping) = power_balance(&model, &x, &Input::zeros());
         prop_assert!(damping <= 0.0);
@@ -61,6 +74,32 @@ proptest! {
         let e1 = model.kinetic_energy(&model.step(&x, &Input::zeros()));
         // Allow only floating-point rounding of the energy itself.
         prop_assert!(e1 <= e0 * (1.0 + 8.0 * f64::EPSILON), "E: {e0} -> {e1}");
+    }
+
+    /// With no thrust (and no current) the kinetic energy ½νᵀMν never increases along a
+    /// coast of 40 steps, for any valid hull. The substeps resolve the hull's stiffest
+    /// damping (h·rate ≤ 0.5, well inside RK4's stability interval [−2.78, 0]).
+    #[test]
+    fn kinetic_energy_never_increases_along_a_coast_for_any_hull(
+        p in support::hull(),
+        x0 in envelope_state(),
+    ) {
+        let dt = 0.25;
+        let substeps = ((dt * support::damping_rate(&p, 3.5) / 0.5).ceil() as usize).max(1);
+        let model = CoupledModel::new(p, dt, substeps).unwrap();
+        let mut x = x0;
+        let mut e = model.kinetic_energy(&x);
+        for k in 0..40 {
+            x = model.step(&x, &Input::zeros());
+            let e1 = model.kinetic_energy(&x);
+            prop_assert!(e1 <= e * (1.0 + 8.0 * f64::EPSILON), "step {k}: E {e} -> {e1}");
+            e = e1;
+        }
+        // Any damping at all makes it strictly smaller after the coast.
+        let damped = [p.x_uu, p.y_vv, p.n_rr, p.x_u, p.y_v, p.n_r].iter().all(|d| *d < 0.0);
+        if damped && model.kinetic_energy(&x0) > 1e-6 {
+            prop_assert!(e < model.kinetic_energy(&x0));
+        }
     }
 
     #[test]
@@ -141,6 +180,31 @@ fn steady_surge_speed_is_sqrt_of_thrust_over_damping() {
         let expected = thrust.signum() * (thrust.abs() / -x_uu).sqrt();
         assert_close(expected, x[3], 1e-6, 0.0);
         assert_eq!((x[1], x[2], x[4], x[5]), (0.0, 0.0, 0.0, 0.0));
+    }
+}
+
+/// With linear and quadratic damping the steady surge speed solves
+/// X_{u|u|}|u|u + X_u u + X = 0: for X > 0, u = (−X_u − √(X_u² − 4X_{u|u|}X))/(2X_{u|u|});
+/// and a purely linear hull settles at −X/X_u.
+#[test]
+fn steady_surge_speed_with_linear_damping_solves_the_quadratic() {
+    let base = VehicleParams::table_iv();
+    for (x_uu, x_u) in [(base.x_uu, -12.0), (0.0, -12.0), (base.x_uu * 0.8, -30.0)] {
+        let p = VehicleParams { x_uu, x_u, ..base };
+        let model = CoupledModel::new(p, 0.25, 2).unwrap();
+        for thrust in [5.0, 30.0, -20.0] {
+            let mut x = State::zeros();
+            for _ in 0..800 {
+                x = model.step(&x, &Input::new(thrust, 0.0, 0.0));
+            }
+            let f = thrust.abs();
+            let speed = if x_uu == 0.0 {
+                -f / x_u
+            } else {
+                (-x_u - (x_u * x_u - 4.0 * x_uu * f).sqrt()) / (2.0 * x_uu)
+            };
+            assert_close(thrust.signum() * speed, x[3], 1e-6, 0.0);
+        }
     }
 }
 

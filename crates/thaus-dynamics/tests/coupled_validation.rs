@@ -88,6 +88,43 @@ fn damping_that_adds_energy_is_rejected() {
         ..Default::default()
     });
     assert!(matches!(&e, InputError::NotFinite { field, .. } if field == "n_rr"));
+    // Linear damping of the wrong sign too, each named with its value.
+    for (field, p) in [
+        (
+            "x_u",
+            VehicleParams {
+                x_u: 2.5,
+                ..Default::default()
+            },
+        ),
+        (
+            "y_v",
+            VehicleParams {
+                y_v: 2.5,
+                ..Default::default()
+            },
+        ),
+        (
+            "n_r",
+            VehicleParams {
+                n_r: 2.5,
+                ..Default::default()
+            },
+        ),
+    ] {
+        let e = new(p);
+        assert!(
+            matches!(&e, InputError::OutOfRange { field: f, value, .. } if f == field && *value == 2.5),
+            "{e}"
+        );
+        assert!(e.to_string().contains(&format!("{field} = 2.5")), "{e}");
+        assert!(e.to_string().contains("oppose motion"), "{e}");
+    }
+    let e = new(VehicleParams {
+        y_v: f64::NEG_INFINITY,
+        ..Default::default()
+    });
+    assert!(matches!(&e, InputError::NotFinite { field, .. } if field == "y_v"));
     // Zero damping is allowed (an ideal fluid).
     assert!(
         CoupledModel::new(

@@ -156,7 +156,8 @@
 //! X_{u|u|}|u|u/M₁₁ and its like, so the continuous Hessians H_u, H_v, H_r live in the
 //! velocity block and are constant but for the damping's 2X_{u|u|}sgn(u)/M₁₁, taken at
 //! the mean (the sign does not change the diagonal part; at u = 0, where the Hessian
-//! jumps, that part is 2/3 of the true variance of |u|u). With the unmeasured velocities
+//! jumps, that part is 2/3 of the true variance of |u|u). A hull's linear damping
+//! X_u u/M₁₁, … has no second derivative and adds nothing to H; it enters through A. With the unmeasured velocities
 //! as uncertain as W makes them (0.1 m/s per step on u and v, against 0.01 rad/s on r),
 //! the yaw-rate part ≈ c²(Σ_uuΣ_vv + Σ_uv²)·dt², c = (M₁₁ − M₂₂)/M₃₃ ≈ 1.36, is of the
 //! order of W_rr itself. The discrete Hessians follow from the second-order sensitivity
