@@ -65,7 +65,7 @@ pub fn plan(args: &PlanArgs) -> Result<()> {
     let Some(spec) = &scenario.planning else {
         bail!("{}: no [planning] section", args.file.display());
     };
-    let mut problem = spec.problem("planning")?;
+    let mut problem = spec.problem("planning", &scenario.hulls()?.model)?;
     if let Some(m) = args.mode {
         problem.mode = match m {
             ModeArg::Ol => Propagation::OpenLoop,

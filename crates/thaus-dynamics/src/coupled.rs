@@ -232,7 +232,7 @@ impl VehicleParams {
                 return Err(validate::out_of_range(
                     field,
                     value,
-                    &format!("< m = {rigid} (mass matrix entry m − {field} must be > 0)"),
+                    &format!("< m = {rigid} (the effective mass m − {field} must be > 0)"),
                 ));
             }
         }
@@ -242,7 +242,7 @@ impl VehicleParams {
                 "n_rdot",
                 self.n_rdot,
                 &format!(
-                    "< iz = {} (mass matrix entry iz − n_rdot must be > 0)",
+                    "< iz = {} (the effective inertia iz − n_rdot must be > 0)",
                     self.iz
                 ),
             ));

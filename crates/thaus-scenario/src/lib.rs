@@ -2,7 +2,8 @@
 //! all read (docs/spec.md §5).
 //!
 //! A scenario is a TOML file under `data/scenarios/`. It has a `name`, a `description`,
-//! and one section per kind of experiment it configures; [`load`] parses it with serde
+//! optionally the hull of its vehicle (`[vehicle]`, module [`vehicle`]; Table IV when
+//! absent), and one section per kind of experiment it configures; [`load`] parses it with serde
 //! (`deny_unknown_fields` everywhere: an unknown key is an error, never ignored), then
 //! validates every number, and returns a [`Scenario`] or the first problem found as a
 //! [`ScenarioError`] that names the file, the key and the value.
@@ -14,7 +15,7 @@
 //! error). Beyond each key's own range, a few limits refuse numbers that can only be typos
 //! or that bound the work — [`MAX_FILE_BYTES`], [`MAX_DT`], [`MAX_SUBSTEPS`],
 //! [`MIN_STD`]/[`MAX_STD`], [`MAX_PRIOR_RATIO`], [`MAX_RADIUS`], [`MAX_DIVERS`],
-//! [`MAX_DIVER_STEPS`], and the planner's `thaus_rhc::MAX_HORIZON` — so that no valid file
+//! [`MAX_DIVER_STEPS`], [`vehicle::MAX_HULL_COEFFICIENT`], and the planner's `thaus_rhc::MAX_HORIZON` — so that no valid file
 //! overflows a variance, fails in a filter, or asks for more memory or time than a run can
 //! have (docs/fuzzing.md). Every message names the file, the key and the value.
 //!
@@ -47,6 +48,8 @@ pub mod world;
 pub use world::{ClosedLoop, ControllerSpec, DiverSpec, MetricsSpec, WorldSpec};
 pub mod planning;
 pub use planning::{PlanningSpec, time_budget};
+pub mod vehicle;
+pub use vehicle::{Hulls, VehicleSpec};
 
 /// The largest scenario file read (bytes): the shipped files are under 10 kB, and a file
 /// of [`MAX_DIVERS`] divers in each list stays far below it. [`load`] reads at most this
@@ -130,6 +133,9 @@ pub struct Scenario {
     pub name: String,
     /// One sentence saying what the scenario is for.
     pub description: String,
+    /// The hull of every model in the file (`[vehicle]`); Table IV when absent.
+    #[serde(default, deserialize_with = "crate::de::table_opt")]
+    pub vehicle: Option<VehicleSpec>,
     /// S1: identification round trips of the decoupled channels.
     #[serde(default, deserialize_with = "crate::de::table_opt")]
     pub identification: Option<IdentificationSpec>,
@@ -159,9 +165,9 @@ impl Scenario {
     /// # Errors
     ///
     /// `InputError` naming `name` when the name is blank, or the first bad key of a section, as
-    /// `IdentificationSpec::validate`, `StationKeepingSpec::validate` and `PlanningSpec::validate`
-    /// name it, or as the closed-loop sections (`[world]`, `[[divers]]`, `[[controllers]]`,
-    /// `[metrics]`, all four or none) do.
+    /// `VehicleSpec::hulls`, `IdentificationSpec::validate`, `StationKeepingSpec::validate` and
+    /// `PlanningSpec::validate` name it, or as the closed-loop sections (`[world]`, `[[divers]]`,
+    /// `[[controllers]]`, `[metrics]`, all four or none) do.
     pub fn validate(&self) -> Result<(), InputError> {
         if self.name.trim().is_empty() {
             return Err(InputError::Invalid {
@@ -170,6 +176,8 @@ impl Scenario {
                 reason: "must not be empty".into(),
             });
         }
+        // [vehicle] first: every model below is built on its hulls.
+        let hulls = self.hulls()?;
         if let Some(s) = &self.identification {
             s.validate("identification")?;
         }
@@ -178,10 +186,23 @@ impl Scenario {
         }
         // [planning] first: the closed loop's planning controllers are built from it.
         if let Some(s) = &self.planning {
-            s.validate("planning")?;
+            s.validate("planning", &hulls.model)?;
         }
         world::validate_sections(self)?;
         Ok(())
+    }
+
+    /// The hulls of the file: `[vehicle]` for the truth, `[vehicle.model]` (else the same)
+    /// for the controllers' models, Table IV for both without `[vehicle]`.
+    ///
+    /// # Errors
+    ///
+    /// `InputError` naming the first bad key of `[vehicle]`, as `VehicleSpec::hulls` names it
+    /// (only for a `Scenario` that did not come through [`load`] or [`parse`]).
+    pub fn hulls(&self) -> Result<Hulls, InputError> {
+        self.vehicle
+            .as_ref()
+            .map_or(Ok(Hulls::default()), |v| v.hulls("vehicle"))
     }
 }
 

@@ -16,7 +16,9 @@
 //! ```
 //! with sub-tables `cost`, `goal`, `robot`, `solver` and an array `divers` (at most
 //! [`MAX_DIVERS`](crate::MAX_DIVERS)); see
-//! `data/scenarios/s5_rendezvous.toml` for every key.
+//! `data/scenarios/s5_rendezvous.toml` for every key. The planner's model is the file's
+//! controllers' hull ([`Hulls::model`](crate::Hulls::model): `[vehicle.model]`, else
+//! `[vehicle]`, else Table IV), passed to [`PlanningSpec::problem`].
 
 use crate::fields::{count, diag, divers_count, finite_all, missing, prefixed, std_devs, step};
 use nalgebra::{Matrix2, Matrix3, Matrix4, Matrix6, SMatrix, Vector2, Vector3, Vector4, Vector6};
@@ -350,20 +352,21 @@ fn measured_prior<const N: usize, const P: usize>(
 }
 
 impl PlanningSpec {
-    /// Checks every key by building everything once.
+    /// Checks every key by building everything once, the model on the hull `hull`.
     ///
     /// # Errors
     ///
     /// `InputError` naming the first bad key under `path`, as `PlanningSpec::problem`,
     /// `PlanningSpec::beliefs` and `PlanningSpec::settings` report it.
-    pub fn validate(&self, path: &str) -> Result<(), InputError> {
-        self.problem(path)?;
+    pub fn validate(&self, path: &str, hull: &VehicleParams) -> Result<(), InputError> {
+        self.problem(path, hull)?;
         self.beliefs(path)?;
         self.settings(path)?;
         Ok(())
     }
 
-    /// The planning problem.
+    /// The planning problem, its robot model on the hull `hull` (a scenario's
+    /// [`Hulls::model`](crate::Hulls::model), from [`Scenario::hulls`](crate::Scenario::hulls)).
     ///
     /// # Errors
     ///
@@ -373,8 +376,10 @@ impl PlanningSpec {
     /// `cost.q_terminal` weight or a `cost.r` weight ≤ 0; walls not finite or empty; a half-plane
     /// not finite or with a zero normal; `beta` not in (0.5, 1), `delta` not in (0, 0.5), a radius
     /// not in (0, `MAX_RADIUS`], a goal offset not finite, `goal.diver` not an index of the divers;
-    /// or a field that `Problem::validate` rejects (e.g. `open_loop_stages`).
-    pub fn problem(&self, path: &str) -> Result<Problem, InputError> {
+    /// or a field that `Problem::validate` rejects (e.g. `open_loop_stages`); a `hull` that
+    /// `VehicleParams::validate` rejects (under `path.robot`; a scenario's hulls are checked
+    /// before, under `vehicle`).
+    pub fn problem(&self, path: &str, hull: &VehicleParams) -> Result<Problem, InputError> {
         let p = |k: &str| format!("{path}.{k}");
         step(&p("dt"), self.dt)?;
         count(&p("horizon"), self.horizon, MAX_HORIZON)?;
@@ -387,7 +392,7 @@ impl PlanningSpec {
         }
         count(&p("robot.substeps"), r.substeps, crate::MAX_SUBSTEPS)?;
         let w = diag(&r.process_std) * (self.dt / params::DT_REF);
-        let model = CoupledModel::new(VehicleParams::table_iv(), self.dt, r.substeps)
+        let model = CoupledModel::new(*hull, self.dt, r.substeps)
             .and_then(|m| m.with_tau_max(Vector3::from(r.tau_max)))
             .and_then(|m| m.with_process_noise(w))
             .map_err(|e| prefixed(&p("robot"), e))?;

@@ -749,9 +749,10 @@ fn the_widest_prior_accepted_plans_in_closed_loop_mode() {
             );
         let s = thaus_scenario::parse(Path::new("wide.toml"), &t)
             .unwrap_or_else(|e| panic!("measurement std {m:e}: {e}"));
+        let hull = s.hulls().unwrap().model;
         let planning = s.planning.unwrap();
         assert_eq!(planning.mode, thaus_scenario::planning::ModeSpec::Pcl);
-        let problem = planning.problem("planning").unwrap();
+        let problem = planning.problem("planning", &hull).unwrap();
         let (robot, divers) = planning.beliefs("planning").unwrap();
         let settings = planning.settings("planning").unwrap();
         let mut planner = thaus_rhc::Planner::new(problem, settings).unwrap();

@@ -23,7 +23,7 @@ fn s5_file_holds_the_spec_problem() {
     );
     let s = load(path).unwrap();
     let spec = s.planning.as_ref().unwrap();
-    let p = spec.problem("planning").unwrap();
+    let p = spec.problem("planning", &s.hulls().unwrap().model).unwrap();
     assert_eq!(p.horizon, 20);
     assert_eq!(p.mode, Propagation::PartiallyClosedLoop);
     assert_eq!(p.collision.kappa, KappaSource::Table);

@@ -101,7 +101,7 @@ impl Run {
             .ok_or("the B1 scenario has no [planning] section")?;
         let (robot0, divers0) = spec.beliefs("planning")?;
         let settings = spec.settings("planning")?;
-        let mut problem = spec.problem("planning")?;
+        let mut problem = spec.problem("planning", &scenario.hulls()?.model)?;
         problem.mode = case.mode;
         problem.horizon = case.horizon;
         let settings = PlannerSettings {

@@ -44,7 +44,7 @@ pub fn run(r: &mut Repro) -> Result<()> {
     for mode in [Propagation::OpenLoop, Propagation::PartiallyClosedLoop] {
         for kappa in [KappaSource::Table, KappaSource::SmallObject] {
             r.progress(&format!("S5 {} / {}", mode_name(mode), kappa_name(kappa)));
-            let mut problem = spec.problem("planning")?;
+            let mut problem = spec.problem("planning", &scenario.hulls()?.model)?;
             problem.mode = mode;
             problem.collision.kappa = kappa;
             let radius = problem.combined_radius();

@@ -16,10 +16,10 @@ use super::spec::{
     ControllerKind, ControllerSpec, DiverKind, DiverSpec, ManoeuvreKindSpec, ManoeuvreSpec,
     SensorSpec, VehicleKind, WorldSpec,
 };
-use crate::Scenario;
 use crate::fields::{
     count, diag, divers_count, finite_all, missing, must, must_not, prefixed, std_devs, step,
 };
+use crate::{Hulls, Scenario};
 
 /// A validated closed-loop scenario, converted.
 #[derive(Debug, Clone)]
@@ -40,6 +40,7 @@ pub struct ClosedLoop {
     pub swim_window: f64,
     controllers: Vec<ControllerSpec>,
     planning: Option<crate::PlanningSpec>,
+    hulls: Hulls,
 }
 
 impl ClosedLoop {
@@ -53,7 +54,7 @@ impl ClosedLoop {
     /// # Errors
     /// No controller of that name, or (not after [`crate::load`]) bad settings.
     pub fn controller(&self, name: Option<&str>) -> Result<Box<dyn Controller>, SimError> {
-        build_controller(self.spec(name)?, &self.world, self.planning.as_ref(), None)
+        self.controller_with_deadline(name, None)
     }
 
     /// As [`ClosedLoop::controller`], with a planner's wall-time budget per step of
@@ -72,6 +73,7 @@ impl ClosedLoop {
             self.spec(name)?,
             &self.world,
             self.planning.as_ref(),
+            &self.hulls.model,
             deadline,
         )
     }
@@ -84,7 +86,7 @@ impl ClosedLoop {
     /// # Errors
     /// No controller of that name, or (not after [`crate::load`]) bad settings.
     pub fn belief_tracker(&self, name: Option<&str>) -> Result<BeliefTracker, SimError> {
-        build_tracker(self.spec(name)?, &self.world)
+        build_tracker(self.spec(name)?, &self.world, &self.hulls.model)
     }
 
     /// Controller `name` wrapped in a [`thaus_sim::RejectionCounter`] that adds its
@@ -119,6 +121,12 @@ impl ClosedLoop {
         })?)
     }
 
+    /// The hulls of the truth and of the controllers' models (`[vehicle]`,
+    /// `[vehicle.model]`).
+    pub fn hulls(&self) -> &Hulls {
+        &self.hulls
+    }
+
     /// The combined collision radius R (m): the `[planning]` section's robot and diver
     /// radii if the file has one, else docs/spec.md §3's 0.5 m + 0.5 m.
     pub fn collision_radius(&self) -> f64 {
@@ -133,21 +141,37 @@ impl ClosedLoop {
     /// # Errors
     ///
     /// `SimError::Dynamics` naming `dt` when the loop's plant is decoupled and `world.dt` is not
-    /// finite or ≤ 0 (the coupled model is rebuilt at that step); `DecoupledPlant::table_i` adds
-    /// none for a valid model. Neither happens unless `world` was changed after loading.
+    /// finite or ≤ 0 (the coupled model is rebuilt at that step, on the truth's hull);
+    /// `DecoupledPlant::table_i` adds none for a valid model. Neither happens unless `world` was
+    /// changed after loading.
     pub fn with_vehicle(&self, vehicle: VehicleKind) -> Result<Self, SimError> {
         let mut c = self.clone();
-        let model = coupled_of(&self.world)?;
+        let model = coupled_of(&self.world, &self.hulls.truth)?;
         c.world.plant = plant(vehicle, &model)?;
         Ok(c)
     }
 }
 
-pub(super) fn coupled_of(world: &WorldConfig) -> Result<CoupledModel, SimError> {
+/// The truth's coupled model: the plant's, or `truth` at the world's step with one RK4
+/// substep when the plant is decoupled.
+fn coupled_of(world: &WorldConfig, truth: &VehicleParams) -> Result<CoupledModel, SimError> {
     Ok(match world.plant {
         Plant::Coupled(m) => m,
-        _ => CoupledModel::new(VehicleParams::table_iv(), world.dt, 1)?,
+        _ => CoupledModel::new(*truth, world.dt, 1)?,
     })
+}
+
+/// The controllers' coupled model: the hull `model` at the world's step with the truth's
+/// substeps (one on a decoupled plant). With the truth's hull it is the truth's model.
+pub(super) fn model_of(
+    world: &WorldConfig,
+    model: &VehicleParams,
+) -> Result<CoupledModel, SimError> {
+    let substeps = match world.plant {
+        Plant::Coupled(m) => m.substeps(),
+        _ => 1,
+    };
+    Ok(CoupledModel::new(*model, world.dt, substeps)?)
 }
 
 fn plant(kind: VehicleKind, model: &CoupledModel) -> Result<Plant, SimError> {
@@ -374,7 +398,11 @@ fn manoeuvre(field: &str, m: &ManoeuvreSpec, duration: f64) -> Result<Manoeuvre,
     Ok(out)
 }
 
-fn build_world(w: &WorldSpec, divers: &[DiverSpec]) -> Result<WorldConfig, InputError> {
+fn build_world(
+    w: &WorldSpec,
+    divers: &[DiverSpec],
+    truth: &VehicleParams,
+) -> Result<WorldConfig, InputError> {
     step("world.dt", w.dt)?;
     positive("world.duration", w.duration)?;
     let steps = (w.duration / w.dt).round();
@@ -408,8 +436,7 @@ fn build_world(w: &WorldSpec, divers: &[DiverSpec]) -> Result<WorldConfig, Input
     }
     count("world.substeps", w.substeps, crate::MAX_SUBSTEPS)?;
     finite_all("world.initial_robot", &w.initial_robot)?;
-    let model = CoupledModel::new(VehicleParams::table_iv(), w.dt, w.substeps)
-        .map_err(|e| prefixed("world", e))?;
+    let model = CoupledModel::new(*truth, w.dt, w.substeps).map_err(|e| prefixed("world", e))?;
     let mut initial = State::from(w.initial_robot);
     initial[2] = thaus_core::angle::wrap(initial[2]);
     let world = WorldConfig {
@@ -470,7 +497,8 @@ fn build(s: &Scenario) -> Result<ClosedLoop, InputError> {
         });
     }
     divers_count("divers", divers.len())?;
-    let world = build_world(w, divers)?;
+    let hulls = s.hulls()?;
+    let world = build_world(w, divers, &hulls.truth)?;
     if controllers.is_empty() {
         return Err(InputError::Invalid {
             field: "controllers".into(),
@@ -525,7 +553,8 @@ fn build(s: &Scenario) -> Result<ClosedLoop, InputError> {
                 &format!("< the number of divers, {}", divers.len()),
             ));
         }
-        build_controller(c, &world, s.planning.as_ref(), None).map_err(|e| prefixed(&f, e))?;
+        build_controller(c, &world, s.planning.as_ref(), &hulls.model, None)
+            .map_err(|e| prefixed(&f, e))?;
     }
     if m.reference_diver >= divers.len() {
         return Err(out_of_range(
@@ -564,6 +593,7 @@ fn build(s: &Scenario) -> Result<ClosedLoop, InputError> {
         swim_window: m.swim_window,
         controllers: controllers.clone(),
         planning: s.planning.clone(),
+        hulls,
     })
 }
 

@@ -5,6 +5,7 @@
 use thaus_core::InputError;
 use thaus_core::validate::{compact, open_interval, out_of_range};
 use thaus_diver::ConstantVelocity;
+use thaus_dynamics::VehicleParams;
 use thaus_dynamics::pid::{AntiWindup, Coordinate, PidConfig, PidGains};
 use thaus_sim::estimation::{FilterSettings, RobotModel};
 use thaus_sim::{
@@ -12,19 +13,20 @@ use thaus_sim::{
     SimError, WorldConfig,
 };
 
-use super::build::{coupled_of, process};
+use super::build::{model_of, process};
 use super::spec::{ControllerKind, ControllerSpec, PidAxisSpec};
 use crate::PlanningSpec;
 use crate::fields::{missing, prefixed, rename};
 
 /// The belief tracker of controller `c`: its `[controllers.estimator]` filters on the
-/// world's sensors.
+/// world's sensors, the robot EKF on the controllers' hull `hull`.
 pub(super) fn build_tracker(
     c: &ControllerSpec,
     world: &WorldConfig,
+    hull: &VehicleParams,
 ) -> Result<BeliefTracker, SimError> {
     let e = &c.estimator;
-    let model = coupled_of(world)?;
+    let model = model_of(world, hull)?;
     let robot = RobotModel::new(
         model.with_process_noise(
             *process("estimator.robot_process_std", e.robot_process_std, world.dt)?.cov(),
@@ -54,13 +56,15 @@ pub(super) fn build_tracker(
     BeliefTracker::new(config, &headings)
 }
 
+/// Controller `c` with its tracker, its models on the controllers' hull `hull`.
 pub(super) fn build_controller(
     c: &ControllerSpec,
     world: &WorldConfig,
     planning: Option<&PlanningSpec>,
+    hull: &VehicleParams,
     deadline: Option<std::time::Duration>,
 ) -> Result<Box<dyn Controller>, SimError> {
-    let tracker = build_tracker(c, world)?;
+    let tracker = build_tracker(c, world, hull)?;
     // An error of a lower crate about the value of `key`, under that key.
     let under = |key: &'static str| move |e: SimError| SimError::Input(prefixed(key, e));
     Ok(match c.kind {
@@ -108,7 +112,7 @@ pub(super) fn build_controller(
                 .as_ref()
                 .ok_or_else(|| missing("rhc", "required for kind = \"rhc\""))?;
             let p = check_planning(&format!("controller {:?}", c.name), planning, world)?;
-            let mut problem = p.problem("planning")?;
+            let mut problem = p.problem("planning", hull)?;
             problem.mode = r.mode.into();
             let mut settings = p.settings("planning")?;
             if let Some(n) = r.max_iterations {

@@ -9,8 +9,9 @@
 //! with dt (docs/spec.md §3: variance ∝ dt); measurement standard deviations belong to the
 //! sensors and do not scale.
 //!
-//! * `[world]`: `seed`, `dt`, `duration`, `vehicle` (`"coupled"`: Table IV; or
-//!   `"decoupled"`: the Table I channel models driven per world axis, see
+//! * `[world]`: `seed`, `dt`, `duration`, `vehicle` (`"coupled"`: the coupled model on the
+//!   file's hull, `[vehicle]`, Table IV by default; or `"decoupled"`: the Table I channel
+//!   models driven per world axis with the hull's force map, see
 //!   [`thaus_sim::DecoupledPlant`]), `substeps` (RK4 substeps of the coupled model),
 //!   `noise` (on/off), `process_std` (x, y, ψ, u, v, r), `initial_robot`
 //!   (x, y, ψ, u, v, r), and `[world.robot_sensor]` with `period` (steps), `std`
@@ -30,7 +31,8 @@
 //! * `[[controllers]]`: `name`, `kind` (`potential_field`, `pid` or `rhc`), `[controllers.estimator]`
 //!   (the controller's own filters: `robot_process_std`, `diver_process_std`,
 //!   `robot_velocity_std`, `diver_velocity_std`, `heading_speed_threshold`,
-//!   `gate_probability`; the measurement covariances are the sensors'), and the section
+//!   `gate_probability`; the measurement covariances are the sensors', the robot model the
+//!   controllers' hull, `[vehicle.model]` or else `[vehicle]`), and the section
 //!   of its kind: `[controllers.potential_field]` (every field of
 //!   `thaus_reactive::ReactiveSettings` plus `reference_diver`), `[controllers.pid]`
 //!   (`setpoint`, and `x`, `y`, `yaw` each with `kp`, `ki`, `kd`, `u_max`,

@@ -48,7 +48,10 @@ pub fn exercise(path: &Path, text: &str, depth: Depth) -> Result<(), String> {
     let after =
         |what: &str, e: &dyn std::fmt::Display| format!("{what} failed after validation: {e}");
     if let Some(p) = &s.planning {
-        let problem = p.problem("planning").map_err(|e| after("problem", &e))?;
+        let hull = s.hulls().map_err(|e| after("hulls", &e))?.model;
+        let problem = p
+            .problem("planning", &hull)
+            .map_err(|e| after("problem", &e))?;
         let (robot, divers) = p.beliefs("planning").map_err(|e| after("beliefs", &e))?;
         let settings = p.settings("planning").map_err(|e| after("settings", &e))?;
         let horizon = problem.horizon;
