@@ -100,6 +100,60 @@ fn check(test: &str, cases: &[Case]) {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// `[vehicle]` and `[vehicle.model]` (issue 17): an impossible hull, a key missing from a
+/// hull without a preset, an unknown key or preset, each in a closed-loop, a planning and
+/// an identification file, named with its value, exit 2.
+#[test]
+fn bad_hulls_name_the_key_and_the_value() {
+    check(
+        "vehicle",
+        &[
+            case(
+                S5CL,
+                "\n[world]\n",
+                "\n[vehicle]\npreset = \"vlbv300\"\nx_u = 2.0\n\n[world]\n",
+                "vehicle.x_u = 2",
+                "oppose motion",
+            ),
+            case(
+                S5,
+                "\n[planning]\n",
+                "\n[vehicle]\npreset = \"vlbv300\"\nx_udot = 25.0\n\n[planning]\n",
+                "vehicle.x_udot = 25",
+                "effective mass",
+            ),
+            case(
+                S5CL,
+                "\n[world]\n",
+                "\n[vehicle]\npreset = \"vlbv300\"\n[vehicle.model]\nn_r = 0.5\n\n[world]\n",
+                "vehicle.model.n_r = 0.5",
+                "oppose motion",
+            ),
+            case(
+                S1,
+                "\n[identification]\n",
+                "\n[vehicle]\nm = 20.9\n\n[identification]\n",
+                "vehicle.iz",
+                "missing",
+            ),
+            case(
+                S5CL,
+                "\n[world]\n",
+                "\n[vehicle]\nmass = 20.9\n\n[world]\n",
+                "mass",
+                "unknown field",
+            ),
+            case(
+                S5,
+                "\n[planning]\n",
+                "\n[vehicle]\npreset = \"rov\"\n\n[planning]\n",
+                "preset",
+                "rov",
+            ),
+        ],
+    );
+}
+
 #[test]
 fn unknown_keys_wrong_types_and_missing_fields() {
     check(
