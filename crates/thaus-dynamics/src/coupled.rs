@@ -267,11 +267,6 @@ impl VehicleParams {
         Ok(())
     }
 
-    /// The linear damping (X_u, Y_v, N_r).
-    pub fn linear_damping(&self) -> Vector3<f64> {
-        Vector3::new(self.x_u, self.y_v, self.n_r)
-    }
-
     /// The decoupled channel of this hull along `channel` (surge u, sway v or yaw r), in
     /// force units. Along one axis alone (the other two velocities zero, so the Coriolis
     /// terms vanish) the kinetics reduce to M_jj ν̇ = D_j ν + D_jj|ν|ν + τ_j, which without
