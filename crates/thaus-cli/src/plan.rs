@@ -11,7 +11,7 @@
 //! | `fallback` | `null`, or for `infeasible` the fallback returned: `previous_tail`, `stop_and_keep_clear` or `last_iterate` |
 //! | `iterations`, `qp_iterations`, `solve_time_us`, `kkt_residual`, `penalty` | SCP iterations, interior-point iterations over all subproblems, wall time, KKT residual of the last convex subproblem, the final ℓ₁ penalty ρ |
 //! | `nlp_kkt` | the first-order certificate of the planning problem itself (exact gradients with the covariance sensitivities, least-squares multipliers): the largest of the three measures of `nlp_kkt_parts` |
-//! | `nlp_kkt_parts` | `stationarity` (‖∇J − Σλ∇c‖∞ / max(1, ‖∇J‖∞)), `feasibility` (largest chance-constraint violation), `complementarity` (max λ\|c\| / max(1, \|J\|)), `active` (constraints and input limits in the estimate), `binding` (those with λ > 0) |
+//! | `nlp_kkt_parts` | `stationarity` (‖∇J − Σλ∇c‖∞ / max(1, ‖∇J‖∞)), `feasibility` (largest chance-constraint violation), `complementarity` (max λ\|c\| / max(1, \|J\|)), `violation_stationarity` (for `infeasible`: how far the feasibility phase's end point is from a stationary point of the violation, 0 = none reduces it; `null` otherwise), `active` (constraints and input limits in the estimate), `binding` (those with λ > 0) |
 //! | `cost`, `max_violation` | exact expected cost; largest constraint violation (0 when feasible) |
 //! | `controls` | m rows of [X, Y, N] |
 //! | `means` | m+1 rows of [x, y, psi, u, v, r] |
@@ -193,6 +193,8 @@ pub fn plan_json(planner: &Planner, plan: &Plan) -> Result<Value> {
             "stationarity": plan.info.nlp_kkt.stationarity,
             "feasibility": plan.info.nlp_kkt.feasibility,
             "complementarity": plan.info.nlp_kkt.complementarity,
+            // The evidence of an `infeasible` status (null otherwise).
+            "violation_stationarity": Some(plan.info.nlp_kkt.violation_stationarity).filter(|v| v.is_finite()),
             "active": plan.info.nlp_kkt.active,
             "binding": plan.info.nlp_kkt.binding,
         },

@@ -81,6 +81,14 @@ pub struct NlpKkt {
     pub feasibility: f64,
     /// max_j λ_j|c_j| / max(1, |J|).
     pub complementarity: f64,
+    /// For an `Infeasible` step: how far the end point of the feasibility phase
+    /// ([`crate::ScpSettings::feasibility_phase`]) is from a stationary point of its
+    /// violation, ‖∇V − Σθ_j∇margin_j‖_∞ / ‖∇V‖_∞ over the constraints at their bound
+    /// and the input limits (θ ≥ 0, least squares), with V the weighted ℓ₁ violation the
+    /// feasibility phase minimises (a collision's counts 10×, as in the merit); 0 means
+    /// that no first-order change of the controls reduces the violation, which is the
+    /// evidence of an `Infeasible` verdict. NaN otherwise.
+    pub violation_stationarity: f64,
     /// Constraints and input limits in the multiplier estimate.
     pub active: usize,
     /// Of these, the ones with a positive multiplier.
@@ -95,6 +103,7 @@ impl NlpKkt {
             stationarity: f64::NAN,
             feasibility: f64::NAN,
             complementarity: f64::NAN,
+            violation_stationarity: f64::NAN,
             active: 0,
             binding: 0,
         }
@@ -139,6 +148,12 @@ pub(crate) struct Sensitivity {
     da: Vec<[Matrix6<f64>; 7]>,
     /// The open-loop chain O_0..O_m.
     ol: Vec<Matrix6<f64>>,
+    /// The PCL factors L_i = I − K_iC (I in OL), i = 0..m (0 unused).
+    l_fac: Vec<Matrix6<f64>>,
+    /// The last stage with a weight (the passes start there), and whether any weight
+    /// is on the open-loop chain.
+    top: usize,
+    any_ol: bool,
     c_mu: Vec<Vector6<f64>>,
     c_tau: Vec<Vector3<f64>>,
     w_post: Vec<Matrix6<f64>>,
@@ -166,6 +181,9 @@ impl Sensitivity {
             m,
             da: vec![[Matrix6::zeros(); 7]; m],
             ol: vec![Matrix6::zeros(); m + 1],
+            l_fac: vec![Matrix6::identity(); m + 1],
+            top: m,
+            any_ol: true,
             c_mu: vec![Vector6::zeros(); m + 1],
             c_tau: vec![Vector3::zeros(); m],
             w_post: vec![Matrix6::zeros(); m + 1],
@@ -214,19 +232,31 @@ impl Sensitivity {
             }
         }
         let w = ev.robot_model.process_cov();
-        self.ol[0] = e.prop.covariances()[0];
+        let covs = e.prop.covariances();
+        self.ol[0] = covs[0];
         for i in 1..=self.m {
             self.ol[i] = ajac[i - 1] * self.ol[i - 1] * ajac[i - 1].transpose() + w;
+            self.l_fac[i] = match ev.problem.mode {
+                Propagation::OpenLoop => Matrix6::identity(),
+                Propagation::PartiallyClosedLoop => crate::eval::pcl_factor(&covs[i], &ev.v_inv),
+            };
         }
     }
 
-    /// Zeroes the weights.
+    /// Zeroes the weights (those up to the last stage that has one).
     pub fn clear(&mut self) {
-        self.c_mu.iter_mut().for_each(|v| *v = Vector6::zeros());
-        self.c_tau.iter_mut().for_each(|v| *v = Vector3::zeros());
+        let top = self.top;
+        self.c_mu[..=top]
+            .iter_mut()
+            .for_each(|v| *v = Vector6::zeros());
+        self.c_tau[..top]
+            .iter_mut()
+            .for_each(|v| *v = Vector3::zeros());
         for w in [&mut self.w_post, &mut self.w_pred, &mut self.w_ol] {
-            w.iter_mut().for_each(|v| *v = Matrix6::zeros());
+            w[..=top].iter_mut().for_each(|v| *v = Matrix6::zeros());
         }
+        self.top = 0;
+        self.any_ol = false;
     }
 
     /// The chance covariance of stage i.
@@ -243,8 +273,12 @@ impl Sensitivity {
     }
 
     fn add_cov_weight(&mut self, ev: &Evaluator<'_>, i: usize, w: &Matrix6<f64>) {
+        self.top = self.top.max(i);
         match chance_read(ev, i) {
-            Read::OpenLoop => self.w_ol[i] += w,
+            Read::OpenLoop => {
+                self.any_ol = true;
+                self.w_ol[i] += w;
+            }
             Read::Predicted => self.w_pred[i] += w,
             Read::Posterior => self.w_post[i] += w,
         }
@@ -254,6 +288,7 @@ impl Sensitivity {
     pub fn add_cost(&mut self, ev: &Evaluator<'_>, controls: &[Input], e: &Evaluation, scale: f64) {
         let p = ev.problem;
         let means = e.prop.means();
+        self.top = self.m;
         for (i, mean) in means.iter().enumerate().skip(1) {
             let q = stage_q(p, i);
             let err = mean.fixed_rows::<2>(0) - ev.prediction.goals[i];
@@ -279,6 +314,7 @@ impl Sensitivity {
         means: bool,
     ) {
         let h = &ev.problem.linear[l];
+        self.top = self.top.max(i);
         if means {
             self.c_mu[i] -= h.alpha * scale;
         }
@@ -302,6 +338,7 @@ impl Sensitivity {
         means: bool,
     ) {
         let k = (i - 1) * ev.problem.divers.len() + d;
+        self.top = self.top.max(i);
         if means {
             let g = e.col_grad[k] * scale;
             self.c_mu[i][0] += g[0];
@@ -339,21 +376,27 @@ impl Sensitivity {
 
     /// The reverse passes: `partial_*` (the covariance part through each A_k) and
     /// `grad` (the total gradient) of the function whose weights were added.
-    pub fn reverse(&mut self, ev: &Evaluator<'_>, e: &Evaluation) {
-        let m = self.m;
+    pub fn reverse(&mut self, e: &Evaluation) {
+        let (m, top) = (self.m, self.top);
         let covs = e.prop.covariances();
         let ajac = e.prop.state_jacobians();
         let bjac = e.prop.input_jacobians();
-        let mut lambda = self.w_post[m];
-        let mut omega = self.w_ol[m];
-        for i in (1..=m).rev() {
-            let l = match ev.problem.mode {
-                Propagation::OpenLoop => Matrix6::identity(),
-                Propagation::PartiallyClosedLoop => crate::eval::pcl_factor(&covs[i], &ev.v_inv),
-            };
+        // Nothing after the last weighted stage depends on the controls from there on.
+        for k in top..m {
+            self.partial_mu[k] = Vector6::zeros();
+            self.partial_tau[k] = Vector3::zeros();
+            self.grad[k] = self.c_tau[k];
+        }
+        let mut lambda = self.w_post[top];
+        let mut omega = self.w_ol[top];
+        for i in (1..=top).rev() {
+            let l = &self.l_fac[i];
             let gamma = l.transpose() * lambda * l + self.w_pred[i];
             let a = &ajac[i - 1];
-            let d_a = (gamma * a * covs[i - 1] + omega * a * self.ol[i - 1]) * 2.0;
+            let mut d_a = gamma * a * covs[i - 1] * 2.0;
+            if self.any_ol {
+                d_a += omega * a * self.ol[i - 1] * 2.0;
+            }
             let da = &self.da[i - 1];
             let mut mu = Vector6::zeros();
             if i > 1 {
@@ -368,10 +411,12 @@ impl Sensitivity {
                 inner(&d_a, &da[6]),
             );
             lambda = a.transpose() * gamma * a + self.w_post[i - 1];
-            omega = a.transpose() * omega * a + self.w_ol[i - 1];
+            if self.any_ol {
+                omega = a.transpose() * omega * a + self.w_ol[i - 1];
+            }
         }
-        let mut p = self.c_mu[m];
-        for k in (0..m).rev() {
+        let mut p = self.c_mu[top];
+        for k in (0..top).rev() {
             self.grad[k] = self.c_tau[k] + self.partial_tau[k] + bjac[k].transpose() * p;
             if k > 0 {
                 p = self.c_mu[k] + self.partial_mu[k] + ajac[k].transpose() * p;
@@ -405,14 +450,118 @@ impl Sensitivity {
                 }
             }
         }
-        self.reverse(ev, e);
+        self.reverse(e);
         e.grad_cov_mu.copy_from_slice(&self.partial_mu);
         e.grad_cov_tau.copy_from_slice(&self.partial_tau);
         e.gradient_valid = true;
     }
 
-    /// The certificate of the plan `controls` that `e` evaluates.
-    pub fn certify(&mut self, ev: &Evaluator<'_>, controls: &[Input], e: &Evaluation) -> NlpKkt {
+    /// [`NlpKkt::violation_stationarity`] of the plan `controls` that `e` evaluates (after
+    /// [`Sensitivity::prepare`] at it). Overwrites the multiplier estimate.
+    fn violation_stationarity(
+        &mut self,
+        ev: &Evaluator<'_>,
+        controls: &[Input],
+        e: &Evaluation,
+    ) -> f64 {
+        use crate::eval::COLLISION_PRIORITY;
+        let p = ev.problem;
+        let (m, nl, nd) = (self.m, p.linear.len(), p.divers.len());
+        // ∇V = −Σ_{violated} w_j ∇margin_j; the linear constraints of a stage count once
+        // (their largest violation, as the merit does).
+        self.clear();
+        for i in 1..=m {
+            let worst = (0..nl)
+                .filter(|&l| e.lin_margin[(i - 1) * nl + l] < 0.0)
+                .min_by(|&a, &b| {
+                    e.lin_margin[(i - 1) * nl + a].total_cmp(&e.lin_margin[(i - 1) * nl + b])
+                });
+            if let Some(l) = worst {
+                self.add_linear(ev, e, i, l, -1.0, true);
+            }
+            for d in 0..nd {
+                if e.col_margin[(i - 1) * nd + d] < 0.0 {
+                    self.add_collision(ev, e, i, d, -COLLISION_PRIORITY, true);
+                }
+            }
+        }
+        self.reverse(e);
+        let n = 3 * m;
+        let grad = &self.grad;
+        let target = self.nnls.target_mut();
+        for (k, v) in grad.iter().enumerate() {
+            target[3 * k..3 * k + 3].copy_from_slice(v.as_slice());
+        }
+        let norm = self
+            .nnls
+            .target()
+            .iter()
+            .fold(0.0f64, |a, v| a.max(v.abs()));
+        if norm == 0.0 {
+            return 0.0;
+        }
+        // The constraints at their bound: satisfied, within NEAR_ACTIVE of 0.
+        let mut cols = 0;
+        for i in 1..=m {
+            for l in 0..nl {
+                let c = e.lin_margin[(i - 1) * nl + l];
+                if (0.0..=NEAR_ACTIVE).contains(&c) {
+                    self.clear();
+                    self.add_linear(ev, e, i, l, 1.0, true);
+                    self.reverse(e);
+                    let col = self.nnls.column_mut(cols);
+                    for (k, v) in self.grad.iter().enumerate() {
+                        col[3 * k..3 * k + 3].copy_from_slice(v.as_slice());
+                    }
+                    cols += 1;
+                }
+            }
+            for d in 0..nd {
+                let c = e.col_margin[(i - 1) * nd + d];
+                if (0.0..=NEAR_ACTIVE).contains(&c) {
+                    self.clear();
+                    self.add_collision(ev, e, i, d, 1.0, true);
+                    self.reverse(e);
+                    let col = self.nnls.column_mut(cols);
+                    for (k, v) in self.grad.iter().enumerate() {
+                        col[3 * k..3 * k + 3].copy_from_slice(v.as_slice());
+                    }
+                    cols += 1;
+                }
+            }
+        }
+        let tau_max = p.model.tau_max();
+        for (k, u) in controls.iter().enumerate() {
+            for c in 0..3 {
+                let limit = tau_max[c] * (1.0 - NEAR_LIMIT);
+                let sign = if u[c] >= limit {
+                    -1.0
+                } else if u[c] <= -limit {
+                    1.0
+                } else {
+                    continue;
+                };
+                let col = self.nnls.column_mut(cols);
+                col.iter_mut().for_each(|v| *v = 0.0);
+                col[3 * k + c] = sign;
+                cols += 1;
+            }
+        }
+        debug_assert!(cols <= self.col_value.len() && n > 0);
+        self.constraint_cols = 0;
+        self.nnls.solve(cols) / norm
+    }
+
+    /// The certificate of the plan `controls` that `e` evaluates; with `with_violation`,
+    /// for a plan that violates a constraint, its [`NlpKkt::violation_stationarity`] too
+    /// (which replaces the multiplier estimate [`Self::corrected_gradient`] reads).
+    pub fn certify(
+        &mut self,
+        ev: &Evaluator<'_>,
+        controls: &[Input],
+        e: &Evaluation,
+        with_violation: bool,
+    ) -> NlpKkt {
         if !e.cost.is_finite() {
             return NlpKkt {
                 feasibility: e.max_violation,
@@ -425,7 +574,7 @@ impl Sensitivity {
         let n = 3 * m;
         self.clear();
         self.add_cost(ev, controls, e, 1.0);
-        self.reverse(ev, e);
+        self.reverse(e);
         let flat = |g: &[Vector3<f64>], out: &mut [f64]| {
             for (k, v) in g.iter().enumerate() {
                 out[3 * k..3 * k + 3].copy_from_slice(v.as_slice());
@@ -445,7 +594,7 @@ impl Sensitivity {
                 if c <= NEAR_ACTIVE && c.is_finite() {
                     self.clear();
                     self.add_linear(ev, e, i, l, 1.0, true);
-                    self.reverse(ev, e);
+                    self.reverse(e);
                     flat(&self.grad, self.nnls.column_mut(cols));
                     self.col_value[cols] = c;
                     self.col_what[cols] = (false, i, l);
@@ -457,7 +606,7 @@ impl Sensitivity {
                 if c <= NEAR_ACTIVE && c.is_finite() {
                     self.clear();
                     self.add_collision(ev, e, i, d, 1.0, true);
-                    self.reverse(ev, e);
+                    self.reverse(e);
                     flat(&self.grad, self.nnls.column_mut(cols));
                     self.col_value[cols] = c;
                     self.col_what[cols] = (true, i, d);
@@ -493,13 +642,20 @@ impl Sensitivity {
             / e.cost.abs().max(1.0);
         let stationarity = residual / grad_norm.max(1.0);
         let feasibility = e.max_violation;
+        let binding = lambda[..cols].iter().filter(|&&l| l > 0.0).count();
+        let violation_stationarity = if feasibility > 0.0 && with_violation {
+            self.violation_stationarity(ev, controls, e)
+        } else {
+            f64::NAN
+        };
         NlpKkt {
             residual: stationarity.max(feasibility).max(complementarity),
             stationarity,
             feasibility,
             complementarity,
+            violation_stationarity,
             active: cols,
-            binding: lambda[..cols].iter().filter(|&&l| l > 0.0).count(),
+            binding,
         }
     }
 }

@@ -137,6 +137,9 @@ pub(crate) struct Evaluation {
     /// Whether the two gradients belong to the current contents (see
     /// [`Evaluator::ensure_gradient`]).
     pub gradient_valid: bool,
+    /// Evaluated for the feasibility phase ([`Evaluator::feasibility_phase`]): `cost` is
+    /// 0 and the subproblem's linear terms vanish.
+    pub feasibility_phase: bool,
 }
 
 impl Evaluation {
@@ -149,6 +152,9 @@ impl Evaluation {
         controls: &[Input],
         j: usize,
     ) -> Vector3<f64> {
+        if self.feasibility_phase {
+            return Vector3::zeros();
+        }
         2.0 * problem.cost.r * controls[j] + self.grad_cov_tau[j]
     }
 
@@ -160,6 +166,9 @@ impl Evaluation {
         goals: &[Vector2<f64>],
         i: usize,
     ) -> Vector6<f64> {
+        if self.feasibility_phase {
+            return Vector6::zeros();
+        }
         let err = self.prop.means()[i].fixed_rows::<2>(0) - goals[i];
         let g2 = 2.0 * stage_q(problem, i) * err;
         let mut g = if i < problem.horizon {
@@ -193,6 +202,7 @@ impl Evaluation {
             grad_cov_mu: vec![Vector6::zeros(); m],
             grad_cov_tau: vec![Vector3::zeros(); m],
             gradient_valid: false,
+            feasibility_phase: false,
         }
     }
 }
@@ -230,6 +240,9 @@ pub(crate) struct Evaluator<'a> {
     pub v_inv: nalgebra::Matrix3<f64>,
     /// Whether to compute the covariance-cost gradient (the adjoint pass).
     pub with_cov_gradient: bool,
+    /// The feasibility phase: the SCP minimises the ℓ₁ violation alone (the cost counts
+    /// 0; the subproblem keeps its quadratic terms, a proximal term on the step).
+    pub feasibility_phase: bool,
 }
 
 impl Evaluator<'_> {
@@ -260,7 +273,12 @@ impl Evaluator<'_> {
         }
         e.cost_mean = cost_mean;
         e.cost_cov = cost_cov;
-        e.cost = cost_mean + cost_cov;
+        e.cost = if self.feasibility_phase {
+            0.0
+        } else {
+            cost_mean + cost_cov
+        };
+        e.feasibility_phase = self.feasibility_phase;
 
         // Constraints, stages 1..m.
         let nl = p.linear.len();
@@ -316,7 +334,7 @@ impl Evaluator<'_> {
             }
         }
         // A cost that is not finite (a diverged rollout) makes the plan unusable.
-        if !e.cost.is_finite() {
+        if !(cost_mean + cost_cov).is_finite() {
             vsum += UNUSABLE;
             vmax = UNUSABLE;
             cmax = UNUSABLE;

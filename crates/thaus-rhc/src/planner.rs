@@ -16,6 +16,7 @@ use crate::plan::{
     DiverBelief, Fallback, Plan, PlanStatus, SolveInfo, StopReason, shift_one_stage,
 };
 use crate::problem::Problem;
+use crate::scp::ScpSettings;
 use crate::scp::{Scp, ScpEnd};
 use crate::settings::PlannerSettings;
 use crate::stage_qp::StageQp;
@@ -48,6 +49,7 @@ impl Fixed {
             z_beta: self.z_beta,
             v_inv: self.v_inv,
             with_cov_gradient,
+            feasibility_phase: false,
         }
     }
 }
@@ -64,6 +66,8 @@ pub struct Planner {
     prediction: Prediction,
     controls: Vec<Input>,
     candidate: Vec<Input>,
+    /// The feasibility phase's iterate.
+    restoration: Vec<Input>,
     has_previous: bool,
     plan: Plan,
 }
@@ -117,6 +121,7 @@ impl Planner {
             plan: Plan::new(&problem),
             controls: vec![Input::zeros(); m],
             candidate: vec![Input::zeros(); m],
+            restoration: vec![Input::zeros(); m],
             has_previous: false,
             scp,
             fixed: Fixed {
@@ -389,13 +394,57 @@ impl Planner {
                 self.controls.copy_from_slice(&self.candidate);
             }
         }
-        let (stats, best_found) = self.scp.solve(
-            &ev,
-            &self.fixed.settings.scp,
-            &mut self.controls,
-            start,
-            trust,
-        )?;
+        let settings = self.fixed.settings.scp;
+        let (mut stats, mut best_found) =
+            self.scp
+                .solve(&ev, &settings, &mut self.controls, start, trust)?;
+        // SCP and interior-point iterations of the feasibility phase and of a second solve.
+        let (mut extra_scp, mut extra_qp) = (0, 0);
+        let mut phase_evidence = f64::NAN;
+        if !best_found && settings.feasibility_phase {
+            // The feasibility phase: from the last iterate, the SCP minimises the ℓ₁
+            // violation alone. If it reaches a feasible plan, the problem is solved again
+            // from there; if not, its end point is the evidence of the verdict: how far
+            // it is from a stationary point of the violation.
+            let phase = Evaluator {
+                feasibility_phase: true,
+                with_cov_gradient: false,
+                ..ev
+            };
+            let phase_settings = ScpSettings {
+                constraint_sensitivity: false,
+                ..settings
+            };
+            self.restoration.copy_from_slice(&self.controls);
+            let (ps, _) = self.scp.solve(
+                &phase,
+                &phase_settings,
+                &mut self.restoration,
+                start,
+                settings.trust_initial,
+            )?;
+            extra_scp += ps.iterations;
+            extra_qp += ps.qp_iterations;
+            self.controls.copy_from_slice(&self.restoration);
+            ev.evaluate(&self.controls, &mut self.scp.current)?;
+            if self.scp.current.max_violation <= tol {
+                extra_scp += stats.iterations;
+                extra_qp += stats.qp_iterations;
+                (stats, best_found) = self.scp.solve(
+                    &ev,
+                    &settings,
+                    &mut self.controls,
+                    start,
+                    settings.trust_initial,
+                )?;
+            } else {
+                let c = self
+                    .scp
+                    .sensitivity
+                    .certify(&ev, &self.controls, &self.scp.current, true);
+                phase_evidence = c.violation_stationarity;
+            }
+        }
         let converged = stats.end == ScpEnd::Converged && self.scp.current.max_violation <= tol;
         let status = if converged {
             self.plan
@@ -452,10 +501,11 @@ impl Planner {
                 .set_trajectory(&self.controls, &self.scp.trial, &self.prediction);
             PlanStatus::Infeasible(choice.0)
         };
-        let nlp_kkt = self
+        let mut nlp_kkt = self
             .scp
             .sensitivity
-            .certify(&ev, &self.controls, &self.scp.trial);
+            .certify(&ev, &self.controls, &self.scp.trial, false);
+        nlp_kkt.violation_stationarity = phase_evidence;
         // `converged` is a claim about the planning problem: its certificate decides.
         let status = match status {
             PlanStatus::Converged
@@ -468,8 +518,8 @@ impl Planner {
         };
         self.plan.status = status;
         self.plan.info = SolveInfo {
-            scp_iterations: stats.iterations,
-            qp_iterations: stats.qp_iterations,
+            scp_iterations: stats.iterations + extra_scp,
+            qp_iterations: stats.qp_iterations + extra_qp,
             kkt_residual: stats.kkt_residual,
             nlp_kkt,
             penalty: stats.rho,
@@ -696,7 +746,7 @@ mod tests {
                                 collisions += 1;
                                 sens.add_collision(&ev, &e, k + 1, 0, 1.0, true);
                             }
-                            sens.reverse(&ev, &e);
+                            sens.reverse(&e);
                             let value = |e: &Evaluation| match f {
                                 0 => e.cost,
                                 f if f <= nl => e.lin_margin[f - 1],

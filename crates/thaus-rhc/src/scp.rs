@@ -76,6 +76,12 @@ pub struct ScpSettings {
     /// an SCP that stops making progress above it reports
     /// [`StopReason::NotStationary`](crate::StopReason::NotStationary).
     pub kkt_tolerance: f64,
+    /// When the SCP ends without a feasible plan, run the feasibility phase: the SCP
+    /// again from its last iterate, minimising the ℓ₁ violation alone; a feasible end
+    /// point is optimised from, an infeasible one is the evidence of the `Infeasible`
+    /// verdict ([`NlpKkt::violation_stationarity`](crate::NlpKkt::violation_stationarity);
+    /// default on).
+    pub feasibility_phase: bool,
     /// Print one line per SCP iteration on standard error: trust radius, penalty, merit,
     /// predicted and actual reduction, the QP solver's iteration count and wall time,
     /// penalty raises, failed subproblems (default off). It changes no result.
@@ -104,6 +110,7 @@ impl Default for ScpSettings {
             covariance_gradient: true,
             constraint_sensitivity: false,
             kkt_tolerance: 1e-3,
+            feasibility_phase: true,
             trace: false,
         }
     }
@@ -261,7 +268,7 @@ impl Scp {
             stats.iterations += 1;
             if settings.constraint_sensitivity && ev.with_cov_gradient {
                 if !self.current.gradient_valid {
-                    self.sensitivity.certify(ev, controls, &self.current);
+                    self.sensitivity.certify(ev, controls, &self.current, false);
                     self.sensitivity
                         .corrected_gradient(ev, controls, &mut self.current);
                 }

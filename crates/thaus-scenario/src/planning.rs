@@ -236,6 +236,9 @@ pub struct SolverSpec {
     pub trace: Option<bool>,
     /// The certificate a converged plan must meet (`ScpSettings::kkt_tolerance`).
     pub kkt_tolerance: Option<f64>,
+    /// The feasibility phase after an SCP without a feasible plan
+    /// (`ScpSettings::feasibility_phase`).
+    pub feasibility_phase: Option<bool>,
 }
 
 /// The `[planning]` section.
@@ -620,6 +623,7 @@ impl PlanningSpec {
             constraint_sensitivity: s.constraint_sensitivity.unwrap_or(d.constraint_sensitivity),
             trace: s.trace.unwrap_or(d.trace),
             kkt_tolerance: s.kkt_tolerance.unwrap_or(d.kkt_tolerance),
+            feasibility_phase: s.feasibility_phase.unwrap_or(d.feasibility_phase),
             ..d
         };
         settings

@@ -128,3 +128,42 @@ fn unknown_keys_and_wrong_types_are_errors() {
         Err(ScenarioError::Invalid { .. })
     ));
 }
+
+/// A planning step of 20–60 s (the RK4 map is far outside its accurate range there):
+/// whatever the SCP manages, no plan is labelled `converged` without a certificate, and
+/// the zero-controls stop (the old `converged` of this case, with the goal reachable)
+/// is reported as not stationary.
+#[test]
+fn long_planning_steps_end_in_a_truthful_status() {
+    use thaus_rhc::{PlanStatus, Planner};
+    for dt in ["20.0", "40.0", "60.0"] {
+        let text = with(&s5_text(), "dt", dt);
+        let s = parse(Path::new("s5.toml"), &text).unwrap();
+        let spec = s.planning.as_ref().unwrap();
+        for mode in [Propagation::PartiallyClosedLoop, Propagation::OpenLoop] {
+            let mut p = spec.problem("planning", &s.hulls().unwrap().model).unwrap();
+            p.mode = mode;
+            let (robot, divers) = spec.beliefs("planning").unwrap();
+            let mut planner = Planner::new(p, spec.settings("planning").unwrap()).unwrap();
+            let plan = planner.step(&robot, &divers).unwrap();
+            let c = plan.info.nlp_kkt;
+            match plan.status {
+                PlanStatus::Converged => assert!(c.residual <= 1e-3, "dt {dt} {mode:?}: {c:?}"),
+                PlanStatus::Stopped(_) => {
+                    assert!(c.residual > 1e-3, "dt {dt} {mode:?}: {c:?}");
+                    assert_eq!(c.feasibility, 0.0, "dt {dt} {mode:?}: {c:?}");
+                }
+                PlanStatus::Infeasible(_) => {
+                    assert!(c.feasibility > 0.0, "dt {dt} {mode:?}: {c:?}");
+                    assert!(plan.trajectory.max_violation() > 0.0);
+                }
+            }
+            if plan.trajectory.controls().iter().all(|u| u.norm() == 0.0) {
+                assert!(
+                    !matches!(plan.status, PlanStatus::Converged),
+                    "dt {dt} {mode:?}"
+                );
+            }
+        }
+    }
+}
