@@ -49,9 +49,10 @@ use clap::{Args, Subcommand};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use serde_json::{Map, Value, json};
 use thaus::sim::campaign::{
-    Campaign, CampaignSettings, ControllerSummary, RunControl, Shard, episode_count, finite,
-    run_campaign_with,
+    Campaign, CampaignSettings, ControllerSummary, MAX_EPISODES, MAX_THREADS, RunControl, Shard,
+    episode_count, finite, run_campaign_with,
 };
+use thaus::sim::merge::{ShardRecords, merge_shards};
 use thaus::sim::summarize_campaign;
 
 use crate::journal::{self, Header};
@@ -151,10 +152,6 @@ pub struct CampaignArgs {
     pub resume: bool,
 }
 
-/// The most episodes one invocation runs: every episode's row is kept until the end.
-const MAX_EPISODES: u64 = 1_000_000;
-/// The most worker threads: each has its own stack, and far more than cores only costs.
-const MAX_THREADS: usize = 1024;
 /// The journal's name inside the temporary directory.
 const JOURNAL: &str = "journal.jsonl";
 /// The exit status after SIGINT or SIGTERM (128 + SIGINT, as a shell reports it).
@@ -272,7 +269,7 @@ pub fn campaign(args: &CampaignArgs) -> Result<Option<u8>> {
                 args.out.display()
             );
         }
-        staged.write(JOURNAL, header.line().as_bytes())?;
+        staged.write(JOURNAL, journal::header_line(&header).as_bytes())?;
         Vec::new()
     };
     let file = std::fs::OpenOptions::new()
@@ -464,54 +461,6 @@ pub fn merge(args: &MergeArgs) -> Result<()> {
         })?;
         parts.push((dir.clone(), r));
     }
-    let (first_dir, first) = &parts[0];
-    let header = first.header.clone();
-    let mut by_index: Vec<Option<&Path>> = vec![None; header.shard.count as usize];
-    for (dir, r) in &parts {
-        if let Some(why) = header.mismatch(&r.header, false) {
-            bail!(
-                "{} cannot be pooled with {}: {why}",
-                dir.display(),
-                first_dir.display()
-            );
-        }
-        let slot = &mut by_index[r.header.shard.index as usize];
-        if let Some(other) = slot {
-            bail!(
-                "{} and {} are both shard {}",
-                other.display(),
-                dir.display(),
-                r.header.shard
-            );
-        }
-        *slot = Some(dir);
-        let expected = episode_count(header.runs, r.header.shard) * header.controllers.len() as u64;
-        if r.episodes.len() as u64 != expected
-            || r.episodes
-                .iter()
-                .any(|e| !r.header.shard.contains(e.episode))
-        {
-            bail!(
-                "{}: holds {} records of shard {}, not its {expected}",
-                dir.display(),
-                r.episodes.len(),
-                r.header.shard
-            );
-        }
-    }
-    let missing: Vec<String> = by_index
-        .iter()
-        .enumerate()
-        .filter(|(_, d)| d.is_none())
-        .map(|(i, _)| format!("{}/{}", i + 1, header.shard.count))
-        .collect();
-    if !missing.is_empty() {
-        bail!(
-            "the shards are incomplete: missing --shard {} of the {} shards",
-            missing.join(", "),
-            header.shard.count
-        );
-    }
     let mut wall_time_s = 0.0;
     for (dir, _) in &parts {
         let s: Value = std::fs::read_to_string(dir.join("summary.json"))
@@ -520,30 +469,15 @@ pub fn merge(args: &MergeArgs) -> Result<()> {
             .unwrap_or(Value::Null);
         wall_time_s += s["wall_time_s"].as_f64().unwrap_or(0.0);
     }
-    let mut episodes: Vec<_> = parts.into_iter().flat_map(|(_, r)| r.episodes).collect();
-    episodes.sort_by_key(|e| (e.episode, e.controller));
-    let whole = Header {
-        shard: Shard::ALL,
-        ..header
-    };
-    let c = Campaign {
-        settings: CampaignSettings {
-            runs: whole.runs,
-            seed: whole.seed,
-            shard: Shard::ALL,
-            threads: None,
-            collision_radius: whole.collision_radius,
-            // The statistics are of the recorded measures; the goal is not used again.
-            goal: thaus::sim::GoalGeometry {
-                port_offset: 0.0,
-                lookahead: 0.0,
-                reference: 0,
-            },
-        },
-        controllers: whole.controllers.clone(),
-        episodes,
-        wall_time: std::time::Duration::ZERO,
-    };
+    let shards = parts
+        .into_iter()
+        .map(|(dir, r)| ShardRecords {
+            label: dir.display().to_string(),
+            id: r.header,
+            episodes: r.episodes,
+        })
+        .collect();
+    let (whole, c) = merge_shards(shards)?;
     write_results(staged, &whole, &c, None, wall_time_s)?;
     print_brief(&args.out, &c, wall_time_s)
 }

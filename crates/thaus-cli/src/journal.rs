@@ -21,30 +21,9 @@ use thaus::sim::campaign::{EpisodeMetrics, OutcomeCounts, Shard};
 const FORMAT: &str = "thaus-campaign-records-1";
 
 /// Which campaign a record file belongs to: what must agree for its records to be
-/// resumed or pooled, and what its summary repeats.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Header {
-    /// SHA-256 of the scenario file's bytes, lower-case hex.
-    pub scenario_sha256: String,
-    /// The scenario's name.
-    pub scenario: String,
-    /// The scenario file as given.
-    pub file: String,
-    /// Episodes N of the whole campaign.
-    pub runs: u64,
-    /// The campaign seed S.
-    pub seed: u64,
-    /// The shard the file holds.
-    pub shard: Shard,
-    /// The controllers, in campaign order.
-    pub controllers: Vec<String>,
-    /// Steps per episode and the step (s), as the summary reports them.
-    pub steps_per_episode: usize,
-    /// The time step (s).
-    pub dt: f64,
-    /// The combined collision radius R (m).
-    pub collision_radius: f64,
-}
+/// resumed or pooled, and what its summary repeats (the identity `campaign merge` checks,
+/// in `thaus_sim::merge`).
+pub use thaus::sim::merge::CampaignId as Header;
 
 /// SHA-256 of `bytes` as lower-case hex.
 pub fn sha256_hex(bytes: &[u8]) -> String {
@@ -85,26 +64,29 @@ fn parse_f64(v: &Value) -> Result<f64> {
         .ok_or_else(|| anyhow!("{v} is not a number in a string"))
 }
 
-impl Header {
-    /// The first line of the file (with its line break).
-    pub fn line(&self) -> String {
+/// The first line of a record file of campaign `h` (with its line break).
+pub fn header_line(h: &Header) -> String {
+    let this = h;
+    {
         let v = json!({
             "format": FORMAT,
-            "scenario_sha256": self.scenario_sha256,
-            "scenario": self.scenario,
-            "file": self.file,
-            "runs": self.runs,
-            "seed": self.seed,
-            "shard": self.shard.to_string(),
-            "controllers": self.controllers,
-            "steps_per_episode": self.steps_per_episode,
-            "dt": num(self.dt),
-            "collision_radius": num(self.collision_radius),
+            "scenario_sha256": this.scenario_sha256,
+            "scenario": this.scenario,
+            "file": this.file,
+            "runs": this.runs,
+            "seed": this.seed,
+            "shard": this.shard.to_string(),
+            "controllers": this.controllers,
+            "steps_per_episode": this.steps_per_episode,
+            "dt": num(this.dt),
+            "collision_radius": num(this.collision_radius),
         });
         format!("{v}\n")
     }
+}
 
-    fn parse(line: &str) -> Result<Header> {
+fn parse_header(line: &str) -> Result<Header> {
+    {
         let v: Value = serde_json::from_str(line)?;
         if v.get("format").and_then(Value::as_str) != Some(FORMAT) {
             bail!("not a record file of `thaus campaign` (no format `{FORMAT}`)");
@@ -129,50 +111,6 @@ impl Header {
             collision_radius: get_f64(&v, "collision_radius")?,
         })
     }
-
-    /// Why records of `other` cannot be taken as records of `self`, or `None` when they
-    /// are of the same campaign. `same_shard` also asks
-    /// for the same shard (resuming) rather than the same shard count (pooling).
-    pub fn mismatch(&self, other: &Header, same_shard: bool) -> Option<String> {
-        if other.scenario_sha256 != self.scenario_sha256 {
-            return Some(format!(
-                "its scenario file differs (SHA-256 {} from {}, not {} from {})",
-                short(&other.scenario_sha256),
-                other.file,
-                short(&self.scenario_sha256),
-                self.file
-            ));
-        }
-        if other.seed != self.seed {
-            return Some(format!("it is of --seed {}, not {}", other.seed, self.seed));
-        }
-        if other.runs != self.runs {
-            return Some(format!("it is of --runs {}, not {}", other.runs, self.runs));
-        }
-        if other.controllers != self.controllers {
-            return Some(format!(
-                "it is of the controllers {:?}, not {:?}",
-                other.controllers, self.controllers
-            ));
-        }
-        if same_shard && other.shard != self.shard {
-            return Some(format!(
-                "it is of --shard {}, not {}",
-                other.shard, self.shard
-            ));
-        }
-        if !same_shard && other.shard.count != self.shard.count {
-            return Some(format!(
-                "it is shard {}, of {} shards, not {}",
-                other.shard, other.shard.count, self.shard.count
-            ));
-        }
-        None
-    }
-}
-
-fn short(hash: &str) -> &str {
-    &hash[..hash.len().min(12)]
 }
 
 /// One record line (with its line break) of job `e` of a campaign of `controllers`.
@@ -286,7 +224,7 @@ pub fn read(path: &Path) -> Result<Records> {
         std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
     let complete = text.rfind('\n').map_or(0, |i| i + 1);
     let mut lines = text[..complete].lines();
-    let header = Header::parse(lines.next().unwrap_or(""))
+    let header = parse_header(lines.next().unwrap_or(""))
         .with_context(|| format!("{}: line 1", path.display()))?;
     let mut episodes = Vec::new();
     let mut seen = BTreeMap::new();
@@ -313,7 +251,7 @@ pub fn read(path: &Path) -> Result<Records> {
 
 /// The record file of a finished campaign: its header, then its jobs in order.
 pub fn records_file(header: &Header, episodes: &[EpisodeResult]) -> Vec<u8> {
-    let mut out = header.line();
+    let mut out = header_line(header);
     for e in episodes {
         out.push_str(&record_line(e, &header.controllers));
     }

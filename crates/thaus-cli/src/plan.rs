@@ -24,7 +24,7 @@ use std::path::PathBuf;
 use anyhow::{Context, Result, bail};
 use clap::{Args, ValueEnum};
 use serde_json::{Value, json};
-use thaus::rhc::{Fallback, KappaSource, Plan, PlanStatus, Planner, Propagation, StopReason};
+use thaus::rhc::{KappaSource, Plan, Planner, Propagation};
 
 /// Arguments of `thaus plan`.
 #[derive(Debug, Args)]
@@ -125,15 +125,7 @@ pub fn plan_json(planner: &Planner, plan: &Plan) -> Result<Value> {
     let mut kappa = vec![Vec::with_capacity(m); nd];
     for i in 1..=m {
         for d in 0..nd {
-            let (robot, diver) = (t.robot(i), t.diver(i, d));
-            let sc = robot.cov.fixed_view::<2, 2>(0, 0).into_owned()
-                + diver.cov.fixed_view::<2, 2>(0, 0);
-            let off = nalgebra::Vector2::new(
-                robot.mean[0] - diver.mean[0],
-                robot.mean[1] - diver.mean[1],
-            );
-            let pr = thaus::chance::collision_probability(&off, r, &sc).unwrap_or(f64::NAN);
-            probability[d].push(pr);
+            probability[d].push(t.collision_probability(i, d, r));
             kappa[d].push(t.kappa(i, d));
         }
     }
@@ -164,22 +156,9 @@ pub fn plan_json(planner: &Planner, plan: &Plan) -> Result<Value> {
         "kappa": match p.collision.kappa { KappaSource::Table => "table", KappaSource::SmallObject => "small-object" },
         "dt": p.model.dt(),
         "horizon": m,
-        "status": match plan.status {
-            PlanStatus::Converged => "converged",
-            PlanStatus::Stopped(_) => "budget_exceeded",
-            PlanStatus::Infeasible(_) => "infeasible",
-        },
-        "stop_reason": plan.status.stop_reason().map(|r| match r {
-            StopReason::IterationBudget => "iteration_budget",
-            StopReason::TimeBudget => "time_budget",
-            StopReason::Stalled => "stalled",
-            _ => "other",
-        }),
-        "fallback": plan.status.fallback().map(|f| match f {
-            Fallback::PreviousTail => "previous_tail",
-            Fallback::StopAndKeepClear => "stop_and_keep_clear",
-            Fallback::LastIterate => "last_iterate",
-        }),
+        "status": plan.status.name(),
+        "stop_reason": plan.status.stop_reason().map(|r| r.name()),
+        "fallback": plan.status.fallback().map(|f| f.name()),
         "iterations": plan.info.scp_iterations,
         "qp_iterations": plan.info.qp_iterations,
         "solve_time_us": plan.info.solve_time.as_secs_f64() * 1e6,

@@ -59,6 +59,38 @@ impl PlanStatus {
             _ => None,
         }
     }
+
+    /// The name `thaus plan` and the Python package give the status: `converged`,
+    /// `budget_exceeded` (stopped before converging, with a feasible plan) or `infeasible`.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Self::Converged => "converged",
+            Self::Stopped(_) => "budget_exceeded",
+            Self::Infeasible(_) => "infeasible",
+        }
+    }
+}
+
+impl StopReason {
+    /// A short lower-case name: `iteration_budget`, `time_budget` or `stalled`.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Self::IterationBudget => "iteration_budget",
+            Self::TimeBudget => "time_budget",
+            Self::Stalled => "stalled",
+        }
+    }
+}
+
+impl Fallback {
+    /// A short lower-case name: `previous_tail`, `stop_and_keep_clear` or `last_iterate`.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Self::PreviousTail => "previous_tail",
+            Self::StopAndKeepClear => "stop_and_keep_clear",
+            Self::LastIterate => "last_iterate",
+        }
+    }
 }
 
 /// Why the SCP stopped before it converged.
@@ -259,6 +291,19 @@ impl Trajectory {
     /// 1 ≤ i ≤ m (≥ 0 is safe).
     pub fn collision_margin(&self, i: usize, d: usize) -> f64 {
         self.collision_margin[self.collision_index(i, d)]
+    }
+
+    /// The exact probability that the robot and diver d, of combined radius `radius`,
+    /// overlap at stage i, 1 ≤ i ≤ m, at the planned beliefs: P(‖d + e‖ ≤ R) for the
+    /// offset of the planned means and e ~ 𝒩(0, Σ_robot,xy + Σ_diver,xy)
+    /// ([`thaus_chance::collision_probability`]); NaN where that refuses the arguments
+    /// (a covariance that is not finite or not positive semi-definite).
+    pub fn collision_probability(&self, i: usize, d: usize, radius: f64) -> f64 {
+        let (robot, diver) = (&self.covariances[i], &self.diver_covariances[d][i]);
+        let sc = robot.fixed_view::<2, 2>(0, 0).into_owned() + diver.fixed_view::<2, 2>(0, 0);
+        let (x, xd) = (&self.means[i], &self.diver_means[d][i]);
+        let off = Vector2::new(x[0] - xd[0], x[1] - xd[1]);
+        thaus_chance::collision_probability(&off, radius, &sc).unwrap_or(f64::NAN)
     }
 
     /// The margin χ − αᵀμ̂ − Φ⁻¹(β)√(αᵀΣα) of linear constraint l at stage i,

@@ -503,6 +503,13 @@ where
     })
 }
 
+/// The most episodes one invocation (one shard) runs: every episode's row is kept until
+/// the end (`thaus campaign` and the Python package refuse more).
+pub const MAX_EPISODES: u64 = 1_000_000;
+/// The most worker threads a campaign is given: each has its own stack, and far more than
+/// cores only costs.
+pub const MAX_THREADS: usize = 1024;
+
 /// The number of episodes of `shard` among 0..runs.
 pub fn episode_count(runs: u64, shard: Shard) -> u64 {
     if shard.count == 0 || shard.index >= runs {

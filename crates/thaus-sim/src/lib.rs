@@ -134,6 +134,7 @@ pub mod campaign;
 mod controller;
 mod error;
 pub mod faults;
+pub mod merge;
 mod metrics;
 mod rhc;
 mod sim;
@@ -156,7 +157,7 @@ pub use faults::{
 pub use metrics::{
     GoalGeometry, Summary, SummarySettings, TrackingMetrics, summarize, tracking_metrics,
 };
-pub use rhc::{FallbackKind, PlanOutcome, PlannerRecord, RhcController};
+pub use rhc::{FallbackKind, PlanOutcome, PlannerRecord, RhcController, step_status_name};
 pub use sim::{DiverSample, Trajectory, run, run_observed};
 /// The estimation crate the controllers use, for callers that build their settings.
 pub use thaus_estimation as estimation;

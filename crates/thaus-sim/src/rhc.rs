@@ -112,6 +112,18 @@ pub struct PlannerRecord {
     pub linear_violation: f64,
 }
 
+/// The status of one step as `thaus serve` answers it and `controls.csv` logs it: the
+/// planner's outcome where the controller planned (`converged`, `budget_exceeded` —
+/// spelt out as `thaus plan` does —, `infeasible`, `failed`), else the controller's
+/// [`ControlStatus::name`].
+pub fn step_status_name(record: Option<&PlannerRecord>, status: ControlStatus) -> &'static str {
+    match record.map(|r| r.outcome) {
+        Some(PlanOutcome::BudgetExceeded) => "budget_exceeded",
+        Some(outcome) => outcome.name(),
+        None => status.name(),
+    }
+}
+
 /// A receding-horizon controller (paper Sec. V-C–E): at every step the
 /// [`BeliefTracker`] filters the measurements (EKF robot, KF per diver); the
 /// [`Planner`] solves the chance-constrained problem from those beliefs, warm-started
