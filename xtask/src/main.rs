@@ -10,6 +10,9 @@
 //! * `cargo xtask chance-reference [--check]` — regenerates the independent reference values
 //!   of the exact collision probability, `data/chance/reference.csv`.
 //! * `cargo xtask layering` — checks that every crate depends only on lower layers.
+//! * `cargo xtask test [--python-only] [-- PYTEST_ARGS]` — every test: the workspace's,
+//!   then the Python package's (a virtual environment under `target/python/`, the
+//!   extension built by maturin, pytest); see `test.rs`.
 //!
 //! The repository root is found from `CARGO_MANIFEST_DIR`, never from the current
 //! directory, so every command works from anywhere in the tree.
@@ -22,6 +25,7 @@ mod layering;
 mod plot;
 mod repro;
 mod serve_bench;
+mod test;
 
 use std::path::PathBuf;
 
@@ -38,7 +42,9 @@ pub fn root() -> PathBuf {
 fn main() -> Result<()> {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let Some((cmd, rest)) = args.split_first() else {
-        bail!("usage: cargo xtask <repro|bench|kappa-table|layering> [options]");
+        bail!(
+            "usage: cargo xtask <repro|bench|kappa-table|chance-reference|layering|test> [options]"
+        );
     };
     match cmd.as_str() {
         "repro" => repro::run(rest),
@@ -46,8 +52,11 @@ fn main() -> Result<()> {
         "kappa-table" => kappa::run(rest),
         "chance-reference" => chance_reference::run(rest),
         "layering" => layering::run(rest),
+        "test" => test::run_tests(rest),
         other => {
-            bail!("unknown xtask command `{other}`; expected repro, bench, kappa-table or layering")
+            bail!(
+                "unknown xtask command `{other}`; expected repro, bench, kappa-table, chance-reference, layering or test"
+            )
         }
     }
 }

@@ -344,7 +344,7 @@ impl Planner {
             }
             let settings = PlannerSettings::from(p.settings);
             let planner =
-                thaus::rhc::Planner::new(pr.clone(), settings.clone()).map_err(errors::rhc)?;
+                thaus::rhc::Planner::new(pr.clone(), settings).map_err(errors::rhc)?;
             Ok(Planner {
                 problem: pr,
                 settings,
@@ -372,7 +372,7 @@ impl Planner {
             let empty = PyList::empty(py);
             let (robot, ds) = beliefs(robot_mean, robot_cov, divers.unwrap_or(empty.as_any()))?;
             check_count(&self.problem, &ds)?;
-            let (problem, settings) = (self.problem.clone(), self.settings.clone());
+            let (problem, settings) = (self.problem.clone(), self.settings);
             let plan = py.detach(move || -> Result<_, thaus::rhc::RhcError> {
                 let mut p = thaus::rhc::Planner::new(problem, settings)?;
                 p.step(&robot, &ds)?;
@@ -401,7 +401,7 @@ impl Planner {
             let problem = self.problem.clone();
             let planner = self.inner();
             let plan = py
-                .detach(move || planner.step(&robot, &ds).map(|p| p.clone()))
+                .detach(move || planner.step(&robot, &ds).cloned())
                 .map_err(errors::rhc)?;
             Ok(Plan::new(&problem, plan))
         })
