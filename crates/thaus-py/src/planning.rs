@@ -343,8 +343,7 @@ impl Planner {
                 pr.horizon = m;
             }
             let settings = PlannerSettings::from(p.settings);
-            let planner =
-                thaus::rhc::Planner::new(pr.clone(), settings).map_err(errors::rhc)?;
+            let planner = thaus::rhc::Planner::new(pr.clone(), settings).map_err(errors::rhc)?;
             Ok(Planner {
                 problem: pr,
                 settings,
