@@ -11,7 +11,7 @@
 //!   `ValueError` (a wrong shape, or a value the library refuses: the message names the
 //!   argument or the file key and the value); an unreadable file raises `OSError`.
 //! * Nothing panics across the boundary: every entry point runs under
-//!   [`errors::guard`], which turns a Rust panic into a `RuntimeError`.
+//!   `errors::guard`, which turns a Rust panic into a `RuntimeError`.
 //! * Long computations (runs, campaigns, plans) release the GIL.
 
 mod arrays;
