@@ -13,6 +13,12 @@ RUNS, SEED, SHARDS = 8, 7, 4
 
 @pytest.fixture(scope="module")
 def scenario(scenarios):
+    # S5-CL: the potential field, OLRHC and PCLRHC, so that planners run on the workers.
+    return thaus.Scenario.load(scenarios / "s5_closed_loop.toml")
+
+
+@pytest.fixture(scope="module")
+def cheap(scenarios):
     return thaus.Scenario.load(scenarios / "s3_static_diver.toml")
 
 
@@ -51,8 +57,12 @@ def test_campaign_on_a_dask_cluster_equals_one_process(scenario, whole):
     assert len(workers) == 2
     assert [s.shard for s in shards] == [f"{i}/{SHARDS}" for i in range(1, SHARDS + 1)]
     merged = thaus.campaign_merge(shards)
+    assert merged.controllers == ["potential_field", "olrhc", "pclrhc"]
+    assert np.sum(merged.episodes["scp_iterations"]) > 0  # the planners ran on the workers
     equal_episodes(merged, whole)
-    assert merged.summary() == whole.summary()
+    # Every statistic but the solve times (wall times, machine dependent).
+    strip = lambda summary: {c: {k: v for k, v in d.items() if k != "solve_time_us"} for c, d in summary.items()}
+    assert strip(merged.summary()) == strip(whole.summary())
 
 
 def test_threads_do_not_change_the_episodes(scenario, whole):
@@ -68,7 +78,8 @@ def test_the_cli_writes_the_same_episodes(cli, scenario, whole, tmp_path):
     assert (tmp_path / "c" / "episodes.csv").read_bytes() == whole.episodes_csv()
 
 
-def test_merge_checks_the_shards(scenario):
+def test_merge_checks_the_shards(cheap):
+    scenario = cheap
     a = thaus.campaign(scenario, 4, SEED, shard="1/2")
     b = thaus.campaign(scenario, 4, SEED, shard="2/2")
     other = thaus.campaign(scenario, 4, SEED + 1, shard="2/2")
