@@ -155,7 +155,9 @@ impl Problem {
             let s = scenario::from_arg(scenario)?;
             let s = s.get();
             let spec = s.planning()?;
-            let problem = spec.problem("planning").map_err(errors::input)?;
+            // The controllers' hull of the file's [vehicle] (Table IV when absent).
+            let hull = s.inner.hulls().map_err(errors::input)?.model;
+            let problem = spec.problem("planning", &hull).map_err(errors::input)?;
             let settings = spec.settings("planning").map_err(errors::input)?;
             Ok(Problem { problem, settings })
         })
