@@ -107,6 +107,52 @@
 //! update is one two-lane SIMD operation. A step with its Jacobians is about a thousand
 //! flops on the stack and allocates nothing.
 //!
+//! # Water current (issue 17; docs/conventions.md §6)
+//!
+//! A constant, irrotational current v_c = (v_N, v_E) over ground in the world frame
+//! ([`CoupledModel::with_current`]) enters as in Fossen (2011, §10.3): damping and added
+//! mass act on the velocity relative to the water, ν_r = ν − ν_c, ν_c = R(ψ)ᵀ(v_N, v_E, 0):
+//!
+//! ```text
+//! η̇ = J(ψ) ν,    M ν̇_r + C_RB(ν_r)ν_r + C_A(ν_r)ν_r + D(ν_r)ν_r = τ
+//! ```
+//!
+//! For a constant current M_RB ν̇ + C_RB(ν)ν = M_RB ν̇_r + C_RB(ν_r)ν_r exactly (the
+//! rigid-body terms are the world-frame acceleration in body axes, and v_c has none), so
+//! every Coriolis term — rigid body **and added mass** — is taken at ν_r: the kinetics
+//! are eq. 20 with (u, v) replaced by (u_r, v_r), and r_r = r. In the water-relative
+//! variables (η, ν_r) the model is then
+//!
+//! ```text
+//! η̇ = J(ψ) ν_r + (v_N, v_E, 0),    ν̇_r = eq. 20 at ν_r
+//! ```
+//!
+//! — the current is a constant drift of the position and nothing else. This is the form
+//! [`CoupledModel::step`] computes (its state's velocities are relative to the water):
+//! f_d(μ, τ) + (v_N·dt, v_E·dt, 0, 0, 0, 0), RK4 integrating the constant drift exactly,
+//! so A = ∂f_d/∂μ and B = ∂f_d/∂τ are those of still water and ∂f_d/∂v_c = (dt·I₂; 0)
+//! ([`CoupledModel::current_jacobian`]). Every structural property above (nothing
+//! depends on (x, y), the ψ column, the rotation symmetry the planner uses) still holds.
+//! With v_c = 0 it is eq. 20, bit for bit (the drift is skipped, not added as zeros).
+//!
+//! The simulated truth keeps velocities over ground:
+//! [`CoupledModel::step_over_ground`] maps ν → ν_r = ν − ν_c(ψ₀), steps, and maps back
+//! with the new heading, ν₁ = ν_r,₁ + ν_c(ψ₁); its exact Jacobians
+//! ([`CoupledModel::step_over_ground_with_jacobians`]) are the chain rule through the two
+//! changes of variables, with ∂ν_c/∂ψ = (v_c, −u_c) for ν_c = (u_c, v_c):
+//!
+//! ```text
+//! A_g = J_out A J_in,  B_g = J_out B,  C_g = J_out (A ∂ν_r/∂v_c + ∂f_d/∂v_c) + ∂ν₁/∂v_c
+//! J_in  = I with rows (u, v) of column ψ set to (−v_c(ψ₀), +u_c(ψ₀))
+//! J_out = I with rows (u, v) of column ψ set to (+v_c(ψ₁), −u_c(ψ₁))
+//! ∂ν_r/∂v_c = −R(ψ₀)ᵀ on rows (u, v),  ∂ν₁/∂v_c = +R(ψ₁)ᵀ on rows (u, v)
+//! ```
+//!
+//! Energy: with E_r = ½ν_rᵀMν_r, dE_r/dt = ν_rᵀτ − ν_rᵀD(ν_r)ν_r (C skew), so without
+//! thrust the energy relative to the water dissipates in a current as in still water
+//! ([`CoupledModel::relative_kinetic_energy`]), and the vehicle drifts to ν_r = 0: its
+//! velocity over ground tends to the current's.
+//!
 //! # Input limits and noise
 //!
 //! [`CoupledModel::saturate`] clamps τ to docs/spec.md §3 limits |X| ≤ 30 N, |Y| ≤ 30 N,
@@ -134,7 +180,7 @@
 //! assert!(model.kinetic_energy(&coast) < model.kinetic_energy(&x));
 //! ```
 
-use nalgebra::{Matrix6, Matrix6x3, Vector3, Vector6};
+use nalgebra::{Matrix6, Matrix6x2, Matrix6x3, Vector2, Vector3, Vector6};
 use rand::Rng;
 use rand_distr::{Distribution, StandardNormal};
 use thaus_core::{InputError, angle, params, validate};
@@ -430,6 +476,11 @@ pub struct CoupledModel {
     w: Matrix6<f64>,
     /// A square root of W: `w_sqrt · w_sqrtᵀ = W`.
     w_sqrt: Matrix6<f64>,
+    /// The water current v_c (world frame, north and east, m/s); zero unless set.
+    current: Vector2<f64>,
+    /// Whether `current` is non-zero: without, no current arithmetic is done, so that
+    /// still water computes exactly as before (bit for bit).
+    has_current: bool,
 }
 
 impl CoupledModel {
@@ -461,7 +512,120 @@ impl CoupledModel {
             tau_max: Input::from(params::TAU_MAX),
             w,
             w_sqrt: Matrix6::from_diagonal(&w_diag.map(f64::sqrt)),
+            current: Vector2::zeros(),
+            has_current: false,
         })
+    }
+
+    /// The same model in a constant water current `current` = v_c = (north, east) over
+    /// ground, m/s (see the module docs, "Water current"): the state's velocities ν are
+    /// then relative to the water and the position drifts by v_c, so [`Self::step`]
+    /// returns f_d(μ, τ) + (v_c·dt, 0, 0, 0, 0) and A, B do not change. A zero current
+    /// is still water, bit for bit.
+    ///
+    /// # Errors
+    /// [`DynamicsError::Input`] naming `current[0]` or `current[1]` when a component is
+    /// not finite.
+    pub fn with_current(mut self, current: Vector2<f64>) -> Result<Self, DynamicsError> {
+        validate::finite("current[0]", current.x)?;
+        validate::finite("current[1]", current.y)?;
+        self.current = current;
+        self.has_current = current.x != 0.0 || current.y != 0.0;
+        Ok(self)
+    }
+
+    /// The water current v_c (north, east; m/s), zero in still water.
+    pub fn current(&self) -> Vector2<f64> {
+        self.current
+    }
+
+    /// The current in the body frame at heading `psi`, ν_c = R(ψ)ᵀ v_c = (u_c, v_c), the
+    /// third (yaw) component 0.
+    #[inline]
+    pub fn body_current(&self, psi: f64) -> Vector3<f64> {
+        let (s, c) = psi.sin_cos();
+        let (n, e) = (self.current.x, self.current.y);
+        Vector3::new(c * n + s * e, -s * n + c * e, 0.0)
+    }
+
+    /// The state with its velocities over ground ν turned into velocities relative to
+    /// the water, ν_r = ν − R(ψ)ᵀ v_c (the identity in still water).
+    #[inline]
+    pub fn water_relative(&self, x: &State) -> State {
+        let mut r = *x;
+        if self.has_current {
+            let c = self.body_current(x[2]);
+            r[3] -= c[0];
+            r[4] -= c[1];
+        }
+        r
+    }
+
+    /// The inverse of [`Self::water_relative`]: ν = ν_r + R(ψ)ᵀ v_c.
+    #[inline]
+    pub fn over_ground(&self, x: &State) -> State {
+        let mut g = *x;
+        if self.has_current {
+            let c = self.body_current(x[2]);
+            g[3] += c[0];
+            g[4] += c[1];
+        }
+        g
+    }
+
+    /// ∂f_d/∂v_c of [`Self::step`] (water-relative velocities): (dt·I₂; 0), exactly, for
+    /// the position drifts by v_c·dt and nothing else depends on v_c.
+    pub fn current_jacobian(&self) -> Matrix6x2<f64> {
+        let mut c = Matrix6x2::zeros();
+        c[(0, 0)] = self.dt;
+        c[(1, 1)] = self.dt;
+        c
+    }
+
+    /// One step of the model with the velocities **over ground** (the simulated truth's
+    /// state): ν → ν_r at the start, [`Self::step`] in the water-relative variables, and
+    /// ν_r → ν with the new heading. In still water it is [`Self::step`], bit for bit.
+    #[inline]
+    pub fn step_over_ground(&self, x: &State, tau: &Input) -> State {
+        if !self.has_current {
+            return self.step(x, tau);
+        }
+        self.over_ground(&self.step(&self.water_relative(x), tau))
+    }
+
+    /// [`Self::step_over_ground`] with its exact Jacobians A = ∂/∂μ, B = ∂/∂τ and
+    /// C = ∂/∂v_c, by the chain rule through the two changes of variables (module docs,
+    /// "Water current").
+    pub fn step_over_ground_with_jacobians(
+        &self,
+        x: &State,
+        tau: &Input,
+    ) -> (State, Matrix6<f64>, Matrix6x3<f64>, Matrix6x2<f64>) {
+        let xr = self.water_relative(x);
+        let (yr, ar, br) = self.step_with_jacobians(&xr, tau);
+        let y = self.over_ground(&yr);
+        // ∂ν_c/∂ψ = (v_c, −u_c) for ν_c = (u_c, v_c).
+        let c0 = self.body_current(x[2]);
+        let c1 = self.body_current(yr[2]);
+        let mut j_in = Matrix6::identity();
+        j_in[(3, 2)] = -c0[1];
+        j_in[(4, 2)] = c0[0];
+        let mut j_out = Matrix6::identity();
+        j_out[(3, 2)] = c1[1];
+        j_out[(4, 2)] = -c1[0];
+        let rot_t = |psi: f64| {
+            let (s, c) = psi.sin_cos();
+            nalgebra::Matrix2::new(c, s, -s, c)
+        };
+        // ∂ν_r/∂v_c = −R(ψ₀)ᵀ at the start; ∂ν/∂v_c = +R(ψ₁)ᵀ at the end.
+        let mut in_v = Matrix6x2::zeros();
+        in_v.fixed_view_mut::<2, 2>(3, 0).copy_from(&(-rot_t(x[2])));
+        let mut out_v = Matrix6x2::zeros();
+        out_v.fixed_view_mut::<2, 2>(3, 0).copy_from(&rot_t(yr[2]));
+        let a = j_out * ar * j_in;
+        let b = j_out * br;
+        let c = j_out * (ar * in_v + self.current_jacobian()) + out_v;
+        (y, a, b, c)
     }
 
     /// The reference model: Table IV, dt = 0.25 s, one RK4 substep, docs/spec.md §3 W and limits.
@@ -537,14 +701,19 @@ impl CoupledModel {
         let k = &self.k;
         let (s, c) = x[2].sin_cos();
         let (u, v, r) = (x[3], x[4], x[5]);
-        State::new(
+        let mut f = State::new(
             c * u - s * v,
             s * u + c * v,
             r,
             k.plus_linear(0, k.a_vr * v * r + k.damp[0] * u.abs() * u, u) + k.inv_m[0] * tau[0],
             k.plus_linear(1, k.b_ur * u * r + k.damp[1] * v.abs() * v, v) + k.inv_m[1] * tau[1],
             k.plus_linear(2, k.c_uv * u * v + k.damp[2] * r.abs() * r, r) + k.inv_m[2] * tau[2],
-        )
+        );
+        if self.has_current {
+            f[0] += self.current.x;
+            f[1] += self.current.y;
+        }
+        f
     }
 
     /// ∂f/∂μ and ∂f/∂τ of the continuous dynamics at (μ, τ).
@@ -622,14 +791,42 @@ impl CoupledModel {
         let h = self.h;
         let mut x = *x;
         for _ in 0..self.substeps {
-            let k1 = self.derivative(&x, tau);
-            let k2 = self.derivative(&(x + k1 * (0.5 * h)), tau);
-            let k3 = self.derivative(&(x + k2 * (0.5 * h)), tau);
-            let k4 = self.derivative(&(x + k3 * h), tau);
+            let k1 = self.derivative_still(&x, tau);
+            let k2 = self.derivative_still(&(x + k1 * (0.5 * h)), tau);
+            let k3 = self.derivative_still(&(x + k2 * (0.5 * h)), tau);
+            let k4 = self.derivative_still(&(x + k3 * h), tau);
             x += (k1 + (k2 + k3) * 2.0 + k4) * (h / 6.0);
         }
         x[2] = angle::wrap(x[2]);
+        self.drift(&mut x);
         x
+    }
+
+    /// Adds the current's drift v_c·dt to the position (nothing in still water). The
+    /// drift is constant, so RK4 integrates it exactly and adding it after the step is
+    /// the same map.
+    #[inline(always)]
+    fn drift(&self, x: &mut State) {
+        if self.has_current {
+            x[0] += self.current.x * self.dt;
+            x[1] += self.current.y * self.dt;
+        }
+    }
+
+    /// f without the current's drift.
+    #[inline(always)]
+    fn derivative_still(&self, x: &State, tau: &Input) -> State {
+        let k = &self.k;
+        let (s, c) = x[2].sin_cos();
+        let (u, v, r) = (x[3], x[4], x[5]);
+        State::new(
+            c * u - s * v,
+            s * u + c * v,
+            r,
+            k.plus_linear(0, k.a_vr * v * r + k.damp[0] * u.abs() * u, u) + k.inv_m[0] * tau[0],
+            k.plus_linear(1, k.b_ur * u * r + k.damp[1] * v.abs() * v, v) + k.inv_m[1] * tau[1],
+            k.plus_linear(2, k.c_uv * u * v + k.damp[2] * r.abs() * r, r) + k.inv_m[2] * tau[2],
+        )
     }
 
     /// f_d(μ, τ) with its exact Jacobians A = ∂f_d/∂μ and B = ∂f_d/∂τ (the chain rule
@@ -671,6 +868,7 @@ impl CoupledModel {
             }
         }
         x[2] = angle::wrap(x[2]);
+        self.drift(&mut x);
         let col = |c: usize, i: usize| cols[c / 2][i][c % 2];
         let a = Matrix6::from_fn(|i, j| match j {
             0 | 1 => f64::from(u8::from(i == j)),
@@ -707,10 +905,20 @@ impl CoupledModel {
     }
 
     /// The kinetic energy ½νᵀMν (J), which damping (linear and quadratic) can only decrease.
+    /// In a current it is the energy relative to the water when `x` holds water-relative
+    /// velocities (the state of [`Self::step`]); for velocities over ground use
+    /// [`Self::relative_kinetic_energy`].
     #[inline]
     pub fn kinetic_energy(&self, x: &State) -> f64 {
         let md = self.params.mass_diagonal();
         0.5 * (md[0] * x[3] * x[3] + md[1] * x[4] * x[4] + md[2] * x[5] * x[5])
+    }
+
+    /// The kinetic energy relative to the water ½ν_rᵀMν_r of a state with velocities over
+    /// ground (J): without thrust it can only decrease, in a current as in still water.
+    #[inline]
+    pub fn relative_kinetic_energy(&self, x: &State) -> f64 {
+        self.kinetic_energy(&self.water_relative(x))
     }
 }
 

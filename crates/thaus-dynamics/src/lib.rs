@@ -11,7 +11,10 @@
 //!   M = diag(m − X_u̇, m − Y_v̇, I_z − N_ṙ), Fossen's skew-symmetric Coriolis matrix C and
 //!   damping that opposes motion (E2), for any hull [`VehicleParams`] that validates; μᵢ = f_d(μᵢ₋₁, τᵢ₋₁) + ω (eq. 22) with f_d classic
 //!   RK4 under zero-order hold, A = ∂f_d/∂μ and B = ∂f_d/∂τ exact, input saturation and
-//!   seeded process noise ω ~ 𝒩(0, W).
+//!   seeded process noise ω ~ 𝒩(0, W). In a constant water current v_c (Fossen: damping,
+//!   added mass and Coriolis act on ν_r = ν − R(ψ)ᵀv_c) the water-relative model is
+//!   η̇ = J(ψ)ν_r + v_c, ν̇_r = eq. 20 at ν_r (a pure drift, A and B unchanged); the truth's
+//!   over-ground form and its exact Jacobians follow by the change of variables.
 //!
 //! # Example
 //!

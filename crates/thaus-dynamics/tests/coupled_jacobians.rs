@@ -206,3 +206,115 @@ fn linear_damping_at_rest_gives_the_rk4_amplification() {
         CoupledModel::reference().step_with_jacobians(&State::zeros(), &Input::zeros());
     assert_eq!(a_iv[(3, 3)], 1.0);
 }
+
+/// A water current of up to 0.6 m/s in any direction.
+fn current() -> impl Strategy<Value = nalgebra::Vector2<f64>> {
+    (0.0..0.6f64, -4.0..4.0f64).prop_map(|(s, d)| nalgebra::Vector2::new(s * d.cos(), s * d.sin()))
+}
+
+/// ∂f/∂v_c by central differences of `f` at `c`.
+fn fd_current(
+    c: &nalgebra::Vector2<f64>,
+    f: impl Fn(&nalgebra::Vector2<f64>) -> State,
+) -> nalgebra::Matrix6x2<f64> {
+    let mut out = nalgebra::Matrix6x2::zeros();
+    for j in 0..2 {
+        let mut e = nalgebra::Vector2::zeros();
+        e[j] = FD_STEP;
+        let d = state_diff(&f(&(c + e)), &f(&(c - e)));
+        out.set_column(j, &(d / (2.0 * FD_STEP)));
+    }
+    out
+}
+
+proptest! {
+    /// In a current, with water-relative velocities: the step is the still-water step
+    /// plus the drift v_c·dt, A and B are the still-water ones, and A, B and
+    /// ∂f_d/∂v_c = (dt·I; 0) agree with central differences, for any valid hull.
+    #[test]
+    fn water_relative_jacobians_with_a_current_match_central_differences(
+        p in support::hull(),
+        x in state(),
+        tau in input(),
+        c in current(),
+        dt in 0.05..0.5f64,
+        substeps in 1usize..=3,
+    ) {
+        let still = CoupledModel::new(p, dt, substeps).unwrap();
+        let model = still.with_current(c).unwrap();
+        let (next, a, b) = model.step_with_jacobians(&x, &tau);
+        prop_assert_eq!(next, model.step(&x, &tau));
+        let (s_next, s_a, s_b) = still.step_with_jacobians(&x, &tau);
+        prop_assert_eq!((a, b), (s_a, s_b));
+        prop_assert!((next[0] - s_next[0] - c.x * dt).abs() < 1e-12);
+        prop_assert!((next[1] - s_next[1] - c.y * dt).abs() < 1e-12);
+        let (a_fd, b_fd) = fd_step_jacobians(&model, &x, &tau);
+        check("A", &a, &a_fd)?;
+        check("B", &b, &b_fd)?;
+        let c_fd = fd_current(&c, |v| still.with_current(*v).unwrap().step(&x, &tau));
+        check("C", &model.current_jacobian(), &c_fd)?;
+    }
+
+    /// The truth's form, velocities over ground: its exact A, B and C = ∂/∂v_c agree
+    /// with central differences, with and without a current, for any valid hull. The
+    /// state is drawn water-relative (its speeds away from the kink of |·|·(·)).
+    #[test]
+    fn over_ground_jacobians_match_central_differences(
+        p in support::hull(),
+        xr in state(),
+        tau in input(),
+        c in prop_oneof![1 => Just(nalgebra::Vector2::zeros()), 3 => current()],
+        dt in 0.05..0.5f64,
+        substeps in 1usize..=3,
+    ) {
+        let still = CoupledModel::new(p, dt, substeps).unwrap();
+        let model = still.with_current(c).unwrap();
+        let x = model.over_ground(&xr);
+        let (next, a, b, cj) = model.step_over_ground_with_jacobians(&x, &tau);
+        prop_assert!(state_diff(&next, &model.step_over_ground(&x, &tau)).amax() < 1e-12);
+        let mut a_fd = Matrix6::zeros();
+        for j in 0..6 {
+            let mut e = State::zeros();
+            e[j] = FD_STEP;
+            let d = state_diff(
+                &model.step_over_ground(&(x + e), &tau),
+                &model.step_over_ground(&(x - e), &tau),
+            );
+            a_fd.set_column(j, &(d / (2.0 * FD_STEP)));
+        }
+        let mut b_fd = Matrix6x3::zeros();
+        for j in 0..3 {
+            let mut e = Input::zeros();
+            e[j] = FD_STEP;
+            let d = state_diff(
+                &model.step_over_ground(&x, &(tau + e)),
+                &model.step_over_ground(&x, &(tau - e)),
+            );
+            b_fd.set_column(j, &(d / (2.0 * FD_STEP)));
+        }
+        check("A", &a, &a_fd)?;
+        check("B", &b, &b_fd)?;
+        let c_fd = fd_current(&c, |v| still.with_current(*v).unwrap().step_over_ground(&x, &tau));
+        check("C", &cj, &c_fd)?;
+    }
+}
+
+/// Still water is bit for bit the model without a current.
+#[test]
+fn a_zero_current_changes_nothing() {
+    let m = CoupledModel::reference();
+    let z = m.with_current(nalgebra::Vector2::zeros()).unwrap();
+    let x = State::new(0.3, -0.2, 2.1, 0.4, -0.7, 1.3);
+    let tau = Input::new(13.0, -20.0, 1.5);
+    assert_eq!(
+        m.step_with_jacobians(&x, &tau),
+        z.step_with_jacobians(&x, &tau)
+    );
+    assert_eq!(m.step(&x, &tau), z.step_over_ground(&x, &tau));
+    assert!(
+        m.with_current(nalgebra::Vector2::new(f64::NAN, 0.0))
+            .unwrap_err()
+            .to_string()
+            .contains("current[0]")
+    );
+}

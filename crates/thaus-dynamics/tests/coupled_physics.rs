@@ -279,3 +279,37 @@ fn saturation_clamps_each_component() {
             > quiet.step(&State::zeros(), &model.saturate(&big))[3]
     );
 }
+
+/// With zero thrust in a current the vehicle drifts to the current's velocity over
+/// ground: ν_r → 0 (linear damping: exponentially; Table IV, quadratic only: as 1/t).
+#[test]
+fn with_zero_thrust_the_vehicle_drifts_to_the_current() {
+    let vc = nalgebra::Vector2::new(0.2, -0.15);
+    let linear = thaus_dynamics::VehicleParams {
+        x_u: -10.0,
+        y_v: -10.0,
+        n_r: -1.0,
+        ..thaus_dynamics::VehicleParams::table_iv()
+    };
+    for (p, seconds, tol) in [
+        (linear, 60.0, 1e-6),
+        (thaus_dynamics::VehicleParams::table_iv(), 600.0, 5e-3),
+    ] {
+        let m = CoupledModel::new(p, 0.25, 1)
+            .unwrap()
+            .with_current(vc)
+            .unwrap();
+        // From rest over ground, heading 40°.
+        let mut x = State::new(0.0, 0.0, 0.7, 0.0, 0.0, 0.0);
+        let mut e = m.relative_kinetic_energy(&x);
+        for _ in 0..(seconds / 0.25) as usize {
+            x = m.step_over_ground(&x, &Input::zeros());
+            let e1 = m.relative_kinetic_energy(&x);
+            assert!(e1 <= e * (1.0 + 1e-12) + 1e-15, "energy rose {e} → {e1}");
+            e = e1;
+        }
+        let (s, c) = x[2].sin_cos();
+        let ground = nalgebra::Vector2::new(c * x[3] - s * x[4], s * x[3] + c * x[4]);
+        assert!((ground - vc).amax() < tol, "{ground} vs {vc}");
+    }
+}
