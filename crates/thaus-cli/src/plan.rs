@@ -68,6 +68,8 @@ pub fn plan(args: &PlanArgs) -> Result<()> {
         bail!("{}: no [planning] section", args.file.display());
     };
     let mut problem = spec.problem("planning", &scenario.hulls()?.model)?;
+    // The planner's model drifts with the file's [current] (still water without).
+    problem.model = problem.model.with_current(scenario.current_velocity())?;
     if let Some(m) = args.mode {
         problem.mode = match m {
             ModeArg::Ol => Propagation::OpenLoop,

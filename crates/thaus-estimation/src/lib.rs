@@ -19,6 +19,11 @@
 //!   is wrapped with [`thaus_core::angle::diff`], the updated ψ re-wrapped into
 //!   [−π, π), and the NEES error wraps the yaw component. Its filter prediction adds
 //!   the second-order term of the bilinear velocity dynamics (see below).
+//! * [`CurrentRobotModel`] (N = 8, U = 3, P = 3): the robot with the water current
+//!   v_c as two more states, a random walk, z = (μ, v_c) with velocities relative to the
+//!   water: z_i = (f_d(μ, τ) + (v_c·dt, 0), v_c) + ω, A_z = [[A, (dt·I₂; 0)], [0, I₂]]
+//!   (the current is a pure drift of the position, `thaus_dynamics::coupled`,
+//!   "Water current"), W_z = blkdiag(W, σ_c²I₂), C = [I₃ 0].
 //! * Every [`thaus_diver::DiverModel`] (N = 4, U = 0, P = 2): A = A_D (or the exact
 //!   Jacobian of the goal-directed map), W = F_D W_D F_Dᵀ, C = C_D, V = V_D (eqs. 24–25).
 //! * [`LinearModel`]: any linear time-invariant model. The linear Kalman filter
@@ -253,6 +258,7 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
+mod current;
 mod diver;
 mod error;
 mod filter;
@@ -262,6 +268,7 @@ mod model;
 mod propagate;
 mod robot;
 
+pub use current::{CurrentRobotModel, CurrentState};
 pub use diver::DiverMeasurement;
 pub use error::EstimationError;
 pub use filter::{Ekf, FilterSettings, KalmanFilter, RejectReason, UpdateOutcome};
@@ -271,6 +278,8 @@ pub use robot::{PoseMeasurement, RobotModel};
 
 /// The EKF of the robot.
 pub type RobotEkf = Ekf<RobotModel, 6, 3, 3>;
+/// The robot EKF augmented with the water current ([`CurrentRobotModel`], issue 17).
+pub type CurrentEkf = Ekf<CurrentRobotModel, 8, 3, 3>;
 
 /// The Kalman filter of a diver (linear for the constant-velocity diver, an EKF for the
 /// goal-directed one).

@@ -156,6 +156,26 @@ impl Planner {
         Ok(())
     }
 
+    /// Replaces the water current of the planner's model (`thaus_dynamics::coupled`,
+    /// "Water current": a drift of the position, A and B unchanged), as an estimator
+    /// believes it; the warm start is kept.
+    ///
+    /// # Errors
+    /// [`RhcError::Input`] naming `current` when a component is not finite; the planner
+    /// is then unchanged.
+    pub fn set_current(&mut self, current: nalgebra::Vector2<f64>) -> Result<(), RhcError> {
+        let model = self.fixed.problem.model.with_current(current).map_err(|e| {
+            thaus_core::InputError::Invalid {
+                field: "current".into(),
+                value: format!("({}, {})", current.x, current.y),
+                reason: e.to_string(),
+            }
+        })?;
+        self.fixed.robot_model = RobotModel::new(model, self.fixed.problem.v)?;
+        self.fixed.problem.model = model;
+        Ok(())
+    }
+
     /// Forgets the previous plan: the next step starts cold (zero controls).
     pub fn reset(&mut self) {
         self.has_previous = false;

@@ -41,6 +41,8 @@ use serde::Deserialize;
 use thaus_core::InputError;
 
 pub mod channels;
+pub mod current;
+pub use current::CurrentSpec;
 pub use channels::{IdentificationSpec, StationKeepingSpec};
 mod de;
 mod fields;
@@ -136,6 +138,10 @@ pub struct Scenario {
     /// The hull of every model in the file (`[vehicle]`); Table IV when absent.
     #[serde(default, deserialize_with = "crate::de::table_opt")]
     pub vehicle: Option<VehicleSpec>,
+    /// The water current of the site (`[current]`, module [`current`]); still water when
+    /// absent.
+    #[serde(default, deserialize_with = "crate::de::table_opt")]
+    pub current: Option<CurrentSpec>,
     /// S1: identification round trips of the decoupled channels.
     #[serde(default, deserialize_with = "crate::de::table_opt")]
     pub identification: Option<IdentificationSpec>,
@@ -178,6 +184,9 @@ impl Scenario {
         }
         // [vehicle] first: every model below is built on its hulls.
         let hulls = self.hulls()?;
+        if let Some(c) = &self.current {
+            c.validate()?;
+        }
         if let Some(s) = &self.identification {
             s.validate("identification")?;
         }
@@ -190,6 +199,13 @@ impl Scenario {
         }
         world::validate_sections(self)?;
         Ok(())
+    }
+
+    /// The water current's velocity (north, east; m/s), zero without `[current]`.
+    pub fn current_velocity(&self) -> nalgebra::Vector2<f64> {
+        self.current
+            .as_ref()
+            .map_or_else(nalgebra::Vector2::zeros, CurrentSpec::velocity)
     }
 
     /// The hulls of the file: `[vehicle]` for the truth, `[vehicle.model]` (else the same)

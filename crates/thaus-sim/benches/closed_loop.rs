@@ -28,6 +28,7 @@ fn s3() -> (WorldConfig, PotentialFieldController) {
             sensor: Sensor::every_step(GaussianNoise::from_std("v_d", [0.05; 2]).unwrap()),
         }],
         seed: 3,
+        current: None,
     };
     let fw = *GaussianNoise::from_std("fw", [0.02, 0.02, 0.01, 0.05, 0.05, 0.02])
         .unwrap()

@@ -8,7 +8,9 @@ use thaus_core::{Gaussian, angle};
 use thaus_diver::ConstantVelocity;
 use thaus_dynamics::coupled::Input;
 use thaus_dynamics::pid::{Pid, PidConfig};
-use thaus_estimation::{DiverFilter, FilterSettings, RobotEkf, RobotModel, UpdateOutcome};
+use thaus_estimation::{
+    CurrentEkf, CurrentRobotModel, DiverFilter, FilterSettings, RobotEkf, RobotModel, UpdateOutcome,
+};
 use thaus_reactive::{
     DiverState, Inputs, ReactiveController, ReactiveSettings, Report, RobotState,
 };
@@ -194,6 +196,10 @@ pub struct BeliefTracker {
     headings: Vec<f64>,
     initial_headings: Vec<f64>,
     rejected: usize,
+    /// The augmented robot EKF of an estimated current, its prior standard deviation
+    /// (m/s) and its belief (the robot belief is then its μ marginal).
+    current_ekf: Option<(CurrentEkf, f64)>,
+    robot_aug: Option<Gaussian<8>>,
 }
 
 /// Gate rejections in a row after which a belief restarts at the next measurement.
@@ -228,7 +234,36 @@ impl BeliefTracker {
             streak: vec![0; 1 + initial_headings.len()],
             restarts: 0,
             robot_lost: false,
+            current_ekf: None,
+            robot_aug: None,
         })
+    }
+
+    /// The same tracker estimating the water current (issue 17): the robot belief is
+    /// the μ marginal of the augmented EKF of `model` (velocities relative to the water,
+    /// the current a random walk), started at each pose restart with the current's prior
+    /// 𝒩(0, `prior_std`² I₂), uncorrelated with μ. [`BeliefTracker::current`] is its
+    /// estimate.
+    ///
+    /// # Errors
+    /// `SimError::Input` naming `estimator.current_prior_std` when it is not finite or
+    /// ≤ 0; `SimError::Estimation` when the filter cannot be built.
+    pub fn with_current_estimator(
+        mut self,
+        model: CurrentRobotModel,
+        prior_std: f64,
+    ) -> Result<Self, SimError> {
+        thaus_core::validate::positive("estimator.current_prior_std", prior_std)?;
+        self.current_ekf = Some((CurrentEkf::new(model, self.config.filter)?, prior_std));
+        Ok(self)
+    }
+
+    /// The estimated water current (north, east; m/s), with a current estimator and a
+    /// robot belief.
+    pub fn current(&self) -> Option<Vector2<f64>> {
+        self.robot_aug
+            .as_ref()
+            .map(|b| Vector2::new(b.mean[6], b.mean[7]))
     }
 
     /// Forgets every belief.
@@ -242,6 +277,7 @@ impl BeliefTracker {
         self.streak.iter_mut().for_each(|s| *s = 0);
         self.restarts = 0;
         self.robot_lost = false;
+        self.robot_aug = None;
     }
 
     /// One filter cycle for every belief.
@@ -263,7 +299,20 @@ impl BeliefTracker {
         }
         match (&mut self.robot, obs.robot) {
             (Some(b), y) => {
-                let out = self.robot_ekf.step(b, &obs.last_command, y.as_ref())?;
+                let out = match (&self.current_ekf, &mut self.robot_aug) {
+                    (Some((ekf, _)), Some(z)) => {
+                        let out = ekf.step(z, &obs.last_command, y.as_ref())?;
+                        *b = Gaussian {
+                            mean: z.mean.fixed_rows::<6>(0).into_owned(),
+                            cov: z.cov.fixed_view::<6, 6>(0, 0).into_owned(),
+                        };
+                        if !z.mean.iter().chain(z.cov.iter()).all(|v| v.is_finite()) {
+                            b.mean[0] = f64::NAN;
+                        }
+                        out
+                    }
+                    _ => self.robot_ekf.step(b, &obs.last_command, y.as_ref())?,
+                };
                 let refused = matches!(out, UpdateOutcome::Rejected(_));
                 self.rejected += usize::from(refused);
                 self.streak[0] = if refused { self.streak[0] + 1 } else { 0 };
@@ -287,10 +336,19 @@ impl BeliefTracker {
                 for j in 0..3 {
                     cov[(3 + j, 3 + j)] = vs[j] * vs[j];
                 }
-                self.robot = Some(Gaussian {
-                    mean: Vector6::new(y.x, y.y, angle::wrap(y.z), 0.0, 0.0, 0.0),
-                    cov,
-                });
+                let mean = Vector6::new(y.x, y.y, angle::wrap(y.z), 0.0, 0.0, 0.0);
+                if let Some((_, s)) = &self.current_ekf {
+                    let mut z = Gaussian {
+                        mean: nalgebra::SVector::<f64, 8>::zeros(),
+                        cov: nalgebra::SMatrix::<f64, 8, 8>::zeros(),
+                    };
+                    z.mean.fixed_rows_mut::<6>(0).copy_from(&mean);
+                    z.cov.fixed_view_mut::<6, 6>(0, 0).copy_from(&cov);
+                    z.cov[(6, 6)] = s * s;
+                    z.cov[(7, 7)] = s * s;
+                    self.robot_aug = Some(z);
+                }
+                self.robot = Some(Gaussian { mean, cov });
             }
             (None, None) => {}
         }
@@ -351,6 +409,24 @@ impl BeliefTracker {
     /// The robot belief, once the first pose measurement arrived.
     pub fn robot(&self) -> Option<&Gaussian<6>> {
         self.robot.as_ref()
+    }
+
+    /// The robot belief's mean with its velocities over ground: the filter's are
+    /// relative to the water, ν = ν_r + R(ψ)ᵀv_c with v_c the estimated current or the
+    /// filter model's known one (the mean itself in still water, bit for bit).
+    pub fn robot_over_ground(&self) -> Option<Vector6<f64>> {
+        let b = self.robot.as_ref()?;
+        let c = self
+            .current()
+            .unwrap_or_else(|| self.config.robot.dynamics().current());
+        if c == Vector2::zeros() {
+            return Some(b.mean);
+        }
+        let (s, co) = b.mean[2].sin_cos();
+        let mut m = b.mean;
+        m[3] += co * c.x + s * c.y;
+        m[4] += -s * c.x + co * c.y;
+        Some(m)
     }
 
     /// The diver beliefs.
@@ -461,7 +537,7 @@ impl Controller for PotentialFieldController {
                 status: ControlStatus::NoEstimate,
             });
         }
-        let robot = self.tracker.robot().map(|b| b.mean).unwrap_or_default();
+        let robot = self.tracker.robot_over_ground().unwrap_or_default();
         for (i, (slot, b)) in self
             .inputs
             .iter_mut()

@@ -102,6 +102,7 @@
 //!         sensor: Sensor::every_step(diver_noise),
 //!     }],
 //!     seed: 3,
+//!     current: None,
 //! };
 //! // The filter's W is wider than the truth's: it must also cover model error.
 //! let filter_w = *GaussianNoise::from_std("fw", [0.02, 0.02, 0.01, 0.05, 0.05, 0.02])?.cov();
@@ -163,7 +164,7 @@ pub use thaus_estimation as estimation;
 /// The potential-field crate, for callers that build its settings.
 pub use thaus_reactive as reactive;
 pub use world::{
-    DecoupledPlant, DiverConfig, DiverMotion, GaussianNoise, Interval, Plant, STREAM_ROBOT_SENSOR,
-    STREAM_VEHICLE, Script, Segment, Sensor, WorldConfig, noise_stream, stream_diver_motion,
-    stream_diver_sensor,
+    DecoupledPlant, DiverConfig, DiverMotion, GaussianNoise, Interval, Plant, STREAM_CURRENT,
+    STREAM_ROBOT_SENSOR, STREAM_VEHICLE, Script, Segment, Sensor, WaterCurrent, WorldConfig,
+    noise_stream, stream_diver_motion, stream_diver_sensor,
 };

@@ -251,6 +251,10 @@ impl Controller for RhcController {
     fn control(&mut self, obs: &Observation<'_>) -> Result<ControlOutput, SimError> {
         self.tracker.update(obs)?;
         self.last_error = None;
+        // An estimated current: the planner's model drifts with the estimate.
+        if let Some(c) = self.tracker.current() {
+            self.planner.set_current(c)?;
+        }
         let Some(robot) = self
             .tracker
             .robot()

@@ -10,7 +10,8 @@ use thaus_core::Gaussian;
 use crate::controller::{ControlStatus, Controller, Observation};
 use crate::faults::STREAM_ROBOT_OUTLIERS;
 use crate::world::{
-    DiverTruth, STREAM_ROBOT_SENSOR, STREAM_VEHICLE, WorldConfig, measure_pose, noise_stream,
+    DiverTruth, STREAM_CURRENT, STREAM_ROBOT_SENSOR, STREAM_VEHICLE, WorldConfig, measure_pose,
+    noise_stream,
 };
 use crate::{PlannerRecord, SimError};
 
@@ -165,6 +166,8 @@ pub fn run_observed(
     let mut measurements: Vec<Option<Vector2<f64>>> = vec![None; world.divers.len()];
     let mut x = world.initial_robot;
     let mut last = Input::zeros();
+    let mut current = world.current.map(|c| c.velocity);
+    let mut current_rng = noise_stream(world.seed, STREAM_CURRENT);
     for k in 0..n {
         // Time as k·dt, not a running sum, so that it does not drift.
         let t = k as f64 * world.dt;
@@ -234,7 +237,16 @@ pub fn run_observed(
         if k + 1 == n {
             break;
         }
-        let mut next = world.plant.step(&x, &tau);
+        let mut next = world.plant.step_in(&x, &tau, current)?;
+        if let (Some(c), Some(w)) = (current.as_mut(), world.current)
+            && world.noise
+            && w.walk_std > 0.0
+        {
+            let xi: [f64; 2] = std::array::from_fn(|_| {
+                rand_distr::Distribution::sample(&rand_distr::StandardNormal, &mut current_rng)
+            });
+            *c += Vector2::new(xi[0], xi[1]) * w.walk_std;
+        }
         if world.noise {
             next += world.process_noise.sample(&mut vehicle_rng);
             next[2] = thaus_core::angle::wrap(next[2]);

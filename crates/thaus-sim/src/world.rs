@@ -20,6 +20,10 @@ pub const STREAM_VEHICLE: u64 = 0;
 /// Stream id of the robot pose sensor.
 pub const STREAM_ROBOT_SENSOR: u64 = 1;
 
+/// Stream id of the water current's random walk, 2³³ (clear of the diver streams and of
+/// the fault streams at 2³² + …): a current never changes another source's numbers.
+pub const STREAM_CURRENT: u64 = 1 << 33;
+
 /// Stream id of diver `i`'s motion noise: 2 + 2i.
 pub fn stream_diver_motion(i: usize) -> u64 {
     2 + 2 * i as u64
@@ -200,8 +204,20 @@ impl DecoupledPlant {
     /// given; see [`Plant::saturate`]). The body velocities are rotated into the world
     /// frame with ψ before the step and back with the new ψ after it.
     pub fn step(&self, x: &State, tau: &Input) -> State {
+        self.step_in(x, tau, None)
+    }
+
+    /// [`DecoupledPlant::step`] in a water current `current` (world, m/s): each world
+    /// channel's damping acts on its velocity relative to the water, v̇ = −a(v − v_c) + b·f,
+    /// so the channel steps (p, v − v_c) exactly and the result is shifted back by
+    /// (v_c·dt, v_c). `None` is still water, bit for bit.
+    pub fn step_in(&self, x: &State, tau: &Input, current: Option<Vector2<f64>>) -> State {
         let (s, c) = x[2].sin_cos();
-        let (vx, vy) = (c * x[3] - s * x[4], s * x[3] + c * x[4]);
+        let (mut vx, mut vy) = (c * x[3] - s * x[4], s * x[3] + c * x[4]);
+        if let Some(w) = current {
+            vx -= w.x;
+            vy -= w.y;
+        }
         let (fx, fy) = (c * tau[0] - s * tau[1], s * tau[0] + c * tau[1]);
         let k = &self.force_to_joystick;
         let ch = |j: usize, p: f64, v: f64, f: f64| {
@@ -218,10 +234,17 @@ impl DecoupledPlant {
         let np = ch(2, x[2], x[5], tau[2]);
         let psi = angle::wrap(np.position);
         let (s, c) = psi.sin_cos();
-        let (wx, wy) = (nx.velocity, ny.velocity);
+        let (mut wx, mut wy) = (nx.velocity, ny.velocity);
+        let (mut px, mut py) = (nx.position, ny.position);
+        if let Some(w) = current {
+            wx += w.x;
+            wy += w.y;
+            px += w.x * self.channels[0].dt();
+            py += w.y * self.channels[1].dt();
+        }
         State::new(
-            nx.position,
-            ny.position,
+            px,
+            py,
             psi,
             c * wx + s * wy,
             -s * wx + c * wy,
@@ -251,6 +274,27 @@ impl Plant {
             Plant::Coupled(m) => m.step(x, tau),
             Plant::Decoupled(d) => d.step(x, tau),
         }
+    }
+
+    /// The noise-free step in a water current `current` (velocities over ground; `None`
+    /// is [`Plant::step`], bit for bit).
+    ///
+    /// # Errors
+    /// `SimError::Dynamics` naming `current[j]` when the current is not finite.
+    #[inline]
+    pub fn step_in(
+        &self,
+        x: &State,
+        tau: &Input,
+        current: Option<Vector2<f64>>,
+    ) -> Result<State, SimError> {
+        let Some(c) = current else {
+            return Ok(self.step(x, tau));
+        };
+        Ok(match self {
+            Plant::Coupled(m) => m.with_current(c)?.step_over_ground(x, tau),
+            Plant::Decoupled(d) => d.step_in(x, tau, Some(c)),
+        })
     }
 
     /// τ clamped to the plant's input limits.
@@ -481,6 +525,35 @@ pub struct DiverConfig {
     pub sensor: Sensor<2>,
 }
 
+/// The water current of the truth (`[current]`, issue 17): a velocity over ground in
+/// the world frame, optionally a random walk of it.
+///
+/// v_c,0 = `velocity`; after each step, with the world's noise on,
+/// v_c,k+1 = v_c,k + σ·ξ_k, ξ_k ~ 𝒩(0, I₂) from the stream [`STREAM_CURRENT`], σ =
+/// `walk_std` (m/s per step at the world's dt). The current of step k acts over the
+/// whole step (zero-order hold).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WaterCurrent {
+    /// The initial (and, without a walk, constant) current (north, east), m/s.
+    pub velocity: Vector2<f64>,
+    /// The random walk's standard deviation per step and axis (m/s), ≥ 0.
+    pub walk_std: f64,
+}
+
+impl WaterCurrent {
+    /// Checks the numbers.
+    ///
+    /// # Errors
+    /// `InputError` naming `current.velocity[j]` (not finite) or `current.walk_std` (not
+    /// finite or negative).
+    pub fn validate(&self) -> Result<(), InputError> {
+        finite("current.velocity[0]", self.velocity.x)?;
+        finite("current.velocity[1]", self.velocity.y)?;
+        non_negative("current.walk_std", self.walk_std)?;
+        Ok(())
+    }
+}
+
 /// Everything the truth of a run needs.
 #[derive(Debug, Clone, PartialEq)]
 pub struct WorldConfig {
@@ -503,6 +576,8 @@ pub struct WorldConfig {
     pub divers: Vec<DiverConfig>,
     /// Seed of every noise stream.
     pub seed: u64,
+    /// The water current (`None`: still water, as before issue 17).
+    pub current: Option<WaterCurrent>,
 }
 
 impl WorldConfig {
@@ -522,6 +597,9 @@ impl WorldConfig {
             finite(&format!("world.initial_robot[{i}]"), *v)?;
         }
         self.robot_sensor.validate("world.robot_sensor")?;
+        if let Some(c) = &self.current {
+            c.validate()?;
+        }
         let plant_dt = match &self.plant {
             Plant::Coupled(m) => m.dt(),
             Plant::Decoupled(d) => d.channels[0].dt(),

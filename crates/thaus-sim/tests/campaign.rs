@@ -47,6 +47,7 @@ fn world(steps: usize) -> WorldConfig {
             ),
         }],
         seed: 0,
+        current: None,
     }
 }
 

@@ -27,6 +27,7 @@ fn world(noise: bool, steps: usize) -> WorldConfig {
             sensor: Sensor::every_step(GaussianNoise::from_std("v_d", [0.05, 0.05]).unwrap()),
         }],
         seed: 3,
+        current: None,
     }
 }
 

@@ -33,6 +33,7 @@ fn world(steps: usize) -> WorldConfig {
             sensor: Sensor::every_step(GaussianNoise::from_std("v_d", [0.1, 0.1]).unwrap()),
         }],
         seed: 17,
+        current: None,
     }
 }
 

@@ -402,6 +402,7 @@ fn build_world(
     w: &WorldSpec,
     divers: &[DiverSpec],
     truth: &VehicleParams,
+    current: Option<&crate::CurrentSpec>,
 ) -> Result<WorldConfig, InputError> {
     step("world.dt", w.dt)?;
     positive("world.duration", w.duration)?;
@@ -453,6 +454,7 @@ fn build_world(
             .map(|(i, d)| build_diver(&format!("divers[{i}]"), d, w.dt, w.duration))
             .collect::<Result<_, _>>()?,
         seed: w.seed,
+        current: current.map(|c| c.water(w.dt)),
     };
     world.validate().map_err(|e| prefixed("world", e))?;
     Ok(world)
@@ -498,7 +500,7 @@ fn build(s: &Scenario) -> Result<ClosedLoop, InputError> {
     }
     divers_count("divers", divers.len())?;
     let hulls = s.hulls()?;
-    let world = build_world(w, divers, &hulls.truth)?;
+    let world = build_world(w, divers, &hulls.truth, s.current.as_ref())?;
     if controllers.is_empty() {
         return Err(InputError::Invalid {
             field: "controllers".into(),

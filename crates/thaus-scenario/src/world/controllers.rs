@@ -7,14 +7,14 @@ use thaus_core::validate::{compact, open_interval, out_of_range};
 use thaus_diver::ConstantVelocity;
 use thaus_dynamics::VehicleParams;
 use thaus_dynamics::pid::{AntiWindup, Coordinate, PidConfig, PidGains};
-use thaus_sim::estimation::{FilterSettings, RobotModel};
+use thaus_sim::estimation::{CurrentRobotModel, FilterSettings, RobotModel};
 use thaus_sim::{
     BeliefTracker, Controller, EstimatorConfig, PidStationKeeping, PotentialFieldController,
     SimError, WorldConfig,
 };
 
 use super::build::{model_of, process};
-use super::spec::{ControllerKind, ControllerSpec, PidAxisSpec};
+use super::spec::{ControllerKind, ControllerSpec, CurrentBelief, EstimatorSpec, PidAxisSpec};
 use crate::PlanningSpec;
 use crate::fields::{missing, prefixed, rename};
 
@@ -26,7 +26,22 @@ pub(super) fn build_tracker(
     hull: &VehicleParams,
 ) -> Result<BeliefTracker, SimError> {
     let e = &c.estimator;
-    let model = model_of(world, hull)?;
+    let belief = e.current.unwrap_or_default();
+    let estimated = belief == CurrentBelief::Estimated;
+    for (key, v) in [
+        ("estimator.current_walk_std", e.current_walk_std),
+        ("estimator.current_prior_std", e.current_prior_std),
+    ] {
+        if !estimated && v.is_some() {
+            return Err(InputError::Invalid {
+                field: key.into(),
+                value: compact(v.unwrap_or_default()),
+                reason: "applies to estimator.current = \"estimated\" only".into(),
+            }
+            .into());
+        }
+    }
+    let model = model_of(world, hull)?.with_current(believed_current(e, world))?;
     let robot = RobotModel::new(
         model.with_process_noise(
             *process("estimator.robot_process_std", e.robot_process_std, world.dt)?.cov(),
@@ -53,7 +68,42 @@ pub(super) fn build_tracker(
         heading_speed_threshold: e.heading_speed_threshold,
     };
     let headings: Vec<f64> = world.divers.iter().map(|d| d.heading).collect();
-    BeliefTracker::new(config, &headings)
+    let tracker = BeliefTracker::new(config, &headings)?;
+    if !estimated {
+        return Ok(tracker);
+    }
+    let walk = e.current_walk_std.unwrap_or(DEFAULT_CURRENT_WALK_STD);
+    let prior = e.current_prior_std.unwrap_or(DEFAULT_CURRENT_PRIOR_STD);
+    thaus_core::validate::non_negative("estimator.current_walk_std", walk)?;
+    if prior > crate::current::MAX_CURRENT_SPEED {
+        return Err(out_of_range(
+            "estimator.current_prior_std",
+            prior,
+            &format!("<= {} m/s", crate::current::MAX_CURRENT_SPEED),
+        )
+        .into());
+    }
+    let scaled = walk * (world.dt / thaus_core::params::DT_REF).sqrt();
+    let model = CurrentRobotModel::new(robot, scaled)?;
+    tracker.with_current_estimator(model, prior)
+}
+
+/// The estimator's random-walk standard deviation of the current per 0.25 s step
+/// (m/s) unless `current_walk_std` is given.
+pub const DEFAULT_CURRENT_WALK_STD: f64 = 0.002;
+/// The estimator's prior standard deviation of the current (m/s) unless
+/// `current_prior_std` is given.
+pub const DEFAULT_CURRENT_PRIOR_STD: f64 = 0.3;
+
+/// The current the controller's models start from: the world's for `"known"`, still
+/// water otherwise (an estimated current is the filter's state).
+fn believed_current(e: &EstimatorSpec, world: &WorldConfig) -> nalgebra::Vector2<f64> {
+    match e.current.unwrap_or_default() {
+        CurrentBelief::Known => world
+            .current
+            .map_or_else(nalgebra::Vector2::zeros, |c| c.velocity),
+        CurrentBelief::Ignored | CurrentBelief::Estimated => nalgebra::Vector2::zeros(),
+    }
 }
 
 /// Controller `c` with its tracker, its models on the controllers' hull `hull`.
@@ -113,6 +163,9 @@ pub(super) fn build_controller(
                 .ok_or_else(|| missing("rhc", "required for kind = \"rhc\""))?;
             let p = check_planning(&format!("controller {:?}", c.name), planning, world)?;
             let mut problem = p.problem("planning", hull)?;
+            problem.model = problem
+                .model
+                .with_current(believed_current(&c.estimator, world))?;
             problem.mode = r.mode.into();
             let mut settings = p.settings("planning")?;
             if let Some(n) = r.max_iterations {

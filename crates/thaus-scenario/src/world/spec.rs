@@ -201,6 +201,28 @@ pub struct EstimatorSpec {
     pub heading_speed_threshold: f64,
     /// Probability of the χ² innovation gate, in (0, 1).
     pub gate_probability: f64,
+    /// What the models believe of the water current (`[current]`): `"known"` (the
+    /// default), `"ignored"` or `"estimated"`.
+    pub current: Option<CurrentBelief>,
+    /// estimated: the current's random-walk standard deviation per axis per 0.25 s step
+    /// (m/s); 0.002 by default.
+    pub current_walk_std: Option<f64>,
+    /// estimated: the prior standard deviation of the current (m/s); 0.3 by default.
+    pub current_prior_std: Option<f64>,
+}
+
+/// What a controller's models believe of the water current.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CurrentBelief {
+    /// The file's `[current] velocity` (its mean: a random walk is not known).
+    #[default]
+    Known,
+    /// Still water.
+    Ignored,
+    /// Estimated by the robot EKF augmented with the current (two states, a random walk);
+    /// the planner's model drifts with the estimate.
+    Estimated,
 }
 
 /// `[controllers.potential_field]`: [`ReactiveSettings`] and the reference diver.
