@@ -154,6 +154,80 @@ fn bad_hulls_name_the_key_and_the_value() {
     );
 }
 
+/// `[current]` and the estimator's `current*` keys (issue 17): each bad value named with
+/// its key, in a closed-loop and a planning file, exit 2.
+#[test]
+fn bad_currents_name_the_key_and_the_value() {
+    let cl = |to: &'static str, key: &'static str, value: &'static str| {
+        case(S5CL, "\n[world]\n", to, key, value)
+    };
+    check(
+        "current",
+        &[
+            cl(
+                "\n[current]\nvelocity = [nan, 0.0]\n\n[world]\n",
+                "current.velocity[0]",
+                "NaN",
+            ),
+            cl(
+                "\n[current]\nvelocity = [0.0, 12.0]\n\n[world]\n",
+                "current.velocity = 12",
+                "5 m/s",
+            ),
+            cl(
+                "\n[current]\nvelocity = [0.2, 0.0]\nwalk_std = -0.1\n\n[world]\n",
+                "current.walk_std = -0.1",
+                ">= 0",
+            ),
+            cl(
+                "\n[current]\nvelocity = [0.2]\n\n[world]\n",
+                "velocity",
+                "2",
+            ),
+            cl(
+                "\n[current]\nspeed = 0.2\n\n[world]\n",
+                "speed",
+                "unknown field",
+            ),
+            case(
+                S5,
+                "\n[planning]\n",
+                "\n[current]\nvelocity = [inf, 0.0]\n\n[planning]\n",
+                "current.velocity[0]",
+                "inf",
+            ),
+            case(
+                S5CL,
+                "gate_probability = 0.9999\n\n# The improved field",
+                "gate_probability = 0.9999\ncurrent = \"guessed\"\n\n# The improved field",
+                "current",
+                "guessed",
+            ),
+            case(
+                S5CL,
+                "gate_probability = 0.9999\n\n# The improved field",
+                "gate_probability = 0.9999\ncurrent_walk_std = 0.01\n\n# The improved field",
+                "controllers[0].estimator.current_walk_std = 0.01",
+                "estimated",
+            ),
+            case(
+                S5CL,
+                "gate_probability = 0.9999\n\n# The improved field",
+                "gate_probability = 0.9999\ncurrent = \"estimated\"\ncurrent_walk_std = -1.0\n\n# The improved field",
+                "controllers[0].estimator.current_walk_std = -1",
+                ">= 0",
+            ),
+            case(
+                S5CL,
+                "gate_probability = 0.9999\n\n# The improved field",
+                "gate_probability = 0.9999\ncurrent = \"estimated\"\ncurrent_prior_std = 0.0\n\n# The improved field",
+                "controllers[0].estimator.current_prior_std = 0",
+                "> 0",
+            ),
+        ],
+    );
+}
+
 #[test]
 fn unknown_keys_wrong_types_and_missing_fields() {
     check(

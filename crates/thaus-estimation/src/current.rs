@@ -190,7 +190,7 @@ mod tests {
             });
             let y =
                 Vector3::new(x[0], x[1], x[2]) + noise.component_mul(&Vector3::new(0.2, 0.2, 0.05));
-            ekf.step(&mut b, &tau, Some(&y)).unwrap();
+            let _ = ekf.step(&mut b, &tau, Some(&y)).unwrap();
         }
         assert!((b.mean[6] - 0.2).abs() < 0.05, "{}", b.mean);
         assert!((b.mean[7] + 0.1).abs() < 0.05, "{}", b.mean);

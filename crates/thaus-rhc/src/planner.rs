@@ -164,13 +164,16 @@ impl Planner {
     /// [`RhcError::Input`] naming `current` when a component is not finite; the planner
     /// is then unchanged.
     pub fn set_current(&mut self, current: nalgebra::Vector2<f64>) -> Result<(), RhcError> {
-        let model = self.fixed.problem.model.with_current(current).map_err(|e| {
-            thaus_core::InputError::Invalid {
+        let model = self
+            .fixed
+            .problem
+            .model
+            .with_current(current)
+            .map_err(|e| thaus_core::InputError::Invalid {
                 field: "current".into(),
                 value: format!("({}, {})", current.x, current.y),
                 reason: e.to_string(),
-            }
-        })?;
+            })?;
         self.fixed.robot_model = RobotModel::new(model, self.fixed.problem.v)?;
         self.fixed.problem.model = model;
         Ok(())

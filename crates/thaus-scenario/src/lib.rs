@@ -42,8 +42,8 @@ use thaus_core::InputError;
 
 pub mod channels;
 pub mod current;
-pub use current::CurrentSpec;
 pub use channels::{IdentificationSpec, StationKeepingSpec};
+pub use current::CurrentSpec;
 mod de;
 mod fields;
 pub mod world;

@@ -242,14 +242,7 @@ impl DecoupledPlant {
             px += w.x * self.channels[0].dt();
             py += w.y * self.channels[1].dt();
         }
-        State::new(
-            px,
-            py,
-            psi,
-            c * wx + s * wy,
-            -s * wx + c * wy,
-            np.velocity,
-        )
+        State::new(px, py, psi, c * wx + s * wy, -s * wx + c * wy, np.velocity)
     }
 }
 
