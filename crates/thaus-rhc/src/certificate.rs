@@ -172,6 +172,9 @@ pub(crate) struct Sensitivity {
     col_what: Vec<(bool, usize, usize)>,
     /// Constraint columns of the last certificate (the first columns of `nnls`).
     constraint_cols: usize,
+    /// Per control component: 0, or the sign of its limit's column (−1 at τ_max, +1 at
+    /// −τ_max) for one within [`NEAR_LIMIT`] of it.
+    limit_sign: Vec<f64>,
 }
 
 impl Sensitivity {
@@ -192,10 +195,11 @@ impl Sensitivity {
             partial_mu: vec![Vector6::zeros(); m],
             partial_tau: vec![Vector3::zeros(); m],
             grad: vec![Vector3::zeros(); m],
-            nnls: Nnls::new(n, constraints + n),
-            col_value: vec![0.0; constraints + n],
+            nnls: Nnls::new(n, constraints.max(1)),
+            col_value: vec![0.0; constraints.max(1)],
             col_what: vec![(false, 0, 0); constraints],
             constraint_cols: 0,
+            limit_sign: vec![0.0; n],
         }
     }
 
@@ -530,26 +534,64 @@ impl Sensitivity {
                 }
             }
         }
-        let tau_max = p.model.tau_max();
+        debug_assert!(cols <= self.col_value.len() && n > 0);
+        self.constraint_cols = 0;
+        self.limited_residual(ev, controls, cols).0 / norm
+    }
+
+    /// The residual ‖b − Aλ‖_∞ of the first `cols` columns of `nnls` with the input
+    /// limits: the rows of inputs within [`NEAR_LIMIT`] of a limit are left out of the
+    /// least squares, and their residual is its part of the wrong sign (the limit's
+    /// multiplier ν ≥ 0 takes the rest: at τ = τ_max, b − Aλ + ν = 0 needs b − Aλ ≤ 0).
+    /// This λ is not the least-squares optimum over the constraints and the limits
+    /// together, so the residual is an upper bound of that optimum's: never smaller than
+    /// the exact measure. Returns (residual, the largest ν·gap, (limits near, limits
+    /// with ν > 0)).
+    fn limited_residual(
+        &mut self,
+        ev: &Evaluator<'_>,
+        controls: &[Input],
+        cols: usize,
+    ) -> (f64, f64, (usize, usize)) {
+        let tau_max = ev.problem.model.tau_max();
+        let mut near = 0;
         for (k, u) in controls.iter().enumerate() {
             for c in 0..3 {
                 let limit = tau_max[c] * (1.0 - NEAR_LIMIT);
-                let sign = if u[c] >= limit {
+                // τ ≤ τ_max has ∇(τ_max − τ) = −e; τ ≥ −τ_max has +e.
+                self.limit_sign[3 * k + c] = if u[c] >= limit {
                     -1.0
                 } else if u[c] <= -limit {
                     1.0
                 } else {
-                    continue;
+                    0.0
                 };
-                let col = self.nnls.column_mut(cols);
-                col.iter_mut().for_each(|v| *v = 0.0);
-                col[3 * k + c] = sign;
-                cols += 1;
+                if self.limit_sign[3 * k + c] != 0.0 {
+                    near += 1;
+                }
             }
         }
-        debug_assert!(cols <= self.col_value.len() && n > 0);
-        self.constraint_cols = 0;
-        self.nnls.solve(cols) / norm
+        self.nnls.set_mask(&self.limit_sign);
+        self.nnls.solve(cols);
+        let (mut res, mut gap, mut binding) = (0.0f64, 0.0f64, 0);
+        for (k, u) in controls.iter().enumerate() {
+            for c in 0..3 {
+                let i = 3 * k + c;
+                let r = self.nnls.r[i];
+                let sign = self.limit_sign[i];
+                if sign == 0.0 {
+                    res = res.max(r.abs());
+                } else {
+                    res = res.max((-sign * r).max(0.0));
+                    let nu = (sign * r).max(0.0);
+                    if nu > 0.0 {
+                        binding += 1;
+                    }
+                    gap = gap.max(nu * (tau_max[c] - u[c].abs()));
+                }
+            }
+        }
+        (res, gap, (near, binding))
     }
 
     /// The certificate of the plan `controls` that `e` evaluates; with `with_violation`,
@@ -615,34 +657,15 @@ impl Sensitivity {
             }
         }
         self.constraint_cols = cols;
-        let tau_max = p.model.tau_max();
-        for (k, u) in controls.iter().enumerate() {
-            for c in 0..3 {
-                let limit = tau_max[c] * (1.0 - NEAR_LIMIT);
-                // τ ≤ τ_max has ∇(τ_max − τ) = −e; τ ≥ −τ_max has +e.
-                let sign = if u[c] >= limit {
-                    -1.0
-                } else if u[c] <= -limit {
-                    1.0
-                } else {
-                    continue;
-                };
-                let col = self.nnls.column_mut(cols);
-                col.iter_mut().for_each(|v| *v = 0.0);
-                col[3 * k + c] = sign;
-                self.col_value[cols] = tau_max[c] - u[c].abs();
-                cols += 1;
-            }
-        }
-        let residual = self.nnls.solve(cols);
+        let (residual, limit_gap, limits) = self.limited_residual(ev, controls, cols);
         let lambda = self.nnls.solution();
         let complementarity = (0..cols)
             .map(|j| lambda[j] * self.col_value[j].abs())
-            .fold(0.0f64, f64::max)
+            .fold(limit_gap, f64::max)
             / e.cost.abs().max(1.0);
         let stationarity = residual / grad_norm.max(1.0);
         let feasibility = e.max_violation;
-        let binding = lambda[..cols].iter().filter(|&&l| l > 0.0).count();
+        let binding = lambda[..cols].iter().filter(|&&l| l > 0.0).count() + limits.1;
         let violation_stationarity = if feasibility > 0.0 && with_violation {
             self.violation_stationarity(ev, controls, e)
         } else {
@@ -654,7 +677,7 @@ impl Sensitivity {
             feasibility,
             complementarity,
             violation_stationarity,
-            active: cols,
+            active: cols + limits.0,
             binding,
         }
     }
@@ -678,6 +701,8 @@ struct Nnls {
     gram: Vec<f64>,
     rhs: Vec<f64>,
     r: Vec<f64>,
+    /// Row weights of the least squares: 1, or 0 for a row left out.
+    mask: Vec<f64>,
 }
 
 impl Nnls {
@@ -694,6 +719,14 @@ impl Nnls {
             gram: vec![0.0; rows.min(max_cols).max(1) * rows.min(max_cols).max(1)],
             rhs: vec![0.0; max_cols],
             r: vec![0.0; rows],
+            mask: vec![1.0; rows],
+        }
+    }
+
+    /// Leaves out of the least squares the rows where `skip` is nonzero.
+    fn set_mask(&mut self, skip: &[f64]) {
+        for (m, s) in self.mask.iter_mut().zip(skip) {
+            *m = if *s == 0.0 { 1.0 } else { 0.0 };
         }
     }
 
@@ -748,11 +781,13 @@ impl Nnls {
             let cp = &self.a[jp * self.rows..(jp + 1) * self.rows];
             for (q, &jq) in self.idx.iter().enumerate().take(p + 1) {
                 let cq = &self.a[jq * self.rows..(jq + 1) * self.rows];
-                let g: f64 = cp.iter().zip(cq).map(|(a, b)| a * b).sum();
+                let g: f64 = (0..self.rows).map(|i| cp[i] * cq[i] * self.mask[i]).sum();
                 self.gram[p * k + q] = g;
                 self.gram[q * k + p] = g;
             }
-            self.rhs[p] = cp.iter().zip(&self.b).map(|(a, b)| a * b).sum();
+            self.rhs[p] = (0..self.rows)
+                .map(|i| cp[i] * self.b[i] * self.mask[i])
+                .sum();
         }
         // Cholesky in place (lower triangle), with a relative floor on the pivots.
         let scale = (0..k).map(|p| self.gram[p * k + p]).fold(0.0f64, f64::max);
@@ -799,7 +834,7 @@ impl Nnls {
     fn solve(&mut self, n: usize) -> f64 {
         self.x[..n].iter_mut().for_each(|v| *v = 0.0);
         self.passive[..n].iter_mut().for_each(|p| *p = false);
-        let bnorm = self.b.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        let bnorm = (0..self.rows).fold(0.0f64, |a, i| a.max((self.b[i] * self.mask[i]).abs()));
         let tol = 1e-12 * bnorm.max(1.0);
         // Lawson–Hanson terminates in finitely many steps; the cap guards against cycling
         // in floating point.
@@ -810,7 +845,10 @@ impl Nnls {
                 if self.passive[j] {
                     continue;
                 }
-                let wj: f64 = self.column(j).iter().zip(&self.r).map(|(a, r)| a * r).sum();
+                let col = self.column(j);
+                let wj: f64 = (0..self.rows)
+                    .map(|i| col[i] * self.r[i] * self.mask[i])
+                    .sum();
                 self.w[j] = wj;
                 if wj > tol && best.is_none_or(|(_, bw)| wj > bw) {
                     best = Some((j, wj));
