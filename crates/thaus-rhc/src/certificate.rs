@@ -510,26 +510,14 @@ impl Sensitivity {
             for l in 0..nl {
                 let c = e.lin_margin[(i - 1) * nl + l];
                 if (0.0..=NEAR_ACTIVE).contains(&c) {
-                    self.clear();
-                    self.add_linear(ev, e, i, l, 1.0, true);
-                    self.reverse(e);
-                    let col = self.nnls.column_mut(cols);
-                    for (k, v) in self.grad.iter().enumerate() {
-                        col[3 * k..3 * k + 3].copy_from_slice(v.as_slice());
-                    }
+                    self.gradient_column(ev, e, (false, i, l), cols);
                     cols += 1;
                 }
             }
             for d in 0..nd {
                 let c = e.col_margin[(i - 1) * nd + d];
                 if (0.0..=NEAR_ACTIVE).contains(&c) {
-                    self.clear();
-                    self.add_collision(ev, e, i, d, 1.0, true);
-                    self.reverse(e);
-                    let col = self.nnls.column_mut(cols);
-                    for (k, v) in self.grad.iter().enumerate() {
-                        col[3 * k..3 * k + 3].copy_from_slice(v.as_slice());
-                    }
+                    self.gradient_column(ev, e, (true, i, d), cols);
                     cols += 1;
                 }
             }
@@ -537,6 +525,29 @@ impl Sensitivity {
         debug_assert!(cols <= self.col_value.len() && n > 0);
         self.constraint_cols = 0;
         self.limited_residual(ev, controls, cols).0 / norm
+    }
+
+    /// Column `col` of `nnls`: the exact gradient of the margin `what` = (collision?,
+    /// stage i, index l or d).
+    fn gradient_column(
+        &mut self,
+        ev: &Evaluator<'_>,
+        e: &Evaluation,
+        what: (bool, usize, usize),
+        col: usize,
+    ) {
+        let (collision, i, k) = what;
+        self.clear();
+        if collision {
+            self.add_collision(ev, e, i, k, 1.0, true);
+        } else {
+            self.add_linear(ev, e, i, k, 1.0, true);
+        }
+        self.reverse(e);
+        let out = self.nnls.column_mut(col);
+        for (j, v) in self.grad.iter().enumerate() {
+            out[3 * j..3 * j + 3].copy_from_slice(v.as_slice());
+        }
     }
 
     /// The residual ‖b − Aλ‖_∞ of the first `cols` columns of `nnls` with the input
@@ -634,10 +645,7 @@ impl Sensitivity {
             for l in 0..nl {
                 let c = e.lin_margin[(i - 1) * nl + l] - BACKOFF;
                 if c <= NEAR_ACTIVE && c.is_finite() {
-                    self.clear();
-                    self.add_linear(ev, e, i, l, 1.0, true);
-                    self.reverse(e);
-                    flat(&self.grad, self.nnls.column_mut(cols));
+                    self.gradient_column(ev, e, (false, i, l), cols);
                     self.col_value[cols] = c;
                     self.col_what[cols] = (false, i, l);
                     cols += 1;
@@ -646,10 +654,7 @@ impl Sensitivity {
             for d in 0..nd {
                 let c = e.col_margin[(i - 1) * nd + d] - BACKOFF;
                 if c <= NEAR_ACTIVE && c.is_finite() {
-                    self.clear();
-                    self.add_collision(ev, e, i, d, 1.0, true);
-                    self.reverse(e);
-                    flat(&self.grad, self.nnls.column_mut(cols));
+                    self.gradient_column(ev, e, (true, i, d), cols);
                     self.col_value[cols] = c;
                     self.col_what[cols] = (true, i, d);
                     cols += 1;
