@@ -48,7 +48,7 @@ pub fn ellipse_k2() -> f64 {
 }
 
 /// The statuses of `/planner/status`, in the order of their `code`
-/// (`crate::serve::status_name`'s names).
+/// (`thaus_sim::step_status_name`'s names).
 pub const STATUSES: [&str; 7] = [
     "converged",
     "budget_exceeded",

@@ -326,7 +326,7 @@ fn record(dest: &Path, t: &Trajectory, mut plans: Vec<Option<Vec<Vector6<f64>>>>
             divers: &divers,
             plan: plans.get_mut(k).and_then(Option::take),
             tau: t.commands[k],
-            status: crate::serve::status_name(record.as_ref(), t.status[k]),
+            status: thaus::sim::step_status_name(record.as_ref(), t.status[k]),
             fallback: record.and_then(|r| r.fallback).map(|f| f.name()),
             solve_time_us: record.map(|r| r.solve_time.as_secs_f64() * 1e6),
         })
@@ -344,7 +344,7 @@ fn controls_csv(t: &Trajectory) -> Result<Vec<u8>, NonFinite> {
         let mut row = vec![k.to_string()];
         row.extend(nums(what, &COLS, &[t.times[k], c[0], c[1], c[2]])?);
         let record = t.planner.get(k).copied().flatten();
-        row.push(crate::serve::status_name(record.as_ref(), t.status[k]).to_owned());
+        row.push(thaus::sim::step_status_name(record.as_ref(), t.status[k]).to_owned());
         rows.push(row);
     }
     Ok(csv_bytes("step,t,X,Y,N,status", rows))

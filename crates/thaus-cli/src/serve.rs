@@ -31,7 +31,7 @@ use serde::Serialize;
 use serde_json::{Map, Value, json};
 use thaus::core::frame;
 use thaus::scenario::ClosedLoop;
-use thaus::sim::{ControlStatus, Controller, Observation, PlanOutcome, PlannerRecord};
+use thaus::sim::{Controller, Observation, step_status_name};
 
 /// The protocol version of the `hello` line.
 pub const VERSION: u64 = 1;
@@ -139,18 +139,6 @@ struct Session<'a> {
     last: Option<(u64, f64)>,
     /// The session's recording (`--record`).
     recorder: Option<Recorder>,
-}
-
-/// The status of a controller step, as `thaus serve` answers it and `controls.csv` logs
-/// it: a planner's outcome (`converged`, `budget_exceeded`, `infeasible`, `failed`), else
-/// the controller's status (`nominal`, `no_estimate`, `fallback`).
-pub fn status_name(record: Option<&PlannerRecord>, status: ControlStatus) -> &'static str {
-    match record.map(|r| r.outcome) {
-        // `budget` in planner.csv; spelt out here as `thaus plan` does.
-        Some(PlanOutcome::BudgetExceeded) => "budget_exceeded",
-        Some(outcome) => outcome.name(),
-        None => status.name(),
-    }
 }
 
 /// An error line.
@@ -422,7 +410,7 @@ impl Session<'_> {
         }
         let tau = world.plant.saturate(&out.tau);
         let record = self.controller.planner_record();
-        let status = status_name(record.as_ref(), out.status);
+        let status = step_status_name(record.as_ref(), out.status);
         // JSON has no NaN or ∞ (serde_json would write null, which reads as a value).
         let finite = |what: &str, xs: &[f64]| match xs.iter().find(|x| !x.is_finite()) {
             None => Ok(()),
