@@ -135,6 +135,13 @@ fn embed2(q: &Matrix2<f64>) -> Matrix6<f64> {
     out
 }
 
+/// The per-stage control gradients `g` as one vector of 3m, stage-major.
+fn flatten(g: &[Vector3<f64>], out: &mut [f64]) {
+    for (k, v) in g.iter().enumerate() {
+        out[3 * k..3 * k + 3].copy_from_slice(v.as_slice());
+    }
+}
+
 /// ⟨A, B⟩ = Σ A_ij B_ij.
 fn inner(a: &Matrix6<f64>, b: &Matrix6<f64>) -> f64 {
     a.component_mul(b).sum()
@@ -491,11 +498,7 @@ impl Sensitivity {
         }
         self.reverse(e);
         let n = 3 * m;
-        let grad = &self.grad;
-        let target = self.nnls.target_mut();
-        for (k, v) in grad.iter().enumerate() {
-            target[3 * k..3 * k + 3].copy_from_slice(v.as_slice());
-        }
+        flatten(&self.grad, self.nnls.target_mut());
         let norm = self
             .nnls
             .target()
@@ -544,10 +547,7 @@ impl Sensitivity {
             self.add_linear(ev, e, i, k, 1.0, true);
         }
         self.reverse(e);
-        let out = self.nnls.column_mut(col);
-        for (j, v) in self.grad.iter().enumerate() {
-            out[3 * j..3 * j + 3].copy_from_slice(v.as_slice());
-        }
+        flatten(&self.grad, self.nnls.column_mut(col));
     }
 
     /// The residual ‖b − Aλ‖_∞ of the first `cols` columns of `nnls` with the input
@@ -624,17 +624,10 @@ impl Sensitivity {
         self.prepare(ev, controls, e);
         let p = ev.problem;
         let (m, nl, nd) = (self.m, p.linear.len(), p.divers.len());
-        let n = 3 * m;
         self.clear();
         self.add_cost(ev, controls, e, 1.0);
         self.reverse(e);
-        let flat = |g: &[Vector3<f64>], out: &mut [f64]| {
-            for (k, v) in g.iter().enumerate() {
-                out[3 * k..3 * k + 3].copy_from_slice(v.as_slice());
-            }
-        };
-        self.nnls.reset(n);
-        flat(&self.grad, self.nnls.target_mut());
+        flatten(&self.grad, self.nnls.target_mut());
         let grad_norm = self
             .nnls
             .target()
@@ -733,10 +726,6 @@ impl Nnls {
         for (m, s) in self.mask.iter_mut().zip(skip) {
             *m = if *s == 0.0 { 1.0 } else { 0.0 };
         }
-    }
-
-    fn reset(&mut self, rows: usize) {
-        debug_assert_eq!(rows, self.rows);
     }
 
     fn target_mut(&mut self) -> &mut [f64] {
