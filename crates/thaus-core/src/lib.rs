@@ -6,6 +6,8 @@
 //!   (REP 103/105), for poses, positions, commands, states and covariances.
 //! * [`Gaussian`] — a belief 𝒩(μ̂, Σ) over a fixed-size state, stack allocated
 //!   (nalgebra `SVector`/`SMatrix`), with the mean and covariance of paper eq. 26.
+//! * [`obstacle`] — static structures of a work site (circles, convex polygons): their
+//!   validation, faces, separating face and signed distance.
 //! * [`params`] — the single source of truth for every number of docs/spec.md §3 (Tables I–IV of
 //!   the paper, the noise covariances W, V, W_D, V_D, the chance-constraint levels and radii).
 //! * [`validate`] — the checks every constructor and loader applies to user input
@@ -35,6 +37,7 @@
 pub mod angle;
 pub mod frame;
 mod gaussian;
+pub mod obstacle;
 pub mod params;
 pub mod testing;
 pub mod validate;
