@@ -94,6 +94,13 @@ pub(crate) fn exact_vec<'de, D: Deserializer<'de>, const N: usize>(
     Vec::<Exact<N>>::deserialize(d).map(|v| v.into_iter().map(|e| e.0).collect())
 }
 
+/// An optional list of arrays of exactly N numbers each.
+pub(crate) fn exact_vec_opt<'de, D: Deserializer<'de>, const N: usize>(
+    d: D,
+) -> Result<Option<Vec<[f64; N]>>, D::Error> {
+    Option::<Vec<Exact<N>>>::deserialize(d).map(|o| o.map(|v| v.into_iter().map(|e| e.0).collect()))
+}
+
 /// A table.
 pub(crate) fn table<'de, D: Deserializer<'de>, T: Deserialize<'de>>(d: D) -> Result<T, D::Error> {
     Table::deserialize(d).map(|t| t.0)

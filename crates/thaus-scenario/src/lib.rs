@@ -46,6 +46,7 @@ pub use channels::{IdentificationSpec, StationKeepingSpec};
 pub use current::CurrentSpec;
 mod de;
 mod fields;
+pub mod obstacles;
 pub mod world;
 pub use world::{ClosedLoop, ControllerSpec, DiverSpec, MetricsSpec, WorldSpec};
 pub mod planning;
