@@ -29,21 +29,24 @@
 //!   within 1e-300 of the exact one.
 //! * Isotropic (s₁ − s₂ ≤ 1e-13·s₁): the closed form P = P(χ′²₂(‖d‖²/σ²) ≤ R²/σ²)
 //!   = 1 − Q₁(‖d‖/σ, R/σ), summed as Σⱼ Pois(j; u)·P(Pois(v) ≥ j + 1), u = ‖d‖²/2σ²,
-//!   v = R²/2σ², from the mode outward until the weights drop below 1e-20, for
-//!   u, v ≤ 800 (‖d‖/σ, R/σ ≤ 40: at most a few hundred terms; beyond, the series needs
-//!   O(√u) terms and its log-weights lose ~1e-16·u ln u to cancellation). Otherwise the
-//!   quadrature below with s₁ = s₂ ([`disc::probability_isotropic`]).
-//! * General: fixed Gauss–Legendre pieces, no adaptivity; each piece's rule, 2 to 14
-//!   points, is chosen from a bound of its integral (48 integrand evaluations on average
-//!   over random cases, 24–58 in the planner's benchmark cases).
+//!   v = R²/2σ², from the mode outward until the weights drop below 1e-20, normalised by
+//!   the sum of the weights used, and as 1 minus the complement's series where v > u, for
+//!   u, v ≤ 50 (‖d‖/σ, R/σ ≤ 10: about a hundred terms at most; beyond, the series needs
+//!   O(√u) terms and its log-weights lose ~1e-16·v ln v to cancellation; within 4e-14 of
+//!   40-digit values on 300 random cases). Otherwise the quadrature below with s₁ = s₂
+//!   ([`disc::probability_isotropic`]).
+//! * General: fixed Gauss–Legendre pieces, no adaptivity; each piece's rule, 2 to 16
+//!   points, is chosen from a bound of its integral (28.7 integrand evaluations on
+//!   average, at most 118, over the 3000 random cases of `panels_match_the_adaptive_quadrature`;
+//!   22.5 and 100 with the looser tables before 2026-12).
 //!   - *Coordinates*: every node is the standardised z = (x₂ − m₂)/s₂ (or the u or t of
 //!     the edge map below), never an absolute x₂. The Gaussian factor φ(z) is then exact
 //!     however large m₂/s₂ is, and R ∓ x₂ = (R ∓ m₂) ∓ s₂z keeps the digits of s₂z
 //!     (R − m₂ is exact by Sterbenz's lemma where it is small). Absolute nodes lose
 //!     1.1e-16·m₂ in units of s₂, which cost 7e-10 at σ_min/σ_max = 1e-8.
-//!   - *Truncation* (rigorous): only |z| ≤ 7.5 and the chords √(R² − x₂²) ≥ m₁ − 7.5s₁
+//!   - *Truncation* (rigorous): only |z| ≤ 8 and the chords √(R² − x₂²) ≥ m₁ − 8s₁
 //!     are kept. G ≤ 1 and the Gaussian factor integrates to ≤ 1, so the dropped mass is
-//!     ≤ 3Φ(−7.5) < 1e-13.
+//!     ≤ 3Φ(−8) < 2e-15.
 //!   - *Panels*: break points at z = 3k, k = −2…2 (the Gaussian factor), and where the
 //!     chord is m₁ + k·s₁, k ∈ {−6, −3, 0, 3, 6, 9} (G's rise). A break point is dropped
 //!     where the two panels it separates together span ≤ 3 in z and ≤ 3s₁ in chord length,
@@ -53,16 +56,16 @@
 //!     x₂ = R·t(3 − t²)/2, which removes the chord's square-root branch point: in
 //!     u = 1 − |t| on each side (R ∓ x₂ = R·u²(3 − u)/2, chord R·u(2 − u)√((1 + u)(3 − u))/2,
 //!     |dz/du| = (R/s₂)·3u(2 − u)/2, no cancellation next to the edge), and in t itself
-//!     for a panel across x₂ = 0 (which happens only where R/s₂ < 7.5); pieces are at
+//!     for a panel across x₂ = 0 (which happens only where R/s₂ < 8); pieces are at
 //!     most 1 long in u and ½ in t. An edge panel's ends are mapped to u by a series and
 //!     two Newton steps, and their z re-derived from u, so that the pieces meet exactly.
 //!   - *Rule choice*: a piece's mass bound B — the largest Gaussian density on it × its
 //!     width in z × the largest G on it (G grows with the chord, so at the point nearest
-//!     x₂ = 0) — bounds its integral. A piece with B ≤ 1e-13 is skipped (at most 36 of
-//!     them: < 3.6e-12). Otherwise its rule is the first entry of its class's table
+//!     x₂ = 0) — bounds its integral. A piece with B ≤ 1e-16 is skipped (at most 36 of
+//!     them: < 3.6e-15). Otherwise its rule is the first entry of its class's table
 //!     (`RULES_Z`, `RULES_U`, `RULES_T` in module `disc::panels`) whose limit exceeds B, from
-//!     2 points for B < 3e-12 (any rule with positive weights errs by at most B) to 12 (z,
-//!     t) or 14 (u) points.
+//!     2 points for B < 1e-14 (any rule with positive weights errs by at most B) to 14 (z,
+//!     t) or 16 (u) points.
 //!   - *Error bound* (a priori per piece, rigorous): for an integrand f analytic inside
 //!     the ellipse E_ϱ with foci at the ends of a piece of half-width h, the n-point
 //!     rule's error is Eₙ(f) = (1/2πi)∮_{∂E_ϱ} Kₙ(w)f(w) dw with the kernel
@@ -80,24 +83,26 @@
 //!     `rule_tables_stay_below_their_derived_limits` checks them on the first 1500 and,
 //!     with `THAUS_DERIVE_RULES=1`, reruns all 8000 and prints the limits): for each class
 //!     and rule, the limit is the smallest B of a piece whose bound exceeds
-//!     2.5e-13 + 5e-12·B, rounded down. On 1500 other cases (axis ratios 1 to 1e-9,
+//!     1e-15 + 2e-14·B, rounded down. On 1500 other cases (axis ratios 1 to 1e-9,
 //!     R/σ_max 0.02 to 200 with offsets near the disc and a tenth on each axis, and far
 //!     from the disc's scale up to R/σ_max = 1e8) the test
 //!     `slow_every_case_meets_the_quadrature_error_bound` checks that every B bounds its
 //!     piece's integral, that every piece's measured error is within its bound, and that
-//!     each case's bounds sum to ≤ 5e-11 (largest: 7.9e-13). That the tables keep every
-//!     case of the whole input range within 5e-11 rests on these samples, not on a
+//!     each case's bounds sum to ≤ 2e-14 (largest: 2.0e-15). That the tables keep every
+//!     case of the whole input range within 2e-14 rests on these samples, not on a
 //!     proof; the bound of each piece is rigorous (up to the trapezoidal sum of the
 //!     contour integral).
-//!   - *Error budget*: quadrature ≤ 5e-11 + truncation 1e-13 + skipped pieces 3.6e-12 +
+//!   - *Error budget*: quadrature ≤ 2e-14 + truncation 2e-15 + skipped pieces 3.6e-15 +
 //!     G's table erfc ≤ 2e-15 (module `erf`; the Gaussian factor integrates to ≤ 1) +
-//!     erfc terms below erfc(6)/2 not evaluated ≤ 2.2e-17: < 6e-11 < 1e-10. Measured:
-//!     against the independent reference values of `data/reference.csv` of this crate (whitened
-//!     polar integral, `cargo xtask chance-reference`): largest difference 1.6e-13
-//!     (`matches_reference_values_to_1e_10`); against the adaptive Gauss–Kronrod
-//!     quadrature at tolerance 1e-15 in the same coordinates (the test-only module
-//!     `disc::adaptive`) over random cases with axis ratios to 10⁻³ and
-//!     R/σ_max from 0.02 to 100 (`panels_match_the_adaptive_quadrature`): 2.2e-13.
+//!     erfc terms below erfc(6)/2 not evaluated ≤ 2.2e-17: < 3e-14. Measured: against
+//!     the independent reference values of `data/reference.csv` of this crate (whitened
+//!     polar integral, `cargo xtask chance-reference`): largest difference 7.2e-15
+//!     (`matches_reference_values_to_1e_13`; 1.6e-13 with the looser budget before
+//!     2026-12). The adaptive Gauss–Kronrod quadrature at tolerance 1e-14 in the same
+//!     coordinates (the test-only module `disc::adaptive`) over random cases with axis
+//!     ratios to 10⁻³ and R/σ_max from 0.02 to 100 (`panels_match_the_adaptive_quadrature`)
+//!     differs by up to 1.8e-13, and that is the adaptive rule's error: on its 18 cases
+//!     beyond 5e-14, 40-digit mpmath values put the panels within 1.2e-15 of the truth.
 //!   - *Thin ellipses*: against the line limit to second order in s₂, P = L(m₂) +
 //!     (s₂²/2)L″(m₂) + O(s₂⁴) with L(x) = G(√(R² − x²)), for axis ratios 1e-6 to 1e-9 and
 //!     m₂/s₂ up to 9e8 (`thin_ellipses_match_the_second_order_line_limit`): within 4e-14;

@@ -22,7 +22,7 @@ fn reference() -> Vec<[f64; 7]> {
 }
 
 #[test]
-fn matches_reference_values_to_1e_10() {
+fn matches_reference_values_to_1e_13() {
     let rows = reference();
     assert!(rows.len() >= 400);
     let mut worst: f64 = 0.0;
@@ -32,7 +32,7 @@ fn matches_reference_values_to_1e_10() {
                 .unwrap();
         let err = (got - p).abs();
         assert!(
-            err <= 1e-10,
+            err <= 1e-13,
             "Σ = [{sxx}, {sxy}; {sxy}, {syy}], d = ({dx}, {dy}), R = {r}: {got:e} vs {p:e}"
         );
         worst = worst.max(err);

@@ -29,10 +29,9 @@ def test_collision_probability_matches_the_reference(reference):
     p = chance.collision_probability(off, ref["r"], covs(ref))
     assert p.shape == (len(ref["p"]),)
     err = np.abs(p - ref["p"])
-    # 1e-13 on all but a few rows; the library's documented largest difference from these
-    # values is 1.6e-13 (crates/thaus-chance/src/lib.rs), within its 1e-10 error budget.
-    assert np.count_nonzero(err > 1e-13) <= 10, np.sort(err)[-12:]
-    assert err.max() <= 2e-13, (err.max(), int(err.argmax()))
+    # Every row to 1e-13; the library's documented largest difference from these values
+    # is 7.2e-15 (crates/thaus-chance/src/lib.rs), within its 3e-14 error budget.
+    assert err.max() <= 1e-13, (err.max(), int(err.argmax()))
 
 
 def test_kappa_is_conservative_on_the_reference_grid(reference):

@@ -109,8 +109,8 @@ pub(crate) fn f_abs(fr: &Frame, var: Var, v: C, unit: bool) -> f64 {
 }
 
 /// The production rules' point counts.
-pub(crate) const NS: [usize; 7] = [2, 4, 6, 8, 10, 12, 14];
-const RULES: [Rule; 7] = [
+pub(crate) const NS: [usize; 8] = [2, 4, 6, 8, 10, 12, 14, 16];
+const RULES: [Rule; 8] = [
     Rule::G2,
     Rule::G4,
     Rule::G6,
@@ -118,8 +118,9 @@ const RULES: [Rule; 7] = [
     Rule::G10,
     Rule::G12,
     Rule::G14,
+    Rule::G16,
 ];
-const NMAX: usize = 14;
+const NMAX: usize = 16;
 
 /// The n-point rule's nodes and weights on [−1, 1].
 pub(crate) fn rule_nodes(n: usize) -> (Vec<f64>, Vec<f64>) {
@@ -132,6 +133,7 @@ pub(crate) fn rule_nodes(n: usize) -> (Vec<f64>, Vec<f64>) {
         10 => (&X10, &W10),
         12 => (&X12, &W12),
         14 => (&X14, &W14),
+        16 => (&X16, &W16),
         _ => panic!("no {n}-point rule"),
     };
     let xs = x
@@ -346,9 +348,11 @@ pub(crate) fn random_case(rng: &mut rand_chacha::ChaCha8Rng, i: usize) -> (f64, 
     }
 }
 
-/// The per-piece budget the rule tables were derived for: 2.5e-13 + 5e-12·B.
+/// The per-piece budget the rule tables were derived for: 1e-15 + 2e-14·B (until
+/// 2026-12 it was 2.5e-13 + 5e-12·B, which left errors of 1.6e-13 against the reference
+/// values).
 fn budget(mass: f64) -> f64 {
-    2.5e-13 + 5e-12 * mass
+    1e-15 + 2e-14 * mass
 }
 
 /// The rule tables (`RULES_Z`, `RULES_U`, `RULES_T`) against their derivation: for each
@@ -385,11 +389,11 @@ fn rule_tables_stay_below_their_derived_limits() {
         }
     }
     if derive {
-        eprintln!("rule:  {}", NS.map(|n| format!("{n:>8}")).join(" "));
+        eprintln!("rule:  {}", NS.map(|n| format!("{n:>9}")).join(" "));
         for (class, name) in ["Z", "U", "T"].iter().enumerate() {
             eprintln!(
                 "{name}:     {}",
-                limit[class].map(|l| format!("{l:8.1e}")).join(" ")
+                limit[class].map(|l| format!("{l:9.2e}")).join(" ")
             );
         }
     }
@@ -460,7 +464,7 @@ fn kernel_is_the_gauss_error_of_a_pole() {
 /// The quadrature's error budget on 1500 random cases independent of the ones the
 /// rule tables come from (seed 12): every piece's mass bound B bounds its integral,
 /// every piece's measured error is within its a-priori bound, and each case's bounds
-/// sum to ≤ 5e-11.
+/// sum to ≤ 2e-14.
 #[test]
 fn slow_every_case_meets_the_quadrature_error_bound() {
     use rand::SeedableRng;
@@ -498,7 +502,7 @@ fn slow_every_case_meets_the_quadrature_error_bound() {
             }
         }
         assert!(
-            sum <= 5e-11,
+            sum <= 2e-14,
             "case {i} (m = ({m1}, {m2}), s₂ = {s2}, R = {r}): bounds sum to {sum:e}"
         );
         worst_sum = worst_sum.max(sum);

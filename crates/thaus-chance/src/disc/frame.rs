@@ -8,8 +8,9 @@ use crate::erf::{ErfcTable, TABLE_END};
 use super::lengths::{FAR_RATIO, chord_gap, root_product};
 
 /// Half-width of the integration windows in standard deviations. The mass of a standard
-/// normal beyond it is Φ(−7.5) = 3.2e-14, so truncating three such tails costs < 1e-13.
-pub(super) const WINDOW_SIGMAS: f64 = 7.5;
+/// normal beyond it is Φ(−8) = 6.2e-16, so truncating three such tails costs < 2e-15
+/// (at 7.5 it cost 6.4e-14 where P ≈ 1, the largest error against the reference values).
+pub(super) const WINDOW_SIGMAS: f64 = 8.0;
 
 /// The most break points of a panel layout: the window's two ends, five of the Gaussian
 /// factor and two for each chord length of [`CHORD_STEPS`].
@@ -109,7 +110,7 @@ impl Frame {
         1.5 * self.r_s2 * w * norm_pdf(z) * self.g(chord, x2, erfc)
     }
 
-    /// The integrand in t itself, for a piece that crosses x₂ = 0 (there R/s₂ < 7.5, so
+    /// The integrand in t itself, for a piece that crosses x₂ = 0 (there R/s₂ < 8, so
     /// z = (x₂(t) − m₂)/s₂ loses nothing): chord R(1 − t²)√(4 − t²)/2,
     /// dz/dt = (R/s₂)·3(1 − t²)/2.
     #[inline(always)]
@@ -160,10 +161,10 @@ impl Frame {
     /// The edge map's coordinates (side ±1, u) of the point z, and z re-derived from
     /// them, so that the panels on both sides of a break point meet exactly.
     ///
-    /// Only points within 7.5 of an edge in z, or with R/s₂ < 7.5, are mapped by the
+    /// Only points within 8 of an edge in z, or with R/s₂ < 8, are mapped by the
     /// panels (at most 3 wide, and an edge panel is within 1.5 widths of its edge), so
     /// R/s₂ is finite there and z = z_edge ∓ (R/s₂)·u²(3 − u)/2 is a difference of terms
-    /// below 7.5 + 7.5 in size: its rounding is ~1e-15 in z.
+    /// below 8 + 8 in size: its rounding is ~1e-15 in z.
     #[inline]
     pub(super) fn edge_point(&self, z: f64) -> (f64, f64, f64) {
         let x2 = self.m2 + self.s2 * z;
@@ -187,7 +188,7 @@ impl Frame {
 /// y = √(2e/3) (relative error < 4 % at e = 1), then two Newton steps (the function is
 /// convex on [0, 1]: < 1e-5 relative, test
 /// `the_edge_map_inverse_is_accurate_enough_to_only_move_break_points`). The callers
-/// re-derive z from u, so this only moves break points: a window end at |z| = 7.5 by
+/// re-derive z from u, so this only moves break points: a window end at |z| = 8 by
 /// < 2e-5·15 = 3e-4, where the density is 2.4e-13: < 1e-16 of mass.
 #[inline]
 pub(super) fn invert_edge_map(e: f64) -> f64 {
@@ -202,8 +203,8 @@ pub(super) fn invert_edge_map(e: f64) -> f64 {
     u.clamp(0.0, 1.0)
 }
 
-/// The window of the integral in z: the Gaussian factor's |z| ≤ 7.5 and the chords
-/// √(R² − x₂²) ≥ m₁ − 7.5s₁ (G is below Φ(−7.5) elsewhere); `None` if it is empty.
+/// The window of the integral in z: the Gaussian factor's |z| ≤ 8 and the chords
+/// √(R² − x₂²) ≥ m₁ − 8s₁ (G is below Φ(−8) elsewhere); `None` if it is empty.
 #[inline]
 pub(super) fn window(fr: &Frame, s1: f64) -> Option<(f64, f64)> {
     let (l, m1, r) = (WINDOW_SIGMAS, fr.m1, fr.r);

@@ -1,6 +1,7 @@
 //! Gauss–Legendre rules on [−1, 1]: the positive nodes in increasing order and their
 //! weights (the rules are symmetric). Computed to 50 digits by Newton's method on Pₙ in
-//! decimal arithmetic (the 6- and 10-point values agree with QUADPACK's to 30 digits);
+//! decimal arithmetic (16 points: mpmath at 60 digits, Newton on the three-term
+//! recurrence) (the 6- and 10-point values agree with QUADPACK's to 30 digits);
 //! the test `gauss_rules_are_exact_to_degree_2n_minus_1` checks them.
 
 #![allow(clippy::excessive_precision, clippy::unreadable_literal)] // 33 digits
@@ -100,6 +101,28 @@ pub(super) const W14: [f64; 7] = [
     0.035_119_460_331_751_863_031_832_876_138_192,
 ];
 
+/// 16-point nodes.
+pub(super) const X16: [f64; 8] = [
+    0.095_012_509_837_637_440_185_319_335_424_958,
+    0.281_603_550_779_258_913_230_460_501_460_496,
+    0.458_016_777_657_227_386_342_419_442_983_577,
+    0.617_876_244_402_643_748_446_671_764_048_791,
+    0.755_404_408_355_003_033_895_101_194_847_442,
+    0.865_631_202_387_831_743_880_467_897_712_393,
+    0.944_575_023_073_232_576_077_988_415_534_608,
+    0.989_400_934_991_649_932_596_154_173_450_332,
+];
+/// 16-point weights.
+pub(super) const W16: [f64; 8] = [
+    0.189_450_610_455_068_496_285_396_723_208_283,
+    0.182_603_415_044_923_588_866_763_667_969_219,
+    0.169_156_519_395_002_538_189_312_079_030_359,
+    0.149_595_988_816_576_732_081_501_730_547_478,
+    0.124_628_971_255_533_872_052_476_282_192_016,
+    0.095_158_511_682_492_784_809_925_107_602_246,
+    0.062_253_523_938_647_892_862_843_836_994_377,
+    0.027_152_459_411_754_094_851_780_572_456_018,
+];
 /// ∫ₐᵇ f by the symmetric Gauss–Legendre rule with positive nodes `x` and weights `w`.
 #[inline(always)]
 pub(super) fn gauss<const N: usize>(

@@ -16,12 +16,12 @@ const MERGE_Z: f64 = 3.0;
 const EDGE_HALF_WIDTHS: f64 = 3.0;
 /// Longest piece in u: a longer edge panel is split in two.
 const U_PANEL: f64 = 1.0;
-/// Longest piece in t (across x₂ = 0, where R/s₂ < 7.5 and the map's distortion over a
+/// Longest piece in t (across x₂ = 0, where R/s₂ < 8 and the map's distortion over a
 /// piece is larger): a longer one is split in two.
 const T_PANEL: f64 = 0.5;
 /// A piece whose integral is bounded by this is skipped (at most 2·(MAX_BREAKS − 1) = 36
-/// pieces: ≤ 3.6e-12).
-const SKIP_BOUND: f64 = 1e-13;
+/// pieces: ≤ 3.6e-15).
+const SKIP_BOUND: f64 = 1e-16;
 /// The Gauss–Legendre rule of a piece: its number of points.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub(super) enum Rule {
@@ -32,6 +32,7 @@ pub(super) enum Rule {
     G10,
     G12,
     G14,
+    G16,
 }
 
 impl Rule {
@@ -45,6 +46,7 @@ impl Rule {
             Rule::G10 => 10,
             Rule::G12 => 12,
             Rule::G14 => 14,
+            Rule::G16 => 16,
         }
     }
 
@@ -56,40 +58,43 @@ impl Rule {
                 return rule;
             }
         }
-        Rule::G14
+        Rule::G16
     }
 }
 
 /// Rules by the mass bound B of a piece, for pieces in z, in u (one side of an edge) and
 /// in t: the rule of the first entry with B below its limit. The limits are those of
 /// `bounds::rule_tables_stay_below_their_derived_limits` (the smallest B whose a-priori error bound exceeds
-/// 2.5e-13 + 5e-12·B among the pieces of 8000 random cases), rounded down; the crate docs
+/// 1e-15 + 2e-14·B among the pieces of 8000 random cases), rounded down; the crate docs
 /// give the argument and `bounds::slow_every_case_meets_the_quadrature_error_bound` the
 /// check.
-pub(super) const RULES_Z: [(f64, Rule); 6] = [
-    (3e-12, Rule::G2),
-    (5e-11, Rule::G4),
-    (1.2e-9, Rule::G6),
-    (7e-8, Rule::G8),
-    (7e-4, Rule::G10),
-    (f64::INFINITY, Rule::G12),
-];
-pub(super) const RULES_U: [(f64, Rule); 7] = [
-    (2.5e-12, Rule::G2),
-    (2e-11, Rule::G4),
-    (1.2e-9, Rule::G6),
-    (1e-8, Rule::G8),
-    (3e-6, Rule::G10),
-    (1e-4, Rule::G12),
+pub(super) const RULES_Z: [(f64, Rule); 7] = [
+    (1.1e-14, Rule::G2),
+    (9e-14, Rule::G4),
+    (5.9e-12, Rule::G6),
+    (2e-10, Rule::G8),
+    (7.3e-8, Rule::G10),
+    (2.3e-3, Rule::G12),
     (f64::INFINITY, Rule::G14),
 ];
-pub(super) const RULES_T: [(f64, Rule); 6] = [
-    (3e-12, Rule::G2),
-    (1e-10, Rule::G4),
-    (1.2e-8, Rule::G6),
-    (1.5e-6, Rule::G8),
-    (1e-3, Rule::G10),
-    (f64::INFINITY, Rule::G12),
+pub(super) const RULES_U: [(f64, Rule); 8] = [
+    (9.5e-15, Rule::G2),
+    (6.4e-14, Rule::G4),
+    (1.4e-12, Rule::G6),
+    (2.4e-10, Rule::G8),
+    (1e-8, Rule::G10),
+    (6.9e-7, Rule::G12),
+    (1.1e-4, Rule::G14),
+    (f64::INFINITY, Rule::G16),
+];
+pub(super) const RULES_T: [(f64, Rule); 7] = [
+    (1e-14, Rule::G2),
+    (6.8e-13, Rule::G4),
+    (1.1e-11, Rule::G6),
+    (4.2e-9, Rule::G8),
+    (1.9e-6, Rule::G10),
+    (1e-3, Rule::G12),
+    (f64::INFINITY, Rule::G14),
 ];
 
 /// ∫ₐᵇ of the integrand in `var` by `rule`.
@@ -316,6 +321,7 @@ fn rule(p: &Piece, f: impl Fn(f64) -> f64) -> f64 {
         Rule::G10 => gauss(&f, p.a, p.b, &X10, &W10),
         Rule::G12 => gauss(&f, p.a, p.b, &X12, &W12),
         Rule::G14 => gauss(&f, p.a, p.b, &X14, &W14),
+        Rule::G16 => gauss(&f, p.a, p.b, &X16, &W16),
     }
 }
 
