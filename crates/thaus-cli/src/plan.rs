@@ -9,6 +9,7 @@
 //! | `status` | `converged`, `budget_exceeded` (stopped before converging, with a feasible plan) or `infeasible` |
 //! | `stop_reason` | `null`, or for `budget_exceeded` why the SCP stopped: `iteration_budget`, `time_budget`, `stalled`, or `not_stationary` (it stopped making progress at a feasible plan whose `nlp_kkt` is above the tolerance) |
 //! | `fallback` | `null`, or for `infeasible` the fallback returned: `previous_tail`, `stop_and_keep_clear` or `last_iterate` |
+//! | `initial_guess` | where the SCP started: `zero`, or with `[planning.solver] multi_start = true` the cold start whose plan was kept (`zero`, `goal_seeking` or `stop_and_keep_clear`) |
 //! | `iterations`, `qp_iterations`, `solve_time_us`, `kkt_residual`, `penalty` | SCP iterations, interior-point iterations over all subproblems, wall time, KKT residual of the last convex subproblem, the final ℓ₁ penalty ρ |
 //! | `nlp_kkt` | the first-order certificate of the planning problem itself (exact gradients with the covariance sensitivities, least-squares multipliers): the largest of the three measures of `nlp_kkt_parts` |
 //! | `nlp_kkt_parts` | `stationarity` (‖∇J − Σλ∇c‖∞ / max(1, ‖∇J‖∞)), `feasibility` (largest chance-constraint violation), `complementarity` (max λ\|c\| / max(1, \|J\|)), `violation_stationarity` (for `infeasible`: how far the feasibility phase's end point is from a stationary point of the violation, 0 = none reduces it; `null` otherwise), `active` (constraints and input limits in the estimate), `binding` (those with λ > 0) |
@@ -164,6 +165,7 @@ pub fn plan_json(planner: &Planner, plan: &Plan) -> Result<Value> {
         "status": plan.status.name(),
         "stop_reason": plan.status.stop_reason().map(|r| r.name()),
         "fallback": plan.status.fallback().map(|f| f.name()),
+        "initial_guess": plan.info.initial_guess.name(),
         "iterations": plan.info.scp_iterations,
         "qp_iterations": plan.info.qp_iterations,
         "solve_time_us": plan.info.solve_time.as_secs_f64() * 1e6,

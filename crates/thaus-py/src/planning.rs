@@ -479,10 +479,18 @@ impl Plan {
         self.plan.status.is_feasible()
     }
 
-    /// For ``budget_exceeded``: ``"iteration_budget"``, ``"time_budget"`` or ``"stalled"``.
+    /// For ``budget_exceeded``: ``"iteration_budget"``, ``"time_budget"``, ``"stalled"`` or
+    /// ``"not_stationary"``.
     #[getter]
     fn stop_reason(&self) -> Option<&'static str> {
         self.plan.status.stop_reason().map(|r| r.name())
+    }
+
+    /// Where the SCP started: ``"zero"``, ``"warm"``, ``"given"``, ``"goal_seeking"`` or
+    /// ``"stop_and_keep_clear"`` (with ``multi_start``, the start whose plan was kept).
+    #[getter]
+    fn initial_guess(&self) -> &'static str {
+        self.plan.info.initial_guess.name()
     }
 
     /// For ``infeasible``: ``"previous_tail"``, ``"stop_and_keep_clear"`` or
@@ -714,6 +722,7 @@ impl Plan {
             "status",
             "stop_reason",
             "fallback",
+            "initial_guess",
             "iterations",
             "qp_iterations",
             "solve_time_us",

@@ -26,7 +26,7 @@ def test_plan_equals_the_cli(cli, scenarios, mode, kappa):
     planner = thaus.Planner(s, mode=mode, kappa=kappa)
     plan = planner.plan(*s.planning_beliefs())
     got = plan.to_dict()
-    for k in ["mode", "kappa", "horizon", "status", "stop_reason", "fallback", "iterations", "qp_iterations"]:
+    for k in ["mode", "kappa", "horizon", "status", "stop_reason", "fallback", "initial_guess", "iterations", "qp_iterations"]:
         assert got[k] == want[k], k
     for k in ["dt", "kkt_residual", "nlp_kkt", "penalty", "cost", "max_violation"]:
         close(got[k], want[k], k)

@@ -71,3 +71,35 @@ pub(crate) fn stop_and_keep_clear_plan<D: AsRef<[thaus_diver::DiverState]>>(
         x = model.step(&x, u);
     }
 }
+
+/// Natural frequency ω (rad/s) of the goal-seeking law: critically damped, it closes a
+/// 2 m gap in about 5 s, the reference horizon, from rest.
+const GOAL_OMEGA: f64 = 0.8;
+
+/// The goal-seeking plan from the robot mean `x0`, a cold start of the planner: at stage
+/// i the world-frame acceleration a = ω²(g_{i+1} − p) − 2ω·ṗ toward the next stage's goal
+/// (critically damped, ω = [`GOAL_OMEGA`]), times the effective masses in the body frame,
+/// the turn braked (N = −m_r·r), saturated, and rolled out on the noise-free model.
+pub(crate) fn goal_seeking_plan(
+    model: &CoupledModel,
+    x0: &State,
+    goals: &[Vector2<f64>],
+    out: &mut [Input],
+) {
+    let mass = model.params().mass_diagonal();
+    let mut x = *x0;
+    for (i, u) in out.iter_mut().enumerate() {
+        let g = goals[(i + 1).min(goals.len() - 1)];
+        let (c, s) = (x[2].cos(), x[2].sin());
+        // Body → world velocity: ẋ = c·u − s·v, ẏ = s·u + c·v.
+        let v = Vector2::new(c * x[3] - s * x[4], s * x[3] + c * x[4]);
+        let a = (g - Vector2::new(x[0], x[1])) * (GOAL_OMEGA * GOAL_OMEGA) - v * (2.0 * GOAL_OMEGA);
+        let command = Vector3::new(
+            mass[0] * (c * a[0] + s * a[1]),
+            mass[1] * (-s * a[0] + c * a[1]),
+            -mass[2] * x[5],
+        );
+        *u = model.saturate(&command);
+        x = model.step(&x, u);
+    }
+}

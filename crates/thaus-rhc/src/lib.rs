@@ -201,7 +201,9 @@ pub use clarabel_qp::ClarabelSettings;
 
 pub use error::RhcError;
 pub use fallback::stop_and_keep_clear;
-pub use plan::{DiverBelief, Fallback, Plan, PlanStatus, SolveInfo, StopReason, Trajectory};
+pub use plan::{
+    DiverBelief, Fallback, InitialGuess, Plan, PlanStatus, SolveInfo, StopReason, Trajectory,
+};
 pub use planner::Planner;
 pub use problem::{
     ChanceCovariance, CollisionSpec, Cost, GoalSpec, HalfPlane, KappaSource, MAX_HORIZON, Problem,

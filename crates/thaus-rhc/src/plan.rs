@@ -96,6 +96,45 @@ impl Fallback {
     }
 }
 
+/// Where the SCP of a step started.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[non_exhaustive]
+pub enum InitialGuess {
+    /// Zero controls (a cold start).
+    Zero,
+    /// The previous plan shifted by one stage (a warm start), or the stop-and-keep-clear
+    /// plan in its place when the shifted plan violates a constraint and that one does not.
+    Warm,
+    /// The controls given to [`Planner::solve_from`](crate::Planner::solve_from).
+    Given,
+    /// A saturated PD law toward each stage's goal, rolled out on the model's means
+    /// (`goal_seeking_plan` in `fallback.rs`); a cold start of
+    /// [`ScpSettings::multi_start`](crate::ScpSettings::multi_start).
+    GoalSeeking,
+    /// The stop-and-keep-clear plan ([`stop_and_keep_clear`](crate::stop_and_keep_clear)
+    /// at every stage); a cold start of
+    /// [`ScpSettings::multi_start`](crate::ScpSettings::multi_start).
+    StopAndKeepClear,
+}
+
+impl InitialGuess {
+    /// The cold starts [`ScpSettings::multi_start`](crate::ScpSettings::multi_start) tries,
+    /// in order.
+    pub const COLD: [Self; 3] = [Self::Zero, Self::GoalSeeking, Self::StopAndKeepClear];
+
+    /// A short lower-case name: `zero`, `warm`, `given`, `goal_seeking` or
+    /// `stop_and_keep_clear`.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Self::Zero => "zero",
+            Self::Warm => "warm",
+            Self::Given => "given",
+            Self::GoalSeeking => "goal_seeking",
+            Self::StopAndKeepClear => "stop_and_keep_clear",
+        }
+    }
+}
+
 /// Why the SCP stopped before it converged.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 #[non_exhaustive]
@@ -146,8 +185,11 @@ pub struct SolveInfo {
     /// the certificate of the problem itself, where `kkt_residual` is the last
     /// subproblem's ([`NlpKkt`]).
     pub nlp_kkt: NlpKkt,
-    /// Wall time of the step (machine dependent).
+    /// Wall time of the step (machine dependent), every start of a multi-start included.
     pub solve_time: Duration,
+    /// Where the SCP started; with [`ScpSettings::multi_start`](crate::ScpSettings::multi_start)
+    /// on a cold step, the start whose plan was kept.
+    pub initial_guess: InitialGuess,
 }
 
 /// The planned beliefs over the horizon and their exact evaluation.
@@ -449,6 +491,7 @@ impl Plan {
                 nlp_kkt: NlpKkt::unknown(),
                 penalty: f64::NAN,
                 solve_time: Duration::ZERO,
+                initial_guess: InitialGuess::Zero,
             },
         }
     }

@@ -13,13 +13,15 @@ use crate::eval::{Evaluation, Evaluator, Prediction};
 use crate::fallback::stop_and_keep_clear_plan;
 use crate::kappa::KappaEval;
 use crate::plan::{
-    DiverBelief, Fallback, Plan, PlanStatus, SolveInfo, StopReason, shift_one_stage,
+    DiverBelief, Fallback, InitialGuess, Plan, PlanStatus, SolveInfo, StopReason, shift_one_stage,
 };
 use crate::problem::Problem;
 use crate::scp::ScpSettings;
 use crate::scp::{Scp, ScpEnd};
 use crate::settings::PlannerSettings;
 use crate::stage_qp::StageQp;
+
+mod multistart;
 
 /// What a planner fixes at construction: the problem and what is derived from it.
 struct Fixed {
@@ -68,6 +70,8 @@ pub struct Planner {
     candidate: Vec<Input>,
     /// The feasibility phase's iterate.
     restoration: Vec<Input>,
+    /// The best plan's controls so far in a multi-start (`multistart.rs`).
+    multi_best: Vec<Input>,
     has_previous: bool,
     plan: Plan,
 }
@@ -122,6 +126,7 @@ impl Planner {
             controls: vec![Input::zeros(); m],
             candidate: vec![Input::zeros(); m],
             restoration: vec![Input::zeros(); m],
+            multi_best: vec![Input::zeros(); m],
             has_previous: false,
             scp,
             fixed: Fixed {
@@ -207,11 +212,16 @@ impl Planner {
     pub fn step(&mut self, robot: &Gaussian<6>, divers: &[DiverBelief]) -> Result<&Plan, RhcError> {
         // Checked before the warm start is shifted, so a refused step changes nothing.
         self.check_beliefs(robot, divers)?;
-        if self.has_previous {
+        if !self.has_previous && self.fixed.settings.scp.multi_start {
+            return self.run_multi_start(robot, divers);
+        }
+        let guess = if self.has_previous {
             shift_one_stage(&mut self.controls);
+            InitialGuess::Warm
         } else {
             self.controls.iter_mut().for_each(|c| *c = Input::zeros());
-        }
+            InitialGuess::Zero
+        };
         let s = &self.fixed.settings.scp;
         // Warm: resume the trust radius of the last solve, within [¼, 1]× the initial
         // one. The shifted plan is close to the new optimum, so a full-size first step
@@ -224,7 +234,7 @@ impl Planner {
         } else {
             s.trust_initial
         };
-        self.run(robot, divers, trust)
+        self.run(robot, divers, trust, guess)
     }
 
     /// Solves once from the given initial controls (a cold start when they are zero),
@@ -241,7 +251,12 @@ impl Planner {
     ) -> Result<&Plan, RhcError> {
         self.check_controls("initial", initial)?;
         self.controls.copy_from_slice(initial);
-        self.run(robot, divers, self.fixed.settings.scp.trust_initial)
+        self.run(
+            robot,
+            divers,
+            self.fixed.settings.scp.trust_initial,
+            InitialGuess::Given,
+        )
     }
 
     /// Evaluates an arbitrary control sequence exactly from the given beliefs, without
@@ -374,21 +389,24 @@ impl Planner {
         robot: &Gaussian<6>,
         divers: &[DiverBelief],
         trust: f64,
+        guess: InitialGuess,
     ) -> Result<&Plan, RhcError> {
-        if let Err(e) = self.run_inner(robot, divers, trust) {
+        if let Err(e) = self.run_inner(robot, divers, trust, guess, Instant::now()) {
             self.has_previous = false;
             return Err(e);
         }
         Ok(&self.plan)
     }
 
+    /// One solve from `self.controls`, its time budget counted from `start`.
     fn run_inner(
         &mut self,
         robot: &Gaussian<6>,
         divers: &[DiverBelief],
         trust: f64,
+        guess: InitialGuess,
+        start: Instant,
     ) -> Result<(), RhcError> {
-        let start = Instant::now();
         self.check_beliefs(robot, divers)?;
         let model = self.fixed.problem.model;
         for c in self.controls.iter_mut() {
@@ -547,6 +565,7 @@ impl Planner {
             nlp_kkt,
             penalty: stats.rho,
             solve_time: start.elapsed(),
+            initial_guess: guess,
         };
         self.has_previous = true;
         Ok(())

@@ -82,6 +82,13 @@ pub struct ScpSettings {
     /// verdict ([`NlpKkt::violation_stationarity`](crate::NlpKkt::violation_stationarity);
     /// default on).
     pub feasibility_phase: bool,
+    /// On a cold step (the first, or the one after a reset or a failure) of
+    /// [`Planner::step`](crate::Planner::step), solve from each of the starts of
+    /// [`InitialGuess::COLD`](crate::InitialGuess::COLD) — zero controls, the goal-seeking
+    /// rollout, the stop-and-keep-clear plan — and keep the best: the feasible plan of
+    /// least cost, else the least-violating one (collisions first). Costs up to three
+    /// solves, within one time budget (default off).
+    pub multi_start: bool,
     /// Print one line per SCP iteration on standard error: trust radius, penalty, merit,
     /// predicted and actual reduction, the QP solver's iteration count and wall time,
     /// penalty raises, failed subproblems (default off). It changes no result.
@@ -111,6 +118,7 @@ impl Default for ScpSettings {
             constraint_sensitivity: false,
             kkt_tolerance: 1e-3,
             feasibility_phase: true,
+            multi_start: false,
             trace: false,
         }
     }

@@ -239,6 +239,8 @@ pub struct SolverSpec {
     /// The feasibility phase after an SCP without a feasible plan
     /// (`ScpSettings::feasibility_phase`).
     pub feasibility_phase: Option<bool>,
+    /// Multi-start cold solves (`ScpSettings::multi_start`).
+    pub multi_start: Option<bool>,
 }
 
 /// The `[planning]` section.
@@ -624,6 +626,7 @@ impl PlanningSpec {
             trace: s.trace.unwrap_or(d.trace),
             kkt_tolerance: s.kkt_tolerance.unwrap_or(d.kkt_tolerance),
             feasibility_phase: s.feasibility_phase.unwrap_or(d.feasibility_phase),
+            multi_start: s.multi_start.unwrap_or(d.multi_start),
             ..d
         };
         settings
