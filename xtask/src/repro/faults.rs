@@ -134,7 +134,7 @@ fn manoeuvre(t: &mut Table, kind: &str, speed: Option<f64>) -> Result<()> {
 
 /// Sets `path` to `value`: table keys, and array indices for an array of tables
 /// (`["divers", "0", "sensor"]`); every step but the last must exist.
-fn set(t: &mut Table, path: &[&str], value: Value) -> Result<()> {
+pub(super) fn set(t: &mut Table, path: &[&str], value: Value) -> Result<()> {
     let (last, init) = path.split_last().context("empty key path")?;
     let mut at = t;
     let mut i = 0;

@@ -10,6 +10,7 @@ mod campaign;
 mod chance;
 mod channels;
 mod faults;
+mod optimality;
 mod planning;
 mod reactive;
 
@@ -66,6 +67,7 @@ const SECTIONS: &[Section] = &[
     ("receding horizon", planning::run),
     ("closed-loop campaign", campaign::run),
     ("fault injection", faults::run),
+    ("optimality", optimality::run),
 ];
 
 /// `cargo xtask repro [--only TEXT]`: every section, or (while developing one) only the

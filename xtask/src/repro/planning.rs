@@ -11,24 +11,74 @@ use crate::plot::{Chart, Series, circle, ellipse};
 /// Belief ellipses are drawn at this many standard deviations.
 const ELLIPSE_SIGMAS: f64 = 2.0;
 
-struct Row {
-    mode: Propagation,
-    kappa: KappaSource,
-    plan: Plan,
-    delta: f64,
-    probability: Vec<f64>,
-    min_separation: f64,
-    goal_distance: f64,
+pub(super) struct Row {
+    pub mode: Propagation,
+    pub kappa: KappaSource,
+    pub plan: Plan,
+    pub delta: f64,
+    pub probability: Vec<f64>,
+    pub min_separation: f64,
+    pub goal_distance: f64,
 }
 
-fn mode_name(m: Propagation) -> &'static str {
+impl Row {
+    /// The largest exact collision probability over the stages.
+    pub fn max_probability(&self) -> f64 {
+        self.probability.iter().copied().fold(0.0f64, f64::max)
+    }
+}
+
+/// One cold solve of S5 (`data/scenarios/s5_rendezvous.toml`) in `mode` with `kappa`
+/// and `settings`, with the exact collision probability of every planned stage.
+pub(super) fn solve_s5(
+    scenario: &thaus::scenario::Scenario,
+    mode: Propagation,
+    kappa: KappaSource,
+    settings: thaus::rhc::ScpSettings,
+) -> Result<Row> {
+    let spec = scenario.planning.as_ref().context("S5 has no [planning]")?;
+    let (robot, divers) = spec.beliefs("planning")?;
+    let mut problem = spec.problem("planning", &scenario.hulls()?.model)?;
+    problem.mode = mode;
+    problem.collision.kappa = kappa;
+    let radius = problem.combined_radius();
+    let delta = problem.collision.delta;
+    let mut planner = Planner::new(problem, settings)?;
+    let plan = planner.step(&robot, &divers)?.clone();
+    let t = &plan.trajectory;
+    let m = t.horizon();
+    let mut probability = Vec::with_capacity(m);
+    let mut min_separation = f64::INFINITY;
+    for i in 1..=m {
+        let (robot, diver) = (t.robot(i), t.diver(i, 0));
+        let sc =
+            robot.cov.fixed_view::<2, 2>(0, 0).into_owned() + diver.cov.fixed_view::<2, 2>(0, 0);
+        let off =
+            nalgebra::Vector2::new(robot.mean[0] - diver.mean[0], robot.mean[1] - diver.mean[1]);
+        probability.push(collision_probability(&off, radius, &sc)?);
+        min_separation = min_separation.min(off.norm());
+    }
+    let (end, goal) = (t.means()[m], t.goal(m));
+    let goal_distance = ((end[0] - goal[0]).powi(2) + (end[1] - goal[1]).powi(2)).sqrt();
+    Ok(Row {
+        mode,
+        kappa,
+        plan,
+        delta,
+        probability,
+        min_separation,
+        goal_distance,
+    })
+}
+
+pub(super) fn mode_name(m: Propagation) -> &'static str {
     match m {
         Propagation::OpenLoop => "OL",
         Propagation::PartiallyClosedLoop => "PCL",
     }
 }
 
-fn kappa_name(k: KappaSource) -> &'static str {
+pub(super) fn kappa_name(k: KappaSource) -> &'static str {
     match k {
         KappaSource::Table => "table",
         KappaSource::SmallObject => "small-object",
@@ -38,45 +88,12 @@ fn kappa_name(k: KappaSource) -> &'static str {
 pub fn run(r: &mut Repro) -> Result<()> {
     let scenario = thaus::scenario::load(r.scenario("s5_rendezvous.toml"))?;
     let spec = scenario.planning.as_ref().context("S5 has no [planning]")?;
-    let (robot, divers) = spec.beliefs("planning")?;
     let settings = spec.settings("planning")?;
     let mut rows = Vec::new();
     for mode in [Propagation::OpenLoop, Propagation::PartiallyClosedLoop] {
         for kappa in [KappaSource::Table, KappaSource::SmallObject] {
             r.progress(&format!("S5 {} / {}", mode_name(mode), kappa_name(kappa)));
-            let mut problem = spec.problem("planning", &scenario.hulls()?.model)?;
-            problem.mode = mode;
-            problem.collision.kappa = kappa;
-            let radius = problem.combined_radius();
-            let delta = problem.collision.delta;
-            let mut planner = Planner::new(problem, settings)?;
-            let plan = planner.step(&robot, &divers)?.clone();
-            let t = &plan.trajectory;
-            let m = t.horizon();
-            let mut probability = Vec::with_capacity(m);
-            let mut min_separation = f64::INFINITY;
-            for i in 1..=m {
-                let (robot, diver) = (t.robot(i), t.diver(i, 0));
-                let sc = robot.cov.fixed_view::<2, 2>(0, 0).into_owned()
-                    + diver.cov.fixed_view::<2, 2>(0, 0);
-                let off = nalgebra::Vector2::new(
-                    robot.mean[0] - diver.mean[0],
-                    robot.mean[1] - diver.mean[1],
-                );
-                probability.push(collision_probability(&off, radius, &sc)?);
-                min_separation = min_separation.min(off.norm());
-            }
-            let (end, goal) = (t.means()[m], t.goal(m));
-            let goal_distance = ((end[0] - goal[0]).powi(2) + (end[1] - goal[1]).powi(2)).sqrt();
-            rows.push(Row {
-                mode,
-                kappa,
-                plan,
-                delta,
-                probability,
-                min_separation,
-                goal_distance,
-            });
+            rows.push(solve_s5(&scenario, mode, kappa, settings)?);
         }
     }
     for (stem, mode, title) in [
@@ -172,7 +189,7 @@ fn figure(title: &str, plan: &Plan) -> Chart {
     }
 }
 
-fn status(plan: &Plan) -> String {
+pub(super) fn status(plan: &Plan) -> String {
     match plan.status {
         PlanStatus::Converged => "converged".into(),
         PlanStatus::Stopped(_) => "budget exceeded (best feasible)".into(),
@@ -190,7 +207,7 @@ fn report(rows: &[Row]) -> String {
     );
     md.push_str("| mode | κ | status | iterations | cost | final distance to goal (m) | min predicted separation (m) | exact max P | max violation |\n|---|---|---|---|---|---|---|---|---|\n");
     for row in rows {
-        let maxp = row.probability.iter().copied().fold(0.0f64, f64::max);
+        let maxp = row.max_probability();
         md.push_str(&format!(
             "| {} | {} | {} | {} | {:.3} | {:.3} | {:.3} | {:.3e}{} | {:.3e} |\n",
             mode_name(row.mode),
