@@ -1,21 +1,22 @@
 //! The [`StageQp`] as a sparse QP on Clarabel, the states kept as variables.
 //!
-//! Variables z = [δτ_0..δτ_{m−1} (3 each), δx_1..δx_m (6 each), s_lin (L·m), s_col (D·m)]:
+//! Variables z = [δτ_0..δτ_{m−1} (3 each), δx_1..δx_m (6 each), s_lin (L·m), s_col (K·m)]:
 //! deviations of the controls and the states from the current plan, and elastic slacks
 //! of the chance constraints. The states are kept as variables (the banded, "sparse"
 //! formulation) rather than eliminated (the condensed one): the KKT matrix is then banded,
 //! its LDLᵀ factorisation costs O(m), and the solve time grows linearly with the horizon.
 //!
-//! minimise ½ zᵀPz + qᵀz  subject to  Az + s = b, s ∈ {0}^{6m} × ℝ₊^{6m + 2m(L+D)}:
+//! minimise ½ zᵀPz + qᵀz  subject to  Az + s = b, s ∈ {0}^{6m} × ℝ₊^{6m + 2m(L+K)}:
 //! * dynamics (zero cone): δx_i − A_{i−1}δx_{i−1} − B_{i−1}δτ_{i−1} = 0;
 //! * controls (box): lb ≤ δτ ≤ ub, the input limits and the trust region together;
 //! * linear chance constraints: αᵀδx_i − s ≤ h_i (the margin at the plan less the
 //!   back-off);
-//! * collision: nᵀδp_i − s ≤ c_i, the half-plane tangent to the κ-ellipse;
+//! * collision: nᵀδp_i − s ≤ c_i, K rows a stage: the half-plane tangent to the κ-ellipse
+//!   of a diver or a circular structure, or a polygon's face;
 //! * slacks: s ≥ 0, priced in q (an exact ℓ₁ penalty: the subproblem is always feasible);
 //! * the yaw trust region ±δψ_i ≤ ψ_max.
 //!
-//! The sparsity pattern depends only on the subproblem's layout (m, L, D and the constant
+//! The sparsity pattern depends only on the subproblem's layout (m, L, K and the constant
 //! normals α), so it is laid out once (`clarabel_qp.rs`).
 
 // The layout is index arithmetic over several parallel arrays (controls, goals, rows,

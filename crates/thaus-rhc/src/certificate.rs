@@ -26,10 +26,16 @@
 //!
 //! The weights of a margin (eq. 28–29):
 //! * linear, h = χ − z√(αᵀSα) − αᵀμ̂_i: ∂h/∂μ̂_i = −α, ∂h/∂S = −z ααᵀ/(2√(αᵀSα));
-//! * collision, g = √(rᵀS_C⁻¹r) − √κ(S_C), S_C = S_pp + Σ_D,pp, r = p̂_i − p̂_D,i:
+//! * collision with a body (a diver, or a circular structure: crate docs, "Static
+//!   structures"), g = √(rᵀS_C⁻¹r) − √κ(R, S_C), S_C = S_pp + Σ_B,pp, r = p̂_i − p̂_B,i,
+//!   with the diver's predicted Σ_D,pp and p̂_D,i, or a structure's Σ_B,pp = 0 and fixed
+//!   centre, and the body's combined radius R:
 //!   ∂g/∂p̂_i = S_C⁻¹r/√(rᵀS_C⁻¹r), ∂g/∂S_C = −S_C⁻¹rrᵀS_C⁻¹/(2√(rᵀS_C⁻¹r)) −
 //!   ∂κ/∂S_C/(2√κ), the κ derivative by central differences of the κ evaluation (table
-//!   or small-object formula) in the three entries of S_C.
+//!   or small-object formula) in the three entries of S_C;
+//! * a polygon's face k, h = n_kᵀp̂_i − c_k − R_robot − z√(n_kᵀS_pp n_k), the face held
+//!   fixed: the linear margin's weights with α = (n_k, 0): ∂h/∂p̂_i = n_k,
+//!   ∂h/∂S = −z ααᵀ/(2√(αᵀSα)).
 //!
 //! S is the chance covariance of the stage (`eval::chance_covariance`).
 //!
@@ -49,6 +55,9 @@
 //! * complementarity = max_j λ_j|c_j| / max(1, |J|), the input limits' gaps included;
 //!
 //! and `residual` is the largest of the three. Dual feasibility holds by construction.
+//! The constraints are every wall, every collision row (divers and structures) and, for a
+//! polygon, the face of each stage that the plan was evaluated with: the certificate is
+//! that of the problem with those faces fixed.
 
 use nalgebra::{Matrix2, Matrix6, Vector2, Vector3, Vector6};
 use thaus_dynamics::coupled::Input;
@@ -175,7 +184,7 @@ pub(crate) struct Sensitivity {
     nnls: Nnls,
     /// The backed-off margins c_j of the columns of `nnls` (a limit's is 0).
     col_value: Vec<f64>,
-    /// What each constraint column is: (collision?, stage i, index l or d).
+    /// What each constraint column is: (collision row?, stage i, index l or row k).
     col_what: Vec<(bool, usize, usize)>,
     /// Constraint columns of the last certificate (the first columns of `nnls`).
     constraint_cols: usize,
@@ -329,49 +338,68 @@ impl Sensitivity {
         if means {
             self.c_mu[i] -= h.alpha * scale;
         }
+        self.add_tightening(ev, e, i, &h.alpha, scale);
+    }
+
+    /// Adds `scale`·(the weight of the tightening −z√(αᵀSα) of stage i on its chance
+    /// covariance S): −z ααᵀ/(2√(αᵀSα)).
+    fn add_tightening(
+        &mut self,
+        ev: &Evaluator<'_>,
+        e: &Evaluation,
+        i: usize,
+        alpha: &Vector6<f64>,
+        scale: f64,
+    ) {
         let s = self.chance_cov(ev, e, i);
-        let var = (h.alpha.transpose() * s * h.alpha)[0];
+        let var = (alpha.transpose() * s * alpha)[0];
         if var > 0.0 {
-            let w = h.alpha * h.alpha.transpose() * (-ev.z_beta / (2.0 * var.sqrt()) * scale);
+            let w = alpha * alpha.transpose() * (-ev.z_beta / (2.0 * var.sqrt()) * scale);
             self.add_cov_weight(ev, i, &w);
         }
     }
 
-    /// Adds `scale`·(the collision margin of diver d at stage i); with `means` false only
-    /// its covariance part.
+    /// Adds `scale`·(the margin of collision row k of stage i: diver k, or the structure
+    /// `obstacles[k − D]`); with `means` false only its covariance part.
     pub fn add_collision(
         &mut self,
         ev: &Evaluator<'_>,
         e: &Evaluation,
         i: usize,
-        d: usize,
+        k: usize,
         scale: f64,
         means: bool,
     ) {
-        let k = (i - 1) * ev.problem.divers.len() + d;
+        let row = (i - 1) * ev.problem.collision_rows() + k;
         self.top = self.top.max(i);
         if means {
-            let g = e.col_grad[k] * scale;
+            let g = e.col_grad[row] * scale;
             self.c_mu[i][0] += g[0];
             self.c_mu[i][1] += g[1];
         }
+        let Some(body) = ev.body(i, k) else {
+            // A polygon's face, n_kᵀp̂ − c_k − R − z√(n_kᵀS_pp n_k), the face held fixed.
+            let n = ev.face(e, i, k - ev.problem.divers.len()).normal;
+            let alpha = Vector6::new(n.x, n.y, 0.0, 0.0, 0.0, 0.0);
+            self.add_tightening(ev, e, i, &alpha, scale);
+            return;
+        };
         let s = self.chance_cov(ev, e, i);
-        let sc = pos_block6(&s) + ev.prediction.diver_chance_pp[d][i];
-        let dm = &ev.prediction.diver_means[d][i];
-        let r: Vector2<f64> = e.prop.means()[i].fixed_rows::<2>(0) - dm.fixed_rows::<2>(0);
+        let sc = pos_block6(&s) + body.cov;
+        let r: Vector2<f64> = e.prop.means()[i].fixed_rows::<2>(0) - body.centre;
         let Some(inv) = sc.try_inverse() else {
             return;
         };
         let y = inv * r;
         let q = r.dot(&y);
-        let kappa = e.kappa[k];
+        let kappa = e.kappa[row];
         if q <= 1e-18 || kappa.is_nan() || kappa <= 0.0 || !kappa.is_finite() {
             return;
         }
         let mut w = -(y * y.transpose()) / (2.0 * q.sqrt());
         // ∂κ/∂S_C by central differences in (S_11, S_12 = S_21, S_22).
         let hstep = 1e-6 * sc[(0, 0)].max(sc[(1, 1)]);
-        let kap = |ds: Matrix2<f64>| ev.kappa.kappa(&(sc + ds)).0;
+        let kap = |ds: Matrix2<f64>| ev.kappa.kappa(body.radius, &(sc + ds)).0;
         let e11 = Matrix2::new(hstep, 0.0, 0.0, 0.0);
         let e12 = Matrix2::new(0.0, hstep, hstep, 0.0);
         let e22 = Matrix2::new(0.0, 0.0, 0.0, hstep);
@@ -477,7 +505,7 @@ impl Sensitivity {
     ) -> f64 {
         use crate::eval::COLLISION_PRIORITY;
         let p = ev.problem;
-        let (m, nl, nd) = (self.m, p.linear.len(), p.divers.len());
+        let (m, nl, nd) = (self.m, p.linear.len(), p.collision_rows());
         // ∇V = −Σ_{violated} w_j ∇margin_j; the linear constraints of a stage count once
         // (their largest violation, as the merit does).
         self.clear();
@@ -530,8 +558,8 @@ impl Sensitivity {
         self.limited_residual(ev, controls, cols).0 / norm
     }
 
-    /// Column `col` of `nnls`: the exact gradient of the margin `what` = (collision?,
-    /// stage i, index l or d).
+    /// Column `col` of `nnls`: the exact gradient of the margin `what` = (collision row?,
+    /// stage i, index l or row k).
     fn gradient_column(
         &mut self,
         ev: &Evaluator<'_>,
@@ -623,7 +651,7 @@ impl Sensitivity {
         }
         self.prepare(ev, controls, e);
         let p = ev.problem;
-        let (m, nl, nd) = (self.m, p.linear.len(), p.divers.len());
+        let (m, nl, nd) = (self.m, p.linear.len(), p.collision_rows());
         self.clear();
         self.add_cost(ev, controls, e, 1.0);
         self.reverse(e);

@@ -108,7 +108,7 @@ pub(crate) struct Layout {
     pub m: usize,
     /// Linear constraints per stage.
     pub l: usize,
-    /// Divers.
+    /// Collision rows per stage (divers, then structures).
     pub d: usize,
     /// Linear-constraint slacks per stage (1 if there are linear constraints).
     pub ls: usize,
@@ -122,7 +122,7 @@ impl Layout {
         Self {
             m: qp.horizon(),
             l,
-            d: qp.diver_count(),
+            d: qp.collision_count(),
             ls: usize::from(l > 0),
             first,
         }
@@ -143,7 +143,7 @@ impl Layout {
     pub fn row_lin(&self, i: usize, l: usize) -> usize {
         self.first + 6 * self.m + (i - 1) * self.l + l
     }
-    /// Row of diver d's collision constraint at stage i ∈ 1..=m.
+    /// Row of collision row d (a diver or a structure) at stage i ∈ 1..=m.
     pub fn row_col(&self, i: usize, d: usize) -> usize {
         self.first + 6 * self.m + self.m * self.l + (i - 1) * self.d + d
     }

@@ -8,6 +8,8 @@ use thaus_diver::DiverState;
 use thaus_dynamics::coupled::Input;
 use thaus_estimation::{BeliefPropagator, Model, Propagation, RobotModel};
 
+use thaus_core::obstacle::{Face, Obstacle};
+
 use crate::kappa::KappaEval;
 use crate::problem::Problem;
 
@@ -33,6 +35,13 @@ pub(crate) const COLLISION_PRIORITY: f64 = 10.0;
 /// 1e-2 in Mahalanobis distance is 1 % of one standard deviation of the separation along
 /// the constraint's normal.
 pub(crate) const BACKOFF: f64 = 1e-2;
+
+/// The hysteresis of the polygons' face choice (metres): at an accepted SCP iterate a
+/// polygon keeps the face of the previous iterate at a stage unless another face's margin
+/// exceeds it by more than this ([`Evaluator::reselect_faces`]). A tenth of [`BACKOFF`]:
+/// near a corner, where two faces' margins cross, the subproblems then keep one face
+/// instead of alternating between the two.
+pub(crate) const FACE_SWITCH: f64 = 0.1 * BACKOFF;
 
 /// How much a constraint with this margin (feasible when ≥ 0) is violated. A NaN margin
 /// — a degenerate covariance, a diverged rollout — counts as [`UNUSABLE`], never as
@@ -114,21 +123,33 @@ pub(crate) struct Evaluation {
     /// Linear-constraint margins h[i·L + l] = χ − Φ⁻¹(β)√(αᵀΣα) − αᵀμ̂, stages 1..m
     /// (index i − 1); feasible when ≥ 0.
     pub lin_margin: Vec<f64>,
-    /// Collision margins g[i·D + d] = √(rᵀΣ_C⁻¹r) − √κ (Mahalanobis units), stages 1..m.
+    /// The collision rows' margins, stages 1..m, K = D + O rows a stage (the divers, then
+    /// the structures in the problem's order), row k of stage i at (i − 1)·K + k: for a
+    /// diver or a circle g = √(rᵀΣ_C⁻¹r) − √κ (Mahalanobis units), for a polygon the
+    /// face's margin n_kᵀp̂ − c_k − R_robot − Φ⁻¹(β)√(n_kᵀS_pp n_k) (metres).
     pub col_margin: Vec<f64>,
-    /// ∂g/∂p for each collision margin (the normal of the tangent half-plane).
+    /// ∂g/∂p for each collision row (the normal of the tangent half-plane; a polygon's
+    /// face normal n_k).
     pub col_grad: Vec<Vector2<f64>>,
-    /// κ used for each collision constraint.
+    /// κ used for each collision row (NaN for a polygon's).
     pub kappa: Vec<f64>,
     /// Whether each κ came from outside the table's grid (a conservative bound).
     pub kappa_outside_grid: Vec<bool>,
+    /// The face of each polygon at each stage, `obstacles[o]` at stage i at
+    /// (i − 1)·O + o (unused for a circle): an input of
+    /// [`Evaluator::evaluate_with_faces`], chosen by [`Evaluator::evaluate`].
+    pub face: Vec<usize>,
+    /// The chance covariance S_i of each stage, i = 1..=m (index 0: Σ_0), the one every
+    /// chance constraint of the stage reads ([`chance_covariance`], or the open-loop one
+    /// of the first [`Problem::open_loop_stages`]).
+    pub chance_cov: Vec<Matrix6<f64>>,
     /// The ℓ₁ violation of the merit, against the margins less [`BACKOFF`]: Σ over
     /// stages of the largest linear violation, plus [`COLLISION_PRIORITY`]·Σ
-    /// max(0, BACKOFF − margin) over the collision constraints.
+    /// max(0, BACKOFF − margin) over the collision rows (structures included).
     pub violation_sum: f64,
     /// max(0, −margin) over every constraint.
     pub max_violation: f64,
-    /// max(0, −margin) over the collision constraints.
+    /// max(0, −margin) over the collision rows (divers and structures).
     pub max_collision_violation: f64,
     /// ∂(cost_cov)/∂μ̂_i (partial, through A_i), i = 0..m−1.
     pub grad_cov_mu: Vec<Vector6<f64>>,
@@ -184,7 +205,7 @@ impl Evaluation {
     pub fn new(problem: &Problem) -> Self {
         let m = problem.horizon;
         let nl = problem.linear.len() * m;
-        let nc = problem.divers.len() * m;
+        let nc = problem.collision_rows() * m;
         let mode = problem.mode;
         Self {
             prop: BeliefPropagator::new(mode, m.max(1)).expect("a validated horizon is >= 1"),
@@ -196,6 +217,8 @@ impl Evaluation {
             col_grad: vec![Vector2::zeros(); nc],
             kappa: vec![0.0; nc],
             kappa_outside_grid: vec![false; nc],
+            face: vec![0; problem.obstacles.len() * m],
+            chance_cov: vec![Matrix6::zeros(); m + 1],
             violation_sum: 0.0,
             max_violation: 0.0,
             max_collision_violation: 0.0,
@@ -246,9 +269,45 @@ pub(crate) struct Evaluator<'a> {
 }
 
 impl Evaluator<'_> {
-    /// Evaluates `controls` exactly into `e`. Fails only if the belief propagation
-    /// does (a non-finite belief, or a singular innovation covariance).
+    /// Evaluates `controls` exactly into `e`, each polygon's face chosen afresh at every
+    /// stage (the one with the largest margin; see [`FACE_SWITCH`]). Fails only if the
+    /// belief propagation does (a non-finite belief, or a singular innovation covariance).
     pub fn evaluate(
+        &self,
+        controls: &[Input],
+        e: &mut Evaluation,
+    ) -> Result<(), thaus_estimation::EstimationError> {
+        self.propagate(controls, e)?;
+        self.choose_faces(e, false);
+        self.constraints(e);
+        Ok(())
+    }
+
+    /// [`evaluate`](Self::evaluate) with the polygons' faces that `e.face` holds: an SCP
+    /// trial is judged on the faces of the iterate its subproblem was built at.
+    pub fn evaluate_with_faces(
+        &self,
+        controls: &[Input],
+        e: &mut Evaluation,
+    ) -> Result<(), thaus_estimation::EstimationError> {
+        self.propagate(controls, e)?;
+        self.constraints(e);
+        Ok(())
+    }
+
+    /// At an accepted SCP iterate: keeps each polygon's face unless another face's margin
+    /// exceeds its own by more than [`FACE_SWITCH`], and re-evaluates the constraints if a
+    /// face changed. A switch only raises a margin, so it never raises the merit: the
+    /// merit still decreases along the accepted iterates, and the face choice cannot make
+    /// the SCP cycle.
+    pub fn reselect_faces(&self, e: &mut Evaluation) {
+        if self.choose_faces(e, true) {
+            self.constraints(e);
+        }
+    }
+
+    /// The beliefs, the cost and the chance covariances of `controls`, into `e`.
+    fn propagate(
         &self,
         controls: &[Input],
         e: &mut Evaluation,
@@ -280,31 +339,124 @@ impl Evaluator<'_> {
         };
         e.feasibility_phase = self.feasibility_phase;
 
-        // Constraints, stages 1..m.
-        let nl = p.linear.len();
-        let nd = p.divers.len();
-        let mut vsum = 0.0;
-        let mut vmax: f64 = 0.0;
-        let mut cmax: f64 = 0.0;
         let predicted = p.chance_covariance == crate::ChanceCovariance::Predicted;
         let w = self.robot_model.process_cov();
         let jac = e.prop.state_jacobians();
         // The open-loop covariance of the first stages (see `Problem::open_loop_stages`).
         let mut ol = covs[0];
+        e.chance_cov[0] = covs[0];
         for i in 1..=m {
-            let s = &if i <= p.open_loop_stages {
+            e.chance_cov[i] = if i <= p.open_loop_stages {
                 ol = jac[i - 1] * ol * jac[i - 1].transpose() + w;
                 ol
             } else {
                 chance_covariance(predicted, &jac[i - 1], &covs[i - 1], &w, &covs[i])
             };
+        }
+        e.gradient_valid = false;
+        Ok(())
+    }
+
+    /// The collision body of row k (0..D + O) of a stage at stage i: diver k (k < D), or
+    /// the circle `obstacles[k − D]`; `None` for a polygon's row.
+    pub fn body(&self, i: usize, k: usize) -> Option<Body<'_>> {
+        let p = self.problem;
+        let nd = p.divers.len();
+        if k < nd {
+            let dm = &self.prediction.diver_means[k][i];
+            return Some(Body {
+                centre: dm.fixed_rows::<2>(0).into_owned(),
+                cov: self.prediction.diver_chance_pp[k][i],
+                radius: p.combined_radius(),
+                diver: Some(dm),
+            });
+        }
+        match &p.obstacles[k - nd] {
+            Obstacle::Circle { centre, radius } => Some(Body {
+                centre: *centre,
+                cov: Matrix2::zeros(),
+                radius: p.collision.robot_radius + radius,
+                diver: None,
+            }),
+            Obstacle::Polygon { .. } => None,
+        }
+    }
+
+    /// The face of polygon `obstacles[o]` that the row of stage i uses.
+    pub fn face(&self, e: &Evaluation, i: usize, o: usize) -> Face {
+        let no = self.problem.obstacles.len();
+        self.problem.obstacles[o].faces()[e.face[(i - 1) * no + o]]
+    }
+
+    /// The margin n_kᵀp̂ − c_k − R_robot − Φ⁻¹(β)√(n_kᵀS_pp n_k) of `face` (metres) at the
+    /// position mean `p` and the chance covariance's position block `s_pp`.
+    pub fn face_margin(&self, face: &Face, p: &Vector2<f64>, s_pp: &Matrix2<f64>) -> f64 {
+        let var = (face.normal.transpose() * s_pp * face.normal)[0].max(0.0);
+        face.margin(p) - self.problem.collision.robot_radius - self.z_beta * var.sqrt()
+    }
+
+    /// Chooses each polygon's face at every stage from `e`'s means and chance
+    /// covariances: the face of the largest margin, or with `keep` the face `e.face`
+    /// holds unless another's margin exceeds its own by more than [`FACE_SWITCH`] (ties
+    /// go to the lower index). Returns whether a face changed.
+    fn choose_faces(&self, e: &mut Evaluation, keep: bool) -> bool {
+        let p = self.problem;
+        let no = p.obstacles.len();
+        let mut changed = false;
+        for (o, obstacle) in p.obstacles.iter().enumerate() {
+            let faces = obstacle.faces();
+            if faces.is_empty() {
+                continue;
+            }
+            for i in 1..=p.horizon {
+                let mean = e.prop.means()[i].fixed_rows::<2>(0).into_owned();
+                let pp = pos_block6(&e.chance_cov[i]);
+                let slot = (i - 1) * no + o;
+                let mut best = (0, f64::NEG_INFINITY);
+                for (k, f) in faces.iter().enumerate() {
+                    let h = self.face_margin(f, &mean, &pp);
+                    if h > best.1 {
+                        best = (k, h);
+                    }
+                }
+                let kept = e.face[slot].min(faces.len() - 1);
+                let choice = if keep {
+                    let h = self.face_margin(&faces[kept], &mean, &pp);
+                    if best.1 > h + FACE_SWITCH {
+                        best.0
+                    } else {
+                        kept
+                    }
+                } else {
+                    best.0
+                };
+                changed |= choice != e.face[slot];
+                e.face[slot] = choice;
+            }
+        }
+        changed
+    }
+
+    /// Every constraint's margin and the violations, from the beliefs `e` holds and the
+    /// faces of `e.face`.
+    fn constraints(&self, e: &mut Evaluation) {
+        let p = self.problem;
+        let means = e.prop.means();
+        let nl = p.linear.len();
+        let nd = p.divers.len();
+        let nk = nd + p.obstacles.len();
+        let mut vsum = 0.0;
+        let mut vmax: f64 = 0.0;
+        let mut cmax: f64 = 0.0;
+        for (i, mu) in means.iter().enumerate().take(p.horizon + 1).skip(1) {
+            let s = &e.chance_cov[i];
             // The linear constraints of a stage share one slack in the subproblem, so
             // the merit charges the stage's largest linear violation.
             let mut stage_lin: f64 = 0.0;
             let mut stage_lin_merit: f64 = 0.0;
             for (l, h) in p.linear.iter().enumerate() {
                 let var = (h.alpha.transpose() * s * h.alpha)[0].max(0.0);
-                let margin = h.chi - self.z_beta * var.sqrt() - h.alpha.dot(&means[i]);
+                let margin = h.chi - self.z_beta * var.sqrt() - h.alpha.dot(mu);
                 e.lin_margin[(i - 1) * nl + l] = margin;
                 stage_lin = stage_lin.max(violation(margin));
                 stage_lin_merit = stage_lin_merit.max(violation(margin - BACKOFF));
@@ -312,17 +464,27 @@ impl Evaluator<'_> {
             vsum += stage_lin_merit;
             vmax = vmax.max(stage_lin);
             let pp = pos_block6(s);
-            for d in 0..nd {
-                let k = (i - 1) * nd + d;
-                let sc = pp + self.prediction.diver_chance_pp[d][i];
-                let dm = &self.prediction.diver_means[d][i];
-                let r: Vector2<f64> = means[i].fixed_rows::<2>(0) - dm.fixed_rows::<2>(0);
-                let (kappa, outside) = self.kappa.kappa(&sc);
-                e.kappa[k] = kappa;
-                e.kappa_outside_grid[k] = outside;
-                let (g, grad) = mahalanobis_margin(&sc, &r, kappa, dm);
-                e.col_margin[k] = g;
-                e.col_grad[k] = grad;
+            let mean: Vector2<f64> = mu.fixed_rows::<2>(0).into_owned();
+            for k in 0..nk {
+                let row = (i - 1) * nk + k;
+                let (g, grad) = match self.body(i, k) {
+                    Some(b) => {
+                        let sc = pp + b.cov;
+                        let r: Vector2<f64> = mean - b.centre;
+                        let (kappa, outside) = self.kappa.kappa(b.radius, &sc);
+                        e.kappa[row] = kappa;
+                        e.kappa_outside_grid[row] = outside;
+                        mahalanobis_margin(&sc, &r, kappa, &b)
+                    }
+                    None => {
+                        let face = self.face(e, i, k - nd);
+                        e.kappa[row] = f64::NAN;
+                        e.kappa_outside_grid[row] = false;
+                        (self.face_margin(&face, &mean, &pp), face.normal)
+                    }
+                };
+                e.col_margin[row] = g;
+                e.col_grad[row] = grad;
                 // Each collision constraint keeps its own slack: a wall violation at
                 // the same stage must not make a collision violation free (measured:
                 // one shared slack per stage raised the S5-CL collision steps, PCL 136 →
@@ -334,7 +496,7 @@ impl Evaluator<'_> {
             }
         }
         // A cost that is not finite (a diverged rollout) makes the plan unusable.
-        if !(cost_mean + cost_cov).is_finite() {
+        if !(e.cost_mean + e.cost_cov).is_finite() {
             vsum += UNUSABLE;
             vmax = UNUSABLE;
             cmax = UNUSABLE;
@@ -342,9 +504,6 @@ impl Evaluator<'_> {
         e.violation_sum = vsum;
         e.max_violation = vmax;
         e.max_collision_violation = cmax;
-
-        e.gradient_valid = false;
-        Ok(())
     }
 
     /// Fills `e.grad_cov_*` for the plan `controls` that `e` evaluates, once: only the
@@ -437,15 +596,49 @@ impl Evaluator<'_> {
     }
 }
 
+/// A collision body of a stage: a diver (its predicted belief) or a circular structure
+/// (exact: a fixed centre and no covariance), with the combined radius of the robot and
+/// the body.
+pub(crate) struct Body<'a> {
+    /// The body's mean position.
+    pub centre: Vector2<f64>,
+    /// The position block of the body's covariance as the chance constraints read it
+    /// (zero for a structure).
+    pub cov: Matrix2<f64>,
+    /// R = the robot's radius + the body's.
+    pub radius: f64,
+    /// The diver's predicted state, for a diver.
+    pub diver: Option<&'a DiverState>,
+}
+
+impl Body<'_> {
+    /// The direction the robot is pushed in when its mean coincides with the body's: to
+    /// the right of a diver's heading, +x (north) from a structure's centre (as
+    /// `Obstacle::distance_and_direction`). Deterministic choices.
+    fn push_direction(&self) -> Vector2<f64> {
+        let Some(diver) = self.diver else {
+            return Vector2::x();
+        };
+        let v = Vector2::new(diver[2], diver[3]);
+        let heading = if v.norm() > 1e-6 {
+            v[1].atan2(v[0])
+        } else {
+            0.0
+        };
+        let [ex, ey] = thaus_core::angle::right_of(heading);
+        Vector2::new(ex, ey)
+    }
+}
+
 /// g = √(rᵀΣ⁻¹r) − √κ and ∂g/∂r = Σ⁻¹r/√(rᵀΣ⁻¹r). Where r is (numerically) zero the
-/// gradient is undefined; the robot is then pushed to the right of the diver's heading,
-/// a deterministic choice.
+/// gradient is undefined; the robot is then pushed along the body's
+/// [`push_direction`](Body::push_direction).
 #[inline]
 pub(crate) fn mahalanobis_margin(
     sc: &Matrix2<f64>,
     r: &Vector2<f64>,
     kappa: f64,
-    diver: &DiverState,
+    body: &Body<'_>,
 ) -> (f64, Vector2<f64>) {
     let r = *r;
     let Some(inv) = sc.try_inverse() else {
@@ -457,14 +650,7 @@ pub(crate) fn mahalanobis_margin(
     if d > 1e-9 {
         (d - kappa.sqrt(), inv * r / d)
     } else {
-        let v = Vector2::new(diver[2], diver[3]);
-        let heading = if v.norm() > 1e-6 {
-            v[1].atan2(v[0])
-        } else {
-            0.0
-        };
-        let [ex, ey] = thaus_core::angle::right_of(heading);
-        let e = Vector2::new(ex, ey);
+        let e = body.push_direction();
         let n = (e.transpose() * inv * e)[0].sqrt();
         (-kappa.sqrt(), inv * e / n)
     }

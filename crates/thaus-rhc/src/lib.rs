@@ -60,7 +60,64 @@
 //! * a collision chance constraint per diver, P(‖p_i − p_D,i‖ ≤ R) ≤ δ
 //!   ([`CollisionSpec`]), enforced as (μ̂ − μ̂_D)ᵀΣ_C⁻¹(μ̂ − μ̂_D) ≥ κ(δ, R, Σ_C) with
 //!   Σ_C = Σ_pp + Σ_D,pp (eq. 29 with errata E6 and E7); κ from the exact table of
-//!   `thaus-chance` (E8) or the small-object formula ([`KappaSource`]).
+//!   `thaus-chance` (E8) or the small-object formula ([`KappaSource`]);
+//! * the static structures of [`Problem::obstacles`] (below).
+//!
+//! # Static structures
+//!
+//! A structure's position is exact; only the robot's is uncertain, with the stage's
+//! chance covariance S (the one the walls and the divers' constraints read, by
+//! [`ChanceCovariance`] and [`Problem::open_loop_stages`]).
+//!
+//! * **A circle** (centre c, radius r: a piling, a mooring) is the chance constraint
+//!   P(‖p_i − c‖ ≤ R_robot + r) ≤ δ, the probability that the robot's disc touches it. It
+//!   is the diver's collision constraint with a *collision body* of fixed mean c, zero
+//!   covariance and radius r: (p̂_i − c)ᵀS_pp⁻¹(p̂_i − c) ≥ κ(δ, R_robot + r, S_pp), κ from
+//!   the problem's [`KappaSource`]. Divers and circles are the same rows everywhere (the
+//!   evaluation, the subproblem's tangent half-planes, the merit, the feasibility phase,
+//!   the certificate and [`ScpSettings::constraint_sensitivity`]). With the table, κ is
+//!   certified conservative (the exact probability is ≤ δ wherever the margin is ≥ 0) for
+//!   R/σ_min ≤ 10⁶; [`Problem::validate`] refuses a circle that could leave that range
+//!   ([`Problem::sigma_floor`]: the robot's position covariance never falls below the
+//!   floor that W and V set). Beyond the table's grid (R/σ_max > 56) the half-plane bound
+//!   is used, conservative too. The small-object κ is not conservative (as for divers).
+//! * **A convex polygon** (a hull section, a pier face) is kept outside with probability
+//!   ≥ β through one of its faces at each stage: face k (outward unit normal n_k, offset
+//!   c_k) gives the linear chance constraint P(n_kᵀp_i ≥ c_k + R_robot) ≥ β, i.e.
+//!   n_kᵀp̂_i − c_k − R_robot ≥ Φ⁻¹(β)√(n_kᵀS_pp n_k), the walls' tightening. It is
+//!   **conservative**: the polygon lies in the half-plane n_kᵀq ≤ c_k, so every p with
+//!   n_kᵀp ≥ c_k + R_robot is at least R_robot from the polygon and the robot's disc about
+//!   it misses the polygon; the event of one face is contained in the event "outside",
+//!   whose probability is then ≥ β too. The face is a stage's own and changes between SCP
+//!   iterations, so the row is a collision-type row (its own normal and slack, priced as a
+//!   collision: structures before walls), not a wall.
+//!
+//! **The face rule.** The polygon constraint is a disjunction (some face holds), which the
+//! SCP makes convex by choosing one face per stage: at every fresh evaluation of a plan,
+//! the face of the largest *tightened* margin n_kᵀp̂ − c_k − R − Φ⁻¹(β)√(n_kᵀS_pp n_k)
+//! (ties to the lower index). Where S_pp is isotropic this is
+//! [`thaus_core::obstacle::Obstacle::separating_face`], the face the mean is furthest
+//! outside; otherwise it also weighs the spread along each normal, so that it is the face
+//! whose chance constraint is best met. Within an SCP solve, a trial step is judged on
+//! the faces of the iterate its subproblem was built at, and at an accepted iterate a
+//! stage keeps its face unless another face's margin is larger by more than 10⁻³ m
+//! (hysteresis, against alternating between two faces at a corner). A switch only raises
+//! that row's margin, so it never raises the ℓ₁ merit: the merit still decreases along
+//! the accepted iterates, and the face choice cannot make the SCP cycle. Alternatives,
+//! not taken: the geometric `separating_face` at the mean (can pick the face whose
+//! tightened constraint is the worse one, so a switch could raise the merit); the
+//! half-plane through the nearest boundary point, normal towards the mean (less
+//! conservative at a vertex, but not a face: its normal moves continuously with the
+//! plan); a smooth maximum over all faces (a non-convex constraint in the subproblem);
+//! an integer choice of faces per stage (a mixed-integer program). The choice is local:
+//! a plan that passes the polygon on one side is not compared with one that passes on
+//! the other.
+//!
+//! **What is certified.** [`SolveInfo::nlp_kkt`] is the first-order certificate of the
+//! problem with every polygon's final faces fixed (the faces of the returned plan): a
+//! `Converged` plan is a KKT point of that problem, all its constraints (walls, divers,
+//! circles and the chosen faces) included, and it satisfies every structure's
+//! constraint; it is not a claim about the other faces' choices.
 //!
 //! # The solver: sequential convex programming
 //!
@@ -153,7 +210,7 @@
 //! * A collision violation weighs 10× a wall violation (metres) in the ℓ₁ merit and the
 //!   slack prices, and an infeasible step's fallback is the candidate with the smallest
 //!   collision violation first: when not everything can hold, diver clearance comes
-//!   before the walls.
+//!   before the walls. The structures' rows (circles and polygons) count as collisions.
 //! * A warm start that became infeasible is replaced by the stop-and-keep-clear plan
 //!   ([`stop_and_keep_clear`]) when that one is feasible, so a step returns a feasible
 //!   plan whenever one of the two is.

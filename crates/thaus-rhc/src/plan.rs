@@ -3,8 +3,9 @@
 
 use std::time::Duration;
 
-use nalgebra::{Matrix4, Matrix6, Vector2};
+use nalgebra::{Matrix2, Matrix4, Matrix6, Vector2};
 use thaus_core::Gaussian;
+use thaus_core::obstacle::Obstacle;
 use thaus_diver::DiverState;
 use thaus_dynamics::coupled::{Input, State};
 
@@ -155,8 +156,8 @@ pub struct SolveInfo {
 /// Stages are indexed as in the paper: the states and the goal at i = 0..=m (0 is the
 /// current belief), the controls τ_i at i = 0..m−1, the chance constraints at
 /// i = 1..=m. Divers are indexed d = 0..D−1 in the problem's order, the linear
-/// constraints l = 0..L−1 likewise. An index out of these ranges panics, as a slice
-/// index does.
+/// constraints l = 0..L−1 and the structures o = 0..O−1 ([`Problem::obstacles`])
+/// likewise. An index out of these ranges panics, as a slice index does.
 #[derive(Debug, Clone)]
 pub struct Trajectory {
     controls: Vec<Input>,
@@ -167,7 +168,10 @@ pub struct Trajectory {
     /// `[d][i]`.
     diver_covariances: Vec<Vec<Matrix4<f64>>>,
     goals: Vec<Vector2<f64>>,
-    /// Stage-major: `[(i − 1)·D + d]`, the layout of the evaluation it is copied from.
+    /// The position block of the chance covariance of each stage, 0..=m.
+    chance_pp: Vec<Matrix2<f64>>,
+    /// Stage-major: `[(i − 1)·K + k]`, K = D + O collision rows a stage (the divers, then
+    /// the structures), the layout of the evaluation it is copied from.
     kappa: Vec<f64>,
     /// Same layout as `kappa`.
     kappa_outside_grid: Vec<bool>,
@@ -175,6 +179,11 @@ pub struct Trajectory {
     collision_margin: Vec<f64>,
     /// `[(i − 1)·L + l]`.
     linear_margin: Vec<f64>,
+    /// The face of each polygon, `[(i − 1)·O + o]`.
+    face: Vec<usize>,
+    /// The structures, and the robot's radius their constraints use.
+    obstacles: Vec<Obstacle>,
+    robot_radius: f64,
     divers: usize,
     linear: usize,
     cost: f64,
@@ -187,6 +196,7 @@ impl Trajectory {
         let m = problem.horizon;
         let nd = problem.divers.len();
         let nl = problem.linear.len();
+        let nk = problem.collision_rows();
         Self {
             controls: vec![Input::zeros(); m],
             means: vec![State::zeros(); m + 1],
@@ -194,10 +204,14 @@ impl Trajectory {
             diver_means: vec![vec![DiverState::zeros(); m + 1]; nd],
             diver_covariances: vec![vec![Matrix4::zeros(); m + 1]; nd],
             goals: vec![Vector2::zeros(); m + 1],
-            kappa: vec![0.0; m * nd],
-            kappa_outside_grid: vec![false; m * nd],
-            collision_margin: vec![0.0; m * nd],
+            chance_pp: vec![Matrix2::zeros(); m + 1],
+            kappa: vec![0.0; m * nk],
+            kappa_outside_grid: vec![false; m * nk],
+            collision_margin: vec![0.0; m * nk],
             linear_margin: vec![0.0; m * nl],
+            face: vec![0; m * problem.obstacles.len()],
+            obstacles: problem.obstacles.clone(),
+            robot_radius: problem.collision.robot_radius,
             divers: nd,
             linear: nl,
             cost: f64::NAN,
@@ -332,8 +346,88 @@ impl Trajectory {
 
     /// The largest collision-constraint violation max(0, −margin) over every stage and
     /// diver, in Mahalanobis distance (NaN if a margin is NaN, which counts as violated).
+    /// The structures' are [`max_obstacle_violation`](Self::max_obstacle_violation).
     pub fn max_collision_violation(&self) -> f64 {
-        worst_deficit(&self.collision_margin)
+        let k = self.divers + self.obstacles.len();
+        worst_deficit(
+            self.collision_margin
+                .chunks(k.max(1))
+                .flat_map(|stage| &stage[..self.divers]),
+        )
+    }
+
+    /// The number of structures O.
+    pub fn obstacle_count(&self) -> usize {
+        self.obstacles.len()
+    }
+
+    /// The structures of the problem, in its order.
+    pub fn obstacles(&self) -> &[Obstacle] {
+        &self.obstacles
+    }
+
+    /// The margin of structure o at stage i, 1 ≤ i ≤ m (≥ 0 is safe): for a circle
+    /// √(rᵀS_pp⁻¹r) − √κ in Mahalanobis units, r the offset of the robot's mean from the
+    /// centre and S_pp the [`chance_position_covariance`](Self::chance_position_covariance);
+    /// for a polygon n_kᵀp̂ − c_k − R_robot − Φ⁻¹(β)√(n_kᵀS_pp n_k) in metres, for the face
+    /// k = [`obstacle_face`](Self::obstacle_face) the plan was made with.
+    pub fn obstacle_margin(&self, i: usize, o: usize) -> f64 {
+        self.collision_margin[self.obstacle_index(i, o)]
+    }
+
+    /// The face of polygon o that the plan keeps the robot outside of at stage i,
+    /// 1 ≤ i ≤ m (an index of [`Obstacle::faces`]); `None` for a circle.
+    pub fn obstacle_face(&self, i: usize, o: usize) -> Option<usize> {
+        self.obstacle_index(i, o);
+        match self.obstacles[o] {
+            Obstacle::Circle { .. } => None,
+            Obstacle::Polygon { .. } => Some(self.face[(i - 1) * self.obstacles.len() + o]),
+        }
+    }
+
+    /// κ of circle o at stage i, 1 ≤ i ≤ m; NaN for a polygon.
+    pub fn obstacle_kappa(&self, i: usize, o: usize) -> f64 {
+        self.kappa[self.obstacle_index(i, o)]
+    }
+
+    /// The exact probability that the robot's disc touches circle o at stage i,
+    /// 1 ≤ i ≤ m, on the covariance the chance constraint reads:
+    /// P(‖p − c‖ ≤ R_robot + r) for p ~ 𝒩(p̂_i, S_pp,i)
+    /// ([`thaus_chance::collision_probability`]); `None` for a polygon, NaN where that
+    /// refuses the arguments.
+    pub fn obstacle_collision_probability(&self, i: usize, o: usize) -> Option<f64> {
+        self.obstacle_index(i, o);
+        let Obstacle::Circle { centre, radius } = &self.obstacles[o] else {
+            return None;
+        };
+        let x = &self.means[i];
+        let off = Vector2::new(x[0] - centre.x, x[1] - centre.y);
+        let r = self.robot_radius + radius;
+        Some(thaus_chance::collision_probability(&off, r, &self.chance_pp[i]).unwrap_or(f64::NAN))
+    }
+
+    /// The largest violation max(0, −margin) of a structure's constraint over every stage
+    /// and structure (Mahalanobis distance for a circle, metres for a polygon; NaN if a
+    /// margin is NaN, which counts as violated; 0 without structures).
+    pub fn max_obstacle_violation(&self) -> f64 {
+        let k = self.divers + self.obstacles.len();
+        worst_deficit(
+            self.collision_margin
+                .chunks(k.max(1))
+                .flat_map(|stage| &stage[self.divers..]),
+        )
+    }
+
+    /// The position block of the covariance the chance constraints of stage i read,
+    /// 1 ≤ i ≤ m (the prediction, the posterior or the open-loop covariance, as
+    /// [`Problem::chance_covariance`] and [`Problem::open_loop_stages`] say).
+    pub fn chance_position_covariance(&self, i: usize) -> &Matrix2<f64> {
+        assert!(
+            (1..=self.horizon()).contains(&i),
+            "stage {i} outside 1..={}",
+            self.horizon()
+        );
+        &self.chance_pp[i]
     }
 
     /// The largest linear-constraint violation max(0, −margin) over every stage and
@@ -378,7 +472,17 @@ impl Trajectory {
             self.horizon(),
             self.divers
         );
-        (i - 1) * self.divers + d
+        (i - 1) * (self.divers + self.obstacles.len()) + d
+    }
+
+    fn obstacle_index(&self, i: usize, o: usize) -> usize {
+        let no = self.obstacles.len();
+        assert!(
+            (1..=self.horizon()).contains(&i) && o < no,
+            "structure ({i}, {o}) outside stages 1..={} and structures 0..{no}",
+            self.horizon(),
+        );
+        (i - 1) * (self.divers + no) + self.divers + o
     }
 
     /// Copies the controls and their exact evaluation.
@@ -393,6 +497,10 @@ impl Trajectory {
             dst.copy_from_slice(src);
         }
         self.goals.copy_from_slice(&pred.goals);
+        for (dst, s) in self.chance_pp.iter_mut().zip(&e.chance_cov) {
+            *dst = s.fixed_view::<2, 2>(0, 0).into_owned();
+        }
+        self.face.copy_from_slice(&e.face);
         self.kappa.copy_from_slice(&e.kappa);
         self.kappa_outside_grid
             .copy_from_slice(&e.kappa_outside_grid);
@@ -405,8 +513,8 @@ impl Trajectory {
 
 /// The largest deficit −margin over the margins, 0 when every margin is ≥ 0; a NaN
 /// margin, which the planner counts as violated, gives NaN.
-fn worst_deficit(margins: &[f64]) -> f64 {
-    margins.iter().fold(
+fn worst_deficit<'a>(margins: impl IntoIterator<Item = &'a f64>) -> f64 {
+    margins.into_iter().fold(
         0.0f64,
         |w, &m| if m.is_nan() { f64::NAN } else { w.max(-m) },
     )

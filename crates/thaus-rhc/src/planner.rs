@@ -89,11 +89,7 @@ impl Planner {
         problem.validate()?;
         settings.validate()?;
         let m = problem.horizon;
-        let kappa = KappaEval::new(
-            problem.collision.kappa,
-            problem.collision.delta,
-            problem.combined_radius(),
-        )?;
+        let kappa = KappaEval::new(problem.collision.kappa, problem.collision.delta)?;
         let z_beta = thaus_chance::LinearChance::new(problem.beta)?.z();
         let v_inv = problem.v.try_inverse().ok_or_else(|| {
             RhcError::Input(thaus_core::InputError::Invalid {
@@ -112,7 +108,7 @@ impl Planner {
             trial: Evaluation::new(&problem),
             trial_controls: vec![Input::zeros(); m],
             best_controls: vec![Input::zeros(); m],
-            sensitivity: Sensitivity::new(m, m * (problem.linear.len() + problem.divers.len())),
+            sensitivity: Sensitivity::new(m, m * (problem.linear.len() + problem.collision_rows())),
             last_trust: settings.scp.trust_initial,
         };
         Ok(Self {
@@ -554,7 +550,8 @@ impl Planner {
 }
 
 /// How a fallback candidate ranks (smaller is better): its largest collision violation
-/// first — diver safety before walls — then its largest violation of any kind.
+/// (divers and structures) first — diver and structure clearance before walls — then its
+/// largest violation of any kind.
 fn violation_key(e: &Evaluation) -> (f64, f64) {
     (e.max_collision_violation, e.max_violation)
 }

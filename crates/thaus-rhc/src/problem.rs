@@ -2,6 +2,7 @@
 //! the next. Beliefs, which change every step, are passed to the planner separately.
 
 use nalgebra::{Matrix2, Matrix3, Vector6};
+use thaus_core::obstacle::Obstacle;
 use thaus_core::{InputError, params, validate};
 use thaus_diver::Diver;
 use thaus_dynamics::coupled::CoupledModel;
@@ -193,6 +194,13 @@ pub struct Problem {
     /// more often than δ and 4 (one second) did not (the rates are in
     /// `docs/performance.md`).
     pub open_loop_stages: usize,
+    /// Static structures (pilings, moorings, hull sections, pier faces), constraints at
+    /// every stage; none by default. A circle of radius r is the chance constraint
+    /// P(‖p − c‖ ≤ `robot_radius` + r) ≤ δ on the robot's chance covariance alone (the
+    /// structure's position is exact), with the κ of [`CollisionSpec::kappa`]; a convex
+    /// polygon is the linear chance constraint P(n_kᵀp ≥ c_k + `robot_radius`) ≥ β of one
+    /// of its faces, chosen per stage by the SCP (crate docs, "Static structures").
+    pub obstacles: Vec<Obstacle>,
 }
 
 impl Problem {
@@ -211,6 +219,7 @@ impl Problem {
     /// | `collision` | [`CollisionSpec::default`]: δ = 0.01, R = 0.5 + 0.5 m, the κ table |
     /// | `chance_covariance` | [`ChanceCovariance::Predicted`] |
     /// | `open_loop_stages` | 0 |
+    /// | `obstacles` | none |
     ///
     /// Nothing is checked here; [`Planner::new`](crate::Planner::new) validates the
     /// problem (see [`Problem::validate`]).
@@ -230,6 +239,7 @@ impl Problem {
             collision: CollisionSpec::default(),
             chance_covariance: ChanceCovariance::default(),
             open_loop_stages: 0,
+            obstacles: Vec::new(),
         }
     }
 
@@ -294,6 +304,12 @@ impl Problem {
         self
     }
 
+    /// The static structures, replacing any set before (see [`Problem::obstacles`]).
+    pub fn with_obstacles(mut self, obstacles: Vec<Obstacle>) -> Self {
+        self.obstacles = obstacles;
+        self
+    }
+
     /// S5 of `docs/spec.md §5` with the given mode: the reference vehicle, one
     /// constant-velocity diver, m = 20, the tank walls x ∈ [−2, 8] m, y ∈ [−4, 4] m,
     /// β = 0.99, δ = 0.01, R = 1 m, and the chance constraints on the stage covariance as
@@ -316,8 +332,11 @@ impl Problem {
     /// [1, [`MAX_HORIZON`]], more open-loop stages than the horizon, V not positive
     /// definite, Q or Q_m not positive semi-definite, R not positive definite, β outside
     /// (0.5, 1), δ outside (0, 0.5), a radius not positive, a goal offset not finite, no
-    /// diver or a goal diver out of range, a diver whose dt differs from the robot's, or
-    /// a half-plane with a non-finite or zero normal.
+    /// diver or a goal diver out of range, a diver whose dt differs from the robot's, a
+    /// half-plane with a non-finite or zero normal, a structure whose geometry
+    /// [`Obstacle::circle`] or [`Obstacle::polygon`] refuses (`obstacles[k]…`; a polygon
+    /// whose faces are not those of its vertices), or a circle outside the range on which
+    /// κ is certified conservative (`obstacles[k].radius`, see [`Problem::sigma_floor`]).
     pub fn validate(&self) -> Result<(), InputError> {
         if self.horizon == 0 || self.horizon > MAX_HORIZON {
             return Err(validate::out_of_range(
@@ -383,11 +402,86 @@ impl Problem {
                 });
             }
         }
+        self.validate_obstacles()
+    }
+
+    /// The structures' geometry, and each circle inside κ's certified range.
+    fn validate_obstacles(&self) -> Result<(), InputError> {
+        let floor = self.sigma_floor();
+        for (k, o) in self.obstacles.iter().enumerate() {
+            let field = format!("obstacles[{k}]");
+            match o {
+                Obstacle::Circle { centre, radius } => {
+                    Obstacle::circle(&field, [centre.x, centre.y], *radius)?;
+                    // The chance constraint of a circle reads the robot's covariance
+                    // alone; κ is certified for R/σ_min ≤ MAX_RADIUS_RATIO, and σ_min is
+                    // at least `floor` at every constrained stage.
+                    let r = self.collision.robot_radius + radius;
+                    let ratio = r / floor;
+                    if ratio.is_nan() || ratio > thaus_chance::MAX_RADIUS_RATIO {
+                        return Err(validate::out_of_range(
+                            &format!("{field}.radius"),
+                            *radius,
+                            &format!(
+                                "a radius whose sum with collision.robot_radius over the \
+                                 smallest standard deviation the robot's position can have \
+                                 ({} m, from the process noise W and the measurement noise V \
+                                 on x, y and ψ) is at most {}: κ is certified conservative \
+                                 only up to that R/σ_min",
+                                validate::compact(floor),
+                                validate::compact(thaus_chance::MAX_RADIUS_RATIO)
+                            ),
+                        ));
+                    }
+                }
+                Obstacle::Polygon { vertices, faces } => {
+                    let v: Vec<[f64; 2]> = vertices.iter().map(|q| [q.x, q.y]).collect();
+                    let rebuilt = Obstacle::polygon(&field, &v)?;
+                    if rebuilt.faces() != faces.as_slice() {
+                        return Err(InputError::Invalid {
+                            field: format!("{field}.faces"),
+                            value: format!("{} faces", faces.len()),
+                            reason: "not the faces of the vertices; build a polygon with \
+                                     Obstacle::polygon"
+                                .into(),
+                        });
+                    }
+                }
+            }
+        }
         Ok(())
+    }
+
+    /// A lower bound σ_floor on the standard deviation of the robot's position along any
+    /// direction, in the covariance every chance constraint of stages 1..=m reads
+    /// (0 if W's pose block (x, y, ψ) is not positive definite).
+    ///
+    /// Every such covariance is a prediction P = AΣAᵀ + W ⪰ W, or (PCL, updated) its
+    /// update by the pose measurement, whose pose block is (P_pose⁻¹ + V⁻¹)⁻¹ ⪰
+    /// (W_pose⁻¹ + V⁻¹)⁻¹. So its smallest eigenvalue on the position is at least
+    /// σ_floor² = 1/(1/λ_min(W_pose) + 1/λ_min(V)).
+    pub fn sigma_floor(&self) -> f64 {
+        let w = self
+            .model
+            .process_noise()
+            .fixed_view::<3, 3>(0, 0)
+            .into_owned();
+        let lw = w.symmetric_eigenvalues().min();
+        let lv = self.v.symmetric_eigenvalues().min();
+        if lw > 0.0 && lv > 0.0 {
+            (1.0 / (1.0 / lw + 1.0 / lv)).sqrt()
+        } else {
+            0.0
+        }
     }
 
     /// The combined collision radius R = robot radius + diver radius.
     pub fn combined_radius(&self) -> f64 {
         self.collision.robot_radius + self.collision.diver_radius
+    }
+
+    /// The collision rows of a stage, K = D + O: one per diver, then one per structure.
+    pub(crate) fn collision_rows(&self) -> usize {
+        self.divers.len() + self.obstacles.len()
     }
 }

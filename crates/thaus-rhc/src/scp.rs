@@ -352,6 +352,7 @@ impl Scp {
             if ratio >= settings.accept_ratio {
                 controls.copy_from_slice(&self.trial_controls);
                 std::mem::swap(&mut self.current, &mut self.trial);
+                ev.reselect_faces(&mut self.current);
                 record_best(self, controls);
                 // A step the model predicted well (ratio near 1) that gained less than
                 // the tolerance: the next subproblem would predict less still, so stop
@@ -385,6 +386,7 @@ impl Scp {
                 if half_ratio >= settings.accept_ratio {
                     controls.copy_from_slice(&self.trial_controls);
                     std::mem::swap(&mut self.current, &mut self.trial);
+                    ev.reselect_faces(&mut self.current);
                     record_best(self, controls);
                     trust = settings.backtrack * step_max.min(trust);
                     continue;
@@ -406,8 +408,10 @@ impl Scp {
     }
 
     /// Evaluates the trial plan `controls + α·step` (clamped to the input limits) into
-    /// `self.trial` and returns its merit; a trial whose propagation fails gets an
-    /// infinite merit, so it is rejected like one that does not descend.
+    /// `self.trial`, on the polygons' faces of the current iterate (those its subproblem
+    /// was built with, so that the actual and the predicted reductions are of the same
+    /// problem), and returns its merit; a trial whose propagation fails gets an infinite
+    /// merit, so it is rejected like one that does not descend.
     fn try_step(
         &mut self,
         ev: &Evaluator<'_>,
@@ -424,7 +428,8 @@ impl Scp {
         {
             *t = model.saturate(&(c + s * alpha));
         }
-        match ev.evaluate(&self.trial_controls, &mut self.trial) {
+        self.trial.face.copy_from_slice(&self.current.face);
+        match ev.evaluate_with_faces(&self.trial_controls, &mut self.trial) {
             Ok(()) => self.trial.cost + rho * self.trial.violation_sum,
             Err(_) => f64::INFINITY,
         }

@@ -60,8 +60,10 @@ pub(crate) struct QpLayout {
     pub m: usize,
     /// Linear constraints per stage, L.
     pub l: usize,
-    /// Divers, D.
+    /// Collision rows per stage, K = D + O.
     pub d: usize,
+    /// Of these, the structures' O (the last O rows of a stage).
+    pub obstacles: usize,
     /// The normals α_l of the linear constraints.
     pub alpha: Vec<Vector6<f64>>,
     /// 2R.
@@ -81,17 +83,21 @@ pub(crate) struct QpLayout {
 /// * the yaw trust region |δψ_i| ≤ ψ_max, i = 1..=m;
 /// * the linear chance constraints α_lᵀδx_i − s_lin,i ≤ h_il: the L rows of a stage share
 ///   one slack, so that the ℓ₁ penalty is on the stage's largest violation;
-/// * the collision half-planes n_idᵀδp_i − s_col,id ≤ c_id, one slack each: the tangent to
-///   the κ-ellipse at the current relative mean, n = −∇g;
-/// * s ≥ 0, a linear slack priced ρ and a collision slack ρ·10 (diver clearance before
-///   the walls), so that every subproblem is feasible.
+/// * the collision half-planes n_idᵀδp_i − s_col,id ≤ c_id, one slack each, K = D + O of
+///   them a stage: for a diver and for a circular structure the tangent to the κ-ellipse
+///   at the current relative mean, n = −∇g; for a polygon n = −n_k, its face k's outward
+///   normal (the face chosen at the current plan; the row is its linear chance
+///   constraint with the tightening held at the plan);
+/// * s ≥ 0, a linear slack priced ρ and a collision slack ρ·10 (diver and structure
+///   clearance before the walls), so that every subproblem is feasible.
 ///
 /// δp_i are the position components of δx_i. The right-hand sides h and c are the exact
 /// margins at the plan less the back-off of 10⁻² the SCP aims at.
 ///
 /// Every per-stage array is indexed from 0: control stage j at j, state stage i (1..=m) at
 /// i − 1, the linear row (i, l) at (i − 1)·L + l and the collision row (i, d) at
-/// (i − 1)·D + d, the order in which every backend reads them. The dimensions, the normals
+/// (i − 1)·K + d (the divers d < D, then the structures of [`Problem::obstacles`] in
+/// their order), the order in which every backend reads them. The dimensions, the normals
 /// α_l and the weights R and Q_i come from the [`Problem`] at [`StageQp::new`] and stay
 /// fixed; the rest may be overwritten through the `_mut` accessors (whose slices cannot
 /// change length).
@@ -117,12 +123,13 @@ impl StageQp {
     pub fn new(problem: &Problem) -> Self {
         let m = problem.horizon;
         let l = problem.linear.len();
-        let d = problem.divers.len();
+        let d = problem.collision_rows();
         Self {
             layout: QpLayout {
                 m,
                 l,
                 d,
+                obstacles: problem.obstacles.len(),
                 alpha: problem.linear.iter().map(|h| h.alpha).collect(),
                 r2: 2.0 * problem.cost.r,
                 q2: (1..=m).map(|i| 2.0 * stage_q(problem, i)).collect(),
@@ -202,9 +209,20 @@ impl StageQp {
         self.layout.l
     }
 
-    /// Collision constraints per stage (one per diver), D.
-    pub fn diver_count(&self) -> usize {
+    /// Collision rows per stage, K = D + O: one per diver, then one per structure of
+    /// [`Problem::obstacles`] (a circle's tangent half-plane, or a polygon's face).
+    pub fn collision_count(&self) -> usize {
         self.layout.d
+    }
+
+    /// Divers, D: the first D collision rows of a stage.
+    pub fn diver_count(&self) -> usize {
+        self.layout.d - self.layout.obstacles
+    }
+
+    /// Structures, O: the last O collision rows of a stage.
+    pub fn obstacle_count(&self) -> usize {
+        self.layout.obstacles
     }
 
     /// The normals α_l of the linear constraints (fixed by the problem).
@@ -303,7 +321,7 @@ impl StageQp {
         &mut self.h_lin
     }
 
-    /// The normals n of the collision half-planes, row (i, d) at (i − 1)·D + d.
+    /// The normals n of the collision half-planes, row (i, d) at (i − 1)·K + d.
     pub fn collision_normals(&self) -> &[Vector2<f64>] {
         &self.normal
     }
@@ -313,7 +331,7 @@ impl StageQp {
         &mut self.normal
     }
 
-    /// The right-hand sides c of the collision rows, row (i, d) at (i − 1)·D + d.
+    /// The right-hand sides c of the collision rows, row (i, d) at (i − 1)·K + d.
     pub fn collision_bounds(&self) -> &[f64] {
         &self.h_col
     }
@@ -342,7 +360,8 @@ impl StageQp {
             Err(LayoutMismatch {
                 horizon: self.layout.m,
                 linear: self.layout.l,
-                divers: self.layout.d,
+                divers: self.layout.d - self.layout.obstacles,
+                obstacles: self.layout.obstacles,
             })
         }
     }
@@ -352,8 +371,8 @@ impl StageQp {
 /// or weights).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
 #[error(
-    "a stage QP of horizon {horizon} with {linear} linear constraints and {divers} divers \
-     does not have the layout the solver was built for"
+    "a stage QP of horizon {horizon} with {linear} linear constraints, {divers} divers and \
+     {obstacles} structures does not have the layout the solver was built for"
 )]
 pub struct LayoutMismatch {
     /// The subproblem's horizon.
@@ -362,6 +381,8 @@ pub struct LayoutMismatch {
     pub linear: usize,
     /// Its divers.
     pub divers: usize,
+    /// Its structures.
+    pub obstacles: usize,
 }
 
 /// The summary of a [`StageQp`] solve, the same for every backend.

@@ -153,7 +153,7 @@ pub(crate) struct RiccatiQp {
     m: usize,
     /// Linear constraints per stage.
     nl: usize,
-    /// Divers.
+    /// Collision rows per stage (divers, then structures).
     nd: usize,
     /// Linear slacks per stage (0 or 1).
     ls: usize,
@@ -258,7 +258,7 @@ impl RiccatiQp {
     pub fn new(qp: &StageQp, settings: RiccatiSettings) -> Self {
         let m = qp.horizon();
         let nl = qp.linear_count();
-        let nd = qp.diver_count();
+        let nd = qp.collision_count();
         let ls = usize::from(nl > 0);
         let ns = ls + nd;
         let nsr = 2 + nl + nd + ns;

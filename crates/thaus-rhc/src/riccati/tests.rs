@@ -9,7 +9,7 @@ use crate::stage_qp::slack_price;
 /// a turning trajectory; some rows are violated at z = 0.
 fn s5_like(problem: &Problem) -> StageQp {
     let mut qp = StageQp::new(problem);
-    let (m, nl, nd) = (qp.horizon(), qp.linear_count(), qp.diver_count());
+    let (m, nl, nd) = (qp.horizon(), qp.linear_count(), qp.collision_count());
     let tau_max = problem.model.tau_max();
     let mut x = Vector6::new(0.0, 0.0, 0.3, 0.2, 0.0, 0.0);
     for j in 0..m {
