@@ -812,4 +812,133 @@ mod tests {
             "worst relative difference {worst:e} over {checked} slopes, {collisions} collision margins"
         );
     }
+
+    /// S5 with a circle and a polygon beside the path (the site of the structure tests).
+    fn with_structures(mut problem: Problem) -> Problem {
+        use thaus_core::obstacle::Obstacle;
+        problem.obstacles = vec![
+            Obstacle::circle("c", [1.6, 0.4], 0.3).unwrap(),
+            Obstacle::polygon("p", &[[2.4, -0.9], [3.4, -0.6], [3.2, 0.1], [2.3, -0.2]]).unwrap(),
+        ];
+        problem
+    }
+
+    /// The reverse-mode gradients of the structures' margins (a circle's Mahalanobis
+    /// margin with its κ, a polygon's face margin with its tightening, the faces held
+    /// fixed as the certificate holds them) against central differences of the exact
+    /// evaluation with the same faces, in the style of the test above: OL and PCL, both κ
+    /// sources, the predicted and the updated chance covariance and open-loop first
+    /// stages, at the solved plan and at one driven through the structures.
+    #[test]
+    fn exact_gradients_of_the_structures_margins_match_their_slopes() {
+        use crate::{ChanceCovariance, KappaSource};
+        let (robot, diver) = beliefs();
+        let mut worst: f64 = 0.0;
+        let (mut circles, mut faces) = (0, 0);
+        let mut face_changes = std::collections::BTreeSet::new();
+        for mode in [Propagation::PartiallyClosedLoop, Propagation::OpenLoop] {
+            for kappa in [KappaSource::Table, KappaSource::SmallObject] {
+                for (cc, ol_stages) in [
+                    (ChanceCovariance::Predicted, 0),
+                    (ChanceCovariance::Updated, 0),
+                    (ChanceCovariance::Predicted, 3),
+                ] {
+                    let mut problem = with_structures(Problem::s5(mode));
+                    problem.collision.kappa = kappa;
+                    problem.chance_covariance = cc;
+                    problem.open_loop_stages = ol_stages;
+                    let m = problem.horizon;
+                    let nd = problem.divers.len();
+                    let nk = problem.collision_rows();
+                    let mut planner =
+                        Planner::new(problem.clone(), ScpSettings::default()).unwrap();
+                    let solved = planner
+                        .step(&robot, &[diver])
+                        .unwrap()
+                        .trajectory
+                        .controls()
+                        .to_vec();
+                    let ev = planner.fixed.evaluator(&planner.prediction, &robot, true);
+                    let mut e = Evaluation::new(&problem);
+                    let mut probe = Evaluation::new(&problem);
+                    let mut sens = Sensitivity::new(m, m * (problem.linear.len() + nk));
+                    // North-east, through the circle, then east along the polygon's
+                    // northern faces.
+                    let through: Vec<Input> = (0..m)
+                        .map(|j| {
+                            let j = j as f64;
+                            Input::new(14.0 - 1.2 * j, 4.0 + 2.0 * (0.4 * j).sin(), 0.8)
+                        })
+                        .collect();
+                    for controls in [solved, through] {
+                        ev.evaluate(&controls, &mut e).unwrap();
+                        sens.prepare(&ev, &controls, &e);
+                        for i in 1..=m {
+                            for k in nd..nk {
+                                let row = (i - 1) * nk + k;
+                                let polygon = ev.body(i, k).is_none();
+                                if polygon {
+                                    face_changes.insert(e.face[(i - 1) * (nk - nd) + k - nd]);
+                                }
+                                if e.col_margin[row].is_nan() || e.col_margin[row] >= 4.0 {
+                                    continue;
+                                }
+                                sens.clear();
+                                sens.add_collision(&ev, &e, i, k, 1.0, true);
+                                sens.reverse(&e);
+                                for d in 0..2 {
+                                    let dir: Vec<Input> = (0..m)
+                                        .map(|j| {
+                                            let t = (j * 7 + d * 13 + row) as f64;
+                                            Input::new(
+                                                t.sin(),
+                                                (1.3 * t).cos(),
+                                                0.2 * (0.7 * t).sin(),
+                                            )
+                                        })
+                                        .collect();
+                                    let predicted: f64 =
+                                        sens.grad.iter().zip(&dir).map(|(g, d)| g.dot(d)).sum();
+                                    let h = 1e-4;
+                                    let mut at = |sign: f64| {
+                                        let c: Vec<Input> = controls
+                                            .iter()
+                                            .zip(&dir)
+                                            .map(|(c, d)| c + d * (sign * h))
+                                            .collect();
+                                        probe.face.copy_from_slice(&e.face);
+                                        ev.evaluate_with_faces(&c, &mut probe).unwrap();
+                                        probe.col_margin[row]
+                                    };
+                                    let slope = (at(1.0) - at(-1.0)) / (2.0 * h);
+                                    let err = (slope - predicted).abs() / (slope.abs().max(1e-2));
+                                    worst = worst.max(err);
+                                    assert!(
+                                        err <= 1e-4,
+                                        "{mode:?} {kappa:?} {cc:?} ol={ol_stages} stage {i} row \
+                                         {k} (polygon: {polygon}): slope {slope} against \
+                                         {predicted}"
+                                    );
+                                    if polygon {
+                                        faces += 1;
+                                    } else {
+                                        circles += 1;
+                                    }
+                                }
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        // Both kinds checked many times, and the polygon's rows on more than one face.
+        assert!(
+            circles > 200 && faces > 200,
+            "{circles} circle, {faces} face slopes"
+        );
+        assert!(face_changes.len() >= 2, "faces used: {face_changes:?}");
+        eprintln!(
+            "worst relative difference {worst:e} over {circles} circle and {faces} face slopes"
+        );
+    }
 }
