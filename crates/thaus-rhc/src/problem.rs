@@ -425,9 +425,9 @@ impl Problem {
                             &format!(
                                 "a radius whose sum with collision.robot_radius over the \
                                  smallest standard deviation the robot's position can have \
-                                 ({} m, from the process noise W and the measurement noise V \
-                                 on x, y and ψ) is at most {}: κ is certified conservative \
-                                 only up to that R/σ_min",
+                                 ({} m, Problem::sigma_floor, from the process noise W and \
+                                 the measurement noise V) is at most {}: κ is certified \
+                                 conservative only up to that R/σ_min",
                                 validate::compact(floor),
                                 validate::compact(thaus_chance::MAX_RADIUS_RATIO)
                             ),
@@ -453,26 +453,28 @@ impl Problem {
     }
 
     /// A lower bound σ_floor on the standard deviation of the robot's position along any
-    /// direction, in the covariance every chance constraint of stages 1..=m reads
-    /// (0 if W's pose block (x, y, ψ) is not positive definite).
+    /// direction, in the covariance every chance constraint of stages 1..=m reads (0 if
+    /// the process noise W leaves the position exact).
     ///
     /// Every such covariance is a prediction P = AΣAᵀ + W ⪰ W, or (PCL, updated) its
-    /// update by the pose measurement, whose pose block is (P_pose⁻¹ + V⁻¹)⁻¹ ⪰
-    /// (W_pose⁻¹ + V⁻¹)⁻¹. So its smallest eigenvalue on the position is at least
-    /// σ_floor² = 1/(1/λ_min(W_pose) + 1/λ_min(V)).
+    /// update by the pose measurement (x, y, ψ) with noise V. The update is monotone in
+    /// the prior, so the pose block of either is at least that of W's own update,
+    /// W_pose − W_pose(W_pose + V)⁻¹W_pose (⪯ W_pose), and σ_floor² is the smallest
+    /// eigenvalue of that matrix's position block. With the S5 noise
+    /// (W_pp = V_pp = 0.04 I m²) σ_floor = 0.14 m.
     pub fn sigma_floor(&self) -> f64 {
         let w = self
             .model
             .process_noise()
             .fixed_view::<3, 3>(0, 0)
             .into_owned();
-        let lw = w.symmetric_eigenvalues().min();
-        let lv = self.v.symmetric_eigenvalues().min();
-        if lw > 0.0 && lv > 0.0 {
-            (1.0 / (1.0 / lw + 1.0 / lv)).sqrt()
-        } else {
-            0.0
-        }
+        let Some(inv) = (w + self.v).try_inverse() else {
+            return 0.0;
+        };
+        let post = w - w * inv * w;
+        let pp = post.fixed_view::<2, 2>(0, 0).into_owned();
+        let l = pp.symmetric_eigenvalues().min();
+        if l > 0.0 { l.sqrt() } else { 0.0 }
     }
 
     /// The combined collision radius R = robot radius + diver radius.

@@ -316,3 +316,52 @@ fn the_defaults_are_the_documented_ones() {
         assert_eq!(bad.validate().unwrap_err().field(), field);
     }
 }
+
+/// S5 with a circle and a polygon beside the path: their rows (tangent half-planes and a
+/// face with its own normal per stage) are solved alike by the three backends, on single
+/// subproblems and on whole solves; a structure changes the layout a solver was built for.
+#[test]
+fn backends_agree_with_structures() {
+    use thaus_core::obstacle::Obstacle;
+    let problem = Problem::s5(Propagation::PartiallyClosedLoop).with_obstacles(vec![
+        Obstacle::circle("c", [1.6, 0.4], 0.3).unwrap(),
+        Obstacle::polygon("p", &[[2.4, -0.9], [3.4, -0.6], [3.2, 0.1], [2.3, -0.2]]).unwrap(),
+    ]);
+    let divers = [s5_diver()];
+    let b = plan(&problem, banded(), &divers);
+    let c = plan(&problem, condensed(), &divers);
+    let r = plan(&problem, riccati(), &divers);
+    assert!(b.is_feasible(), "{:?}", b.status);
+    assert_same(&b, &c, true, "structures condensed");
+    assert_same(&b, &r, false, "structures riccati");
+
+    let m = problem.horizon;
+    let tau_max = problem.model.tau_max();
+    let mut planner = Planner::new(problem.clone(), ScpSettings::default()).unwrap();
+    let solved = b.trajectory.controls().to_vec();
+    let layout = StageQp::new(&problem);
+    assert_eq!(
+        (
+            layout.diver_count(),
+            layout.obstacle_count(),
+            layout.collision_count()
+        ),
+        (1, 2, 3)
+    );
+    for (x, y, tight) in [(banded(), riccati(), true), (banded(), condensed(), false)] {
+        let mut sa = x.build(&layout).unwrap();
+        let mut sb = y.build(&layout).unwrap();
+        for controls in [vec![Vector3::zeros(); m], solved.clone()] {
+            for (trust, rho) in [(0.05, 100.0), (0.5, 100.0), (2.0, 1e4)] {
+                let qp = planner
+                    .subproblem(&s5_robot(), &divers, &controls, trust, rho)
+                    .unwrap();
+                let what = format!("structures, {} vs {}, trust {trust}", x.name(), y.name());
+                assert_same_solution(&mut *sa, &mut *sb, tight, qp, &tau_max, &what);
+            }
+        }
+        let plain = StageQp::new(&Problem::s5(Propagation::PartiallyClosedLoop));
+        let err = sa.solve(&plain).unwrap_err();
+        assert_eq!((err.divers, err.obstacles), (1, 0));
+    }
+}
