@@ -13,14 +13,23 @@
 //! robot_radius = 0.5   # m
 //! diver_radius = 0.5   # m
 //! walls = { x_min = -2.0, x_max = 8.0, y_min = -4.0, y_max = 4.0 }
+//!
+//! [[planning.obstacles]]   # optional: static structures (crate::obstacles)
+//! kind = "circle"
+//! centre = [4.0, -2.0]
+//! radius = 0.3
 //! ```
-//! with sub-tables `cost`, `goal`, `robot`, `solver` and an array `divers` (at most
-//! [`MAX_DIVERS`](crate::MAX_DIVERS)); see
+//! with sub-tables `cost`, `goal`, `robot`, `solver` and arrays `divers` (at most
+//! [`MAX_DIVERS`](crate::MAX_DIVERS)) and `obstacles` (at most
+//! [`MAX_OBSTACLES`](crate::obstacles::MAX_OBSTACLES): a circle is the chance constraint
+//! P(the robot's disc touches it) ≤ `delta`, a convex polygon the robot's disc outside it
+//! with probability ≥ `beta`; `thaus_rhc::Problem::obstacles`); see
 //! `data/scenarios/s5_rendezvous.toml` for every key. The planner's model is the file's
 //! controllers' hull ([`Hulls::model`](crate::Hulls::model): `[vehicle.model]`, else
 //! `[vehicle]`, else Table IV), passed to [`PlanningSpec::problem`].
 
 use crate::fields::{count, diag, divers_count, finite_all, missing, prefixed, std_devs, step};
+use crate::obstacles::{ObstacleSpec, obstacles};
 use nalgebra::{Matrix2, Matrix3, Matrix4, Matrix6, SMatrix, Vector2, Vector3, Vector4, Vector6};
 use serde::Deserialize;
 use thaus_core::validate::compact;
@@ -286,6 +295,10 @@ pub struct PlanningSpec {
     /// Divers.
     #[serde(deserialize_with = "crate::de::table_vec")]
     pub divers: Vec<PlanningDiverSpec>,
+    /// Static structures of the planning problem (`[[planning.obstacles]]`). `None` when
+    /// the file has none: a closed-loop file's planners may then take the world's.
+    #[serde(default, deserialize_with = "crate::de::table_vec_opt")]
+    pub obstacles: Option<Vec<ObstacleSpec>>,
     /// SCP settings.
     #[serde(default)]
     #[serde(deserialize_with = "crate::de::table")]
@@ -385,6 +398,10 @@ impl PlanningSpec {
     /// `cost.q_terminal` weight or a `cost.r` weight ≤ 0; walls not finite or empty; a half-plane
     /// not finite or with a zero normal; `beta` not in (0.5, 1), `delta` not in (0, 0.5), a radius
     /// not in (0, `MAX_RADIUS`], a goal offset not finite, `goal.diver` not an index of the divers;
+    /// a bad `obstacles[i]` entry (`crate::obstacles::obstacles`: a key of the other kind, a
+    /// radius not in (0, `MAX_RADIUS`], a polygon that is not convex, more than
+    /// `MAX_OBSTACLES` entries; a circle outside κ's certified range, as
+    /// `Problem::validate` refuses it, under `obstacles[i].radius`);
     /// or a field that `Problem::validate` rejects (e.g. `open_loop_stages`); a `hull` that
     /// `VehicleParams::validate` rejects (under `path.robot`; a scenario's hulls are checked
     /// before, under `vehicle`).
@@ -495,6 +512,10 @@ impl PlanningSpec {
                 ),
             ));
         }
+        let structures = match &self.obstacles {
+            Some(specs) => obstacles(&p("obstacles"), specs)?,
+            None => Vec::new(),
+        };
         let problem = Problem {
             model,
             v: diag(&r.measurement_std),
@@ -521,6 +542,7 @@ impl PlanningSpec {
             },
             chance_covariance: self.chance_covariance.into(),
             open_loop_stages: self.open_loop_stages,
+            obstacles: structures,
         };
         // The problem's own validation names its fields without the section prefix.
         problem.validate().map_err(|e| prefixed(path, e))?;

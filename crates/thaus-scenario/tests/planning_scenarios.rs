@@ -167,3 +167,107 @@ fn long_planning_steps_end_in_a_truthful_status() {
         }
     }
 }
+
+/// `[[planning.obstacles]]`: circles and polygons into `Problem::obstacles` (none, and
+/// `None` in the spec, without the key), and every bad entry named by its key: geometry,
+/// kind-specific keys, unknown keys, and a circle outside κ's certified range for the
+/// file's noise.
+#[test]
+fn planning_obstacles_build_into_the_problem_and_bad_ones_are_named() {
+    use thaus_core::obstacle::Obstacle;
+    let s5 = s5_text();
+    let circle = "[[planning.obstacles]]\nkind = \"circle\"\ncentre = [1.6, 0.4]\nradius = 0.3\n";
+    let polygon = "[[planning.obstacles]]\nkind = \"polygon\"\n\
+                   vertices = [[2.4, -0.9], [3.4, -0.6], [3.2, 0.1], [2.3, -0.2]]\n";
+    let build = |text: &str| {
+        let s = parse(Path::new("s5.toml"), text).unwrap();
+        let spec = s.planning.clone().unwrap();
+        let problem = spec.problem("planning", &s.hulls().unwrap().model).unwrap();
+        (spec, problem)
+    };
+    let (spec, problem) = build(&s5);
+    assert!(spec.obstacles.is_none() && problem.obstacles.is_empty());
+    let (spec, problem) = build(&format!("{s5}\n{circle}{polygon}"));
+    assert_eq!(spec.obstacles.as_ref().map(Vec::len), Some(2));
+    assert_eq!(
+        problem.obstacles[0],
+        Obstacle::circle("x", [1.6, 0.4], 0.3).unwrap()
+    );
+    assert_eq!(problem.obstacles[1].faces().len(), 4);
+    // The problem plans, and its plan reports both structures.
+    let mut planner = thaus_rhc::Planner::new(problem, spec.settings("planning").unwrap()).unwrap();
+    let (robot, divers) = spec.beliefs("planning").unwrap();
+    let plan = planner.step(&robot, &divers).unwrap();
+    assert_eq!(plan.trajectory.obstacle_count(), 2);
+
+    let cases = [
+        (
+            circle.replace("radius = 0.3", "radius = -1.0"),
+            "planning.obstacles[0].radius = -1",
+        ),
+        (
+            circle.replace("radius = 0.3", "radius = 1e9"),
+            "planning.obstacles[0].radius = 1e9",
+        ),
+        (
+            circle.replace("radius = 0.3\n", ""),
+            "planning.obstacles[0].radius",
+        ),
+        (
+            format!("{circle}vertices = [[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]]\n"),
+            "planning.obstacles[0].vertices",
+        ),
+        (
+            polygon.replace("[3.2, 0.1]", "[2.5, -0.6]"),
+            "planning.obstacles[0].vertices",
+        ),
+        (
+            polygon.replace("[2.3, -0.2]]", "[2.3, nan]]"),
+            "planning.obstacles[0].vertices[3][1] = NaN",
+        ),
+        (
+            format!("{polygon}radius = 0.3\n"),
+            "planning.obstacles[0].radius",
+        ),
+        (
+            circle.replace("centre = [1.6, 0.4]", "centre = [1.6, inf]"),
+            "planning.obstacles[0].centre[1] = inf",
+        ),
+    ];
+    for (entry, expected) in cases {
+        let msg = error(&format!("{s5}\n{entry}"));
+        assert!(msg.contains(expected), "{entry}: {msg}");
+    }
+    // A second entry is named by its index.
+    let msg = error(&format!(
+        "{s5}\n{circle}{}",
+        circle.replace("radius = 0.3", "radius = 0.0")
+    ));
+    assert!(msg.contains("planning.obstacles[1].radius = 0"), "{msg}");
+    // serde refuses an unknown key or kind, naming it.
+    let msg = error(&format!("{s5}\n{}", circle.replace("centre", "center")));
+    assert!(msg.contains("center"), "{msg}");
+    let msg = error(&format!(
+        "{s5}\n{}",
+        circle.replace("\"circle\"", "\"square\"")
+    ));
+    assert!(msg.contains("square"), "{msg}");
+    // A robot whose position the noise lets be known to 1e-9 m: κ is not certified for
+    // R/σ_min = 0.8 m / 7e-10 m.
+    let precise = with(
+        &with(&s5, "process_std", "[1e-9, 1e-9, 1e-9, 1e-9, 1e-9, 1e-9]"),
+        "measurement_std",
+        "[1e-9, 1e-9, 1e-9]",
+    )
+    .replace(
+        "std = [0.1, 0.1, 0.05, 0.05, 0.05, 0.01]",
+        "std = [1e-9, 1e-9, 1e-9, 1e-9, 1e-9, 1e-9]",
+    );
+    let msg = error(&format!("{precise}\n{circle}"));
+    assert!(
+        msg.contains("planning.obstacles[0].radius = 0.3") && msg.contains("certified"),
+        "{msg}"
+    );
+    // Polygons need no κ: the same noise with a polygon is accepted.
+    parse(Path::new("s5.toml"), &format!("{precise}\n{polygon}")).unwrap();
+}
