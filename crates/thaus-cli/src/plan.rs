@@ -20,6 +20,7 @@
 //! | `goals` | m+1 rows of [x, y] |
 //! | `kappa_values` | per diver, m rows (stages 1..m) of κ |
 //! | `collision_probability` | per diver, m rows of the exact P(collision) at the planned beliefs |
+//! | `obstacles` | per structure of `[[planning.obstacles]]`, in the file's order (`[]` without): `kind` (`circle` or `polygon`), `margin` (m rows: a circle's √(rᵀS⁻¹r) − √κ in Mahalanobis units, a polygon's n_kᵀp̂ − c_k − R − z_β√(n_kᵀSn_k) in metres; ≥ 0 is safe); a circle's `kappa_values` and `collision_probability` (the exact P(the robot's disc touches it) on the chance covariance S, ≤ delta when safe), a polygon's `face` (the index of the face k held at each stage, in the polygon's counter-clockwise order) |
 
 use std::path::PathBuf;
 
@@ -133,6 +134,7 @@ pub fn plan_json(planner: &Planner, plan: &Plan) -> Result<Value> {
             kappa[d].push(t.kappa(i, d));
         }
     }
+    let obstacles = obstacles_json(t)?;
     let info = &plan.info;
     let scalars = [
         ("cost", t.cost()),
@@ -191,5 +193,44 @@ pub fn plan_json(planner: &Planner, plan: &Plan) -> Result<Value> {
         "goals": t.goals().iter().map(|g| rows(g.as_slice())).collect::<Vec<_>>(),
         "kappa_values": kappa,
         "collision_probability": probability,
+        "obstacles": obstacles,
     }))
+}
+
+/// The `obstacles` entries of the JSON: each structure's margins, κ and probabilities
+/// (circles) or faces (polygons), stages 1..m, checked finite.
+fn obstacles_json(t: &thaus::rhc::Trajectory) -> Result<Vec<Value>> {
+    use thaus::core::obstacle::Obstacle;
+    let m = t.horizon();
+    let mut out = Vec::with_capacity(t.obstacle_count());
+    for (o, obstacle) in t.obstacles().iter().enumerate() {
+        let margin: Vec<f64> = (1..=m).map(|i| t.obstacle_margin(i, o)).collect();
+        all_finite(&format!("obstacles[{o}].margin"), &margin)?;
+        out.push(match obstacle {
+            Obstacle::Circle { .. } => {
+                let kappa: Vec<f64> = (1..=m).map(|i| t.obstacle_kappa(i, o)).collect();
+                let probability: Vec<f64> = (1..=m)
+                    .map(|i| t.obstacle_collision_probability(i, o).unwrap_or(f64::NAN))
+                    .collect();
+                all_finite(&format!("obstacles[{o}].kappa_values"), &kappa)?;
+                all_finite(
+                    &format!("obstacles[{o}].collision_probability"),
+                    &probability,
+                )?;
+                json!({
+                    "kind": "circle",
+                    "margin": margin,
+                    "kappa_values": kappa,
+                    "collision_probability": probability,
+                })
+            }
+            Obstacle::Polygon { .. } => {
+                let face: Vec<usize> = (1..=m)
+                    .map(|i| t.obstacle_face(i, o).unwrap_or_default())
+                    .collect();
+                json!({ "kind": "polygon", "margin": margin, "face": face })
+            }
+        });
+    }
+    Ok(out)
 }
