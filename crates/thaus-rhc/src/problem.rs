@@ -423,12 +423,13 @@ impl Problem {
                             &format!("{field}.radius"),
                             *radius,
                             &format!(
-                                "a radius whose sum with collision.robot_radius over the \
-                                 smallest standard deviation the robot's position can have \
-                                 ({} m, Problem::sigma_floor, from the process noise W and \
-                                 the measurement noise V) is at most {}: κ is certified \
-                                 conservative only up to that R/σ_min",
-                                validate::compact(floor),
+                                "a radius whose sum with the robot's radius ({} m), over \
+                                 the smallest standard deviation the robot's position can \
+                                 have ({:.3e} m, Problem::sigma_floor, from the process noise \
+                                 W and the measurement noise V), is at most {}: κ is \
+                                 certified conservative only up to that R/σ_min",
+                                validate::compact(self.collision.robot_radius),
+                                floor,
                                 validate::compact(thaus_chance::MAX_RADIUS_RATIO)
                             ),
                         ));
