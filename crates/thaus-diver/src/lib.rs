@@ -1,4 +1,5 @@
-//! Diver motion models of THAUS (paper Sec. V-B, docs/spec.md §1, §3, §4).
+//! Diver motion models of THAUS (paper Sec. V-B, docs/spec.md §1, §3, §4), and the
+//! swimmer, a realistic truth model of a diver (issue 17).
 //!
 //! The state of a diver is x^D = (x, y, ẋ, ẏ) in the world frame of docs/spec.md §1 (x north,
 //! y east); the robot measures the diver's position.
@@ -54,6 +55,76 @@
 //! analytic Jacobian, which is what an EKF needs, and [`DiverModel::linearize`] gives the
 //! "linear prediction matrices" about a state. As T → ∞ the map becomes A_D exactly.
 //!
+//! # Swimmer (a truth model, issue 17)
+//!
+//! The simulated truth of a diver who swims like a diver, for closed-loop runs in which
+//! the planners keep the constant-velocity model (a model mismatch, as on a real site).
+//! Its state is the position p, the speed s, the heading θ and a wandering turn rate
+//! ω_w ([`SwimmerState`]); its diver state is (p, s·cos θ, s·sin θ). Continuous model:
+//!
+//! ```text
+//! ds   = −(s − μ)/T_s dt + σ_s √(2/T_s) dB_s            speed: Ornstein–Uhlenbeck about cruise μ
+//! dω_w = −ω_w/T_ω dt   + σ_ω √(2/T_ω) dB_ω            wandering turn rate: Ornstein–Uhlenbeck about 0
+//! θ̇    = ω = sat_{ω_max}(ω_w + ω_a(p, θ))             turn rate, bounded
+//! ṗ    = s·(cos θ, sin θ)
+//! ```
+//!
+//! with σ_s, σ_ω the stationary standard deviations and T_s, T_ω the correlation times.
+//! Over a step dt the Ornstein–Uhlenbeck processes are discretised exactly,
+//! α = e^(−dt/T), ξ ~ 𝒩(0, 1) from the diver's own noise stream:
+//!
+//! ```text
+//! s_{k+1}   = clamp(μ + α_s(s_k − μ) + σ_s √(1 − α_s²) ξ_s, 0, s_max)
+//! ω_w,k+1   = α_ω ω_w,k + σ_ω √(1 − α_ω²) ξ_ω
+//! ```
+//!
+//! so E[s_{k+n}] = μ + (s_k − μ)e^(−n·dt/T_s) and Var = σ_s²(1 − e^(−2n·dt/T_s)) at any
+//! step (before the clamp, which acts with probability below 10⁻⁴ per step at the
+//! defaults, μ = 0.4, σ_s = 0.1, s_max = 1 m/s: 4σ and 6σ away). The speed and the turn
+//! rate ω_k are held over the step, and the position follows the arc exactly:
+//!
+//! ```text
+//! Δp_k = s_k·dt·sinc(ω_k dt/2)·(cos(θ_k + ω_k dt/2), sin(θ_k + ω_k dt/2)),   θ_{k+1} = θ_k + ω_k dt.
+//! ```
+//!
+//! **Turning away.** Every boundary b of the [`Site`] — each tank wall ([`Walls`]), each
+//! structure ([`thaus_core::obstacle::Obstacle`]) — has at p the margin m_b = d_b − c (its
+//! distance minus the clearance c, the diver's body radius) and the unit direction n_b
+//! away from it. Within the turning distance L it asks for a turn toward
+//! e = Σ_b w_b n_b, w_b = S((L − m_b)/(L/2)) with the smoothstep S(u) = 3u² − 2u³ on [0, 1]
+//! (0 for m_b ≥ L, 1 for m_b ≤ L/2, C¹):
+//!
+//! ```text
+//! ω_a = ω_max · max_b w_b · clamp(2Δ/π, −1, 1),   Δ = wrap(atan2(e) − θ),
+//! ```
+//!
+//! full rate whenever the diver swims toward or along the boundary, less as it turns
+//! away, none beyond L. Head on (Δ = −π by the wrap of docs/spec.md §1) it turns to port.
+//!
+//! **Braking.** With a bounded turn rate a fast diver could still reach a wall, so no
+//! step may close a boundary's margin by more than β m_b, β = min(dt/τ, 1/2) with the
+//! braking time τ: the approach −n_bᵀΔp of the boundary most in excess is cut to β m_b
+//! (Δp' = Δp + (−n_bᵀΔp − β m_b)·n_b: the diver slides along it), then Δp' is scaled by
+//! f = min(1, min_b β m_b/(−n_bᵀΔp')) over the boundaries it still approaches. Both
+//! only shorten the step. A boundary's distance d_b is convex in p (linear for a wall;
+//! the distance to a convex structure), with n_b a subgradient, so
+//! d_b(p + fΔp') ≥ d_b(p) + f n_bᵀΔp' ≥ d_b(p) − β m_b: every margin shrinks by at most
+//! the factor 1 − β ≥ 1/2 per step. A swimmer that starts with positive margins
+//! therefore keeps them at every step, for any parameters and any dt — it never leaves
+//! the walls nor comes within c of a structure. (In floating point a margin pushed into
+//! a corner for minutes shrinks to round-off; a step that would leave one ≤ 0 is not
+//! taken.) The speed state s is not changed by braking: the diver wants to swim on, and
+//! does once turned away.
+//!
+//! Parameters ([`SwimmerParams`], defaults with their reasons at the constants):
+//! μ = [`DEFAULT_CRUISE_SPEED`] 0.4 m/s, σ_s = [`DEFAULT_SPEED_STD`] 0.1 m/s,
+//! T_s = [`DEFAULT_SPEED_TIME`] 5 s, s_max = [`DEFAULT_MAX_SPEED`] 1 m/s,
+//! σ_ω = [`DEFAULT_TURN_RATE_STD`] 0.05 rad/s, T_ω = [`DEFAULT_TURN_RATE_TIME`] 2 s,
+//! ω_max = [`DEFAULT_MAX_TURN_RATE`] 0.5 rad/s, L = [`DEFAULT_TURN_DISTANCE`] 2 m,
+//! τ = [`DEFAULT_BRAKE_TIME`] 1 s, c = [`DEFAULT_CLEARANCE`] 0.5 m. Unlike the models
+//! above it is no [`DiverModel`] (not Gaussian, no prediction matrices): the simulator
+//! steps it as a truth of its own.
+//!
 //! # Noise scaling
 //!
 //! W_D and V_D are given per step at the reference step dt = 0.25 s (docs/spec.md §3,
@@ -68,7 +139,7 @@
 //!
 //! # Many divers
 //!
-//! [`Diver`] is an enum over the three models that implements [`DiverModel`], so a
+//! [`Diver`] is an enum over the three Gaussian models that implements [`DiverModel`], so a
 //! scenario holds any number of divers as `Vec<Diver>` (the trait's sampling methods are
 //! generic over the generator, which rules out trait objects). Every matrix is a
 //! fixed-size nalgebra `SMatrix` of `f64`; square-root factors are computed once in the
@@ -120,6 +191,7 @@ mod heading;
 mod model;
 mod noise;
 mod stationary;
+mod swimmer;
 
 pub use any::Diver;
 pub use cv::{ConstantVelocity, a_d};
@@ -131,3 +203,9 @@ pub use heading::{HEADING_MIN_SPEED, heading, headings, state_heading};
 pub use model::{DiverModel, DiverState, LinearPrediction, c_d, f_d};
 pub use noise::{DiverNoise, sample_belief};
 pub use stationary::{Stationary, default_position_jitter};
+pub use swimmer::{
+    DEFAULT_BRAKE_TIME, DEFAULT_CLEARANCE, DEFAULT_CRUISE_SPEED, DEFAULT_MAX_SPEED,
+    DEFAULT_MAX_TURN_RATE, DEFAULT_SPEED_STD, DEFAULT_SPEED_TIME, DEFAULT_TURN_DISTANCE,
+    DEFAULT_TURN_RATE_STD, DEFAULT_TURN_RATE_TIME, Site, Swimmer, SwimmerParams, SwimmerState,
+    Walls,
+};
