@@ -3,6 +3,7 @@
 
 use nalgebra::{Vector2, Vector3};
 use thaus_core::InputError;
+use thaus_core::obstacle::Obstacle;
 use thaus_core::validate::positive;
 
 use crate::error::ReactiveError;
@@ -60,6 +61,8 @@ pub struct Terms {
     /// −ζ_int ⊙ ∫(q − q_goal) dt; the position part is zero within `integral_off_radius`
     /// of a diver.
     pub integral: Vector3<f64>,
+    /// −Σ_s ∇U_s, the repulsion of the static structures; no moment, zero without any.
+    pub structures: Vector3<f64>,
 }
 
 /// Everything one controller step computed, for logging and plots.
@@ -85,11 +88,13 @@ pub struct Report {
 }
 
 /// The reactive planner of paper Sec. IV as a controller with state: the integral
-/// ∫(q − q_goal) dt of the three channels.
+/// ∫(q − q_goal) dt of the three channels, and the static structures of the site that
+/// repel the robot as the divers do ([`ReactiveController::with_structures`]).
 #[derive(Debug, Clone, PartialEq)]
 pub struct ReactiveController {
     field: PotentialField,
     integral: Vector3<f64>,
+    structures: Vec<Obstacle>,
 }
 
 impl ReactiveController {
@@ -103,7 +108,22 @@ impl ReactiveController {
         Ok(Self {
             field: PotentialField::new(settings)?,
             integral: Vector3::zeros(),
+            structures: Vec::new(),
         })
+    }
+
+    /// The controller with the site's static structures (world frame), each of which
+    /// repels the robot ([`PotentialField::structure_gradient`]). Without any the
+    /// command is the diver field's, bit for bit.
+    #[must_use]
+    pub fn with_structures(mut self, structures: Vec<Obstacle>) -> Self {
+        self.structures = structures;
+        self
+    }
+
+    /// The static structures.
+    pub fn structures(&self) -> &[Obstacle] {
+        &self.structures
     }
 
     /// The potential field (goal, potentials, gradients).
@@ -184,7 +204,18 @@ impl ReactiveController {
             integral.x = 0.0;
             integral.y = 0.0;
         }
-        let world = attractive + repulsive + damping + velocity_matching + integral;
+        let mut structures = Vector3::zeros();
+        for o in &self.structures {
+            let g = f.structure_gradient(&p, o);
+            structures.x -= g.x;
+            structures.y -= g.y;
+        }
+        let mut world = attractive + repulsive + damping + velocity_matching + integral;
+        // Added only when there are structures, so that without any not even the sign
+        // of a zero changes.
+        if !self.structures.is_empty() {
+            world += structures;
+        }
 
         let (sin, cos) = robot.psi.sin_cos();
         let to_body = |fx: f64, fy: f64| (cos * fx + sin * fy, -sin * fx + cos * fy);
@@ -231,6 +262,7 @@ impl ReactiveController {
                 damping,
                 velocity_matching,
                 integral,
+                structures,
             },
         })
     }

@@ -2,6 +2,7 @@
 
 use nalgebra::{Vector2, Vector3};
 use thaus_core::angle::{diff, port_of, wrap};
+use thaus_core::obstacle::Obstacle;
 
 use crate::error::ReactiveError;
 use crate::settings::ReactiveSettings;
@@ -250,6 +251,85 @@ impl PotentialField {
         s.eta * (1.0 / dm - 1.0 / s.q_star) / (dm * dm)
     }
 
+    /// The repulsive potential of a static structure at `p`: eq. 14's form on the
+    /// distance D_s from `p` to the structure's boundary (negative inside),
+    /// U_s = ½η_s(1/D_s − 1/Q*_s)² for D_s ≤ Q*_s, 0 beyond, continued linearly in D_s
+    /// below `structure_min_distance` with the slope there (so it is finite and C¹
+    /// everywhere, inside the structure too).
+    pub fn structure_potential(&self, p: &Vector2<f64>, structure: &Obstacle) -> f64 {
+        let s = &self.settings;
+        let d = structure.signed_distance(p);
+        if d >= s.structure_q_star {
+            return 0.0;
+        }
+        let dm = d.max(s.structure_min_distance);
+        let a = 1.0 / dm - 1.0 / s.structure_q_star;
+        let u = 0.5 * s.structure_eta * a * a;
+        if d >= s.structure_min_distance {
+            u
+        } else {
+            u + self.structure_slope() * (s.structure_min_distance - d)
+        }
+    }
+
+    /// The gradient of [`Self::structure_potential`]: η_s(1/Q*_s − 1/D_s)(1/D_s²)∇D_s,
+    /// with ∇D_s the unit direction away from the structure
+    /// ([`Obstacle::distance_and_direction`]); zero for D_s ≥ Q*_s, of magnitude
+    /// [`Self::structure_slope`] below `structure_min_distance`.
+    pub fn structure_gradient(&self, p: &Vector2<f64>, structure: &Obstacle) -> Vector2<f64> {
+        let s = &self.settings;
+        let (d, away) = structure.distance_and_direction(p);
+        if d >= s.structure_q_star {
+            return Vector2::zeros();
+        }
+        let slope = if d >= s.structure_min_distance {
+            s.structure_eta * (1.0 / s.structure_q_star - 1.0 / d) / (d * d)
+        } else {
+            -self.structure_slope()
+        };
+        away * slope
+    }
+
+    /// |dU_s/dD_s| at `structure_min_distance`, the cap of a structure's repulsive force.
+    pub fn structure_slope(&self) -> f64 {
+        let s = &self.settings;
+        let dm = s.structure_min_distance;
+        s.structure_eta * (1.0 / dm - 1.0 / s.structure_q_star) / (dm * dm)
+    }
+
+    /// [`Self::potential`] plus the repulsion of every structure of `structures`.
+    pub fn potential_with_structures(
+        &self,
+        q: &Vector3<f64>,
+        divers: &[DiverState],
+        structures: &[Obstacle],
+        goal: &Goal,
+    ) -> f64 {
+        let p = q.xy();
+        let u = self.potential(q, divers, goal);
+        structures
+            .iter()
+            .fold(u, |acc, o| acc + self.structure_potential(&p, o))
+    }
+
+    /// The gradient of [`Self::potential_with_structures`] with respect to (x, y, ψ).
+    pub fn gradient_with_structures(
+        &self,
+        q: &Vector3<f64>,
+        divers: &[DiverState],
+        structures: &[Obstacle],
+        goal: &Goal,
+    ) -> Vector3<f64> {
+        let p = q.xy();
+        let mut g = self.gradient(q, divers, goal);
+        for o in structures {
+            let r = self.structure_gradient(&p, o);
+            g.x += r.x;
+            g.y += r.y;
+        }
+        g
+    }
+
     /// The total potential of eq. 11 at pose q = (x, y, ψ), U = U_att + Σ_i U_rep,i, with
     /// the attractive position potential off within the switch radius of any diver.
     pub fn potential(&self, q: &Vector3<f64>, divers: &[DiverState], goal: &Goal) -> f64 {
@@ -441,6 +521,61 @@ mod tests {
                 qm[k] -= h;
                 let fd = (f.potential(&qp, &divers, &goal) - f.potential(&qm, &divers, &goal)) / (2.0 * h);
                 prop_assert!(is_close(g[k], fd, 1e-5, 1e-5), "channel {k}: analytic {} fd {fd}", g[k]);
+            }
+        }
+
+        #[test]
+        fn structure_gradient_matches_central_finite_differences(
+            x in -3.0..3.0f64, y in -3.0..3.0f64, psi in -3.0..3.0f64,
+            cx in -1.0..1.0f64, cy in -1.0..1.0f64, r in 0.1..1.0f64, circle in any::<bool>(),
+        ) {
+            let f = field();
+            let s = *f.settings();
+            let o = if circle {
+                Obstacle::circle("o", [cx, cy], r).unwrap()
+            } else {
+                Obstacle::polygon("o", &[[cx, cy], [cx + r, cy], [cx + 0.5 * r, cy + r]]).unwrap()
+            };
+            let divers = [DiverState::at_rest(10.0, 10.0, 0.0)];
+            let goal = f.goal(&divers[0]);
+            let q = Vector3::new(x, y, psi);
+            let h = 1e-6;
+            let d = o.signed_distance(&q.xy());
+            // Away from the kinks: D = Q*_s, the cap and a polygon's medial axis inside.
+            prop_assume!((d - s.structure_q_star).abs() > 10.0 * h);
+            prop_assume!((d - s.structure_min_distance).abs() > 10.0 * h);
+            prop_assume!(d > 1e-3);
+            prop_assume!(diff(psi, goal.pose.z).abs() < PI - 1e-3);
+            let g = f.gradient_with_structures(&q, &divers, std::slice::from_ref(&o), &goal);
+            for k in 0..2 {
+                let mut qp = q;
+                let mut qm = q;
+                qp[k] += h;
+                qm[k] -= h;
+                let u = |q: &Vector3<f64>| f.potential_with_structures(q, &divers, std::slice::from_ref(&o), &goal);
+                let fd = (u(&qp) - u(&qm)) / (2.0 * h);
+                prop_assert!(is_close(g[k], fd, 1e-5, 1e-5), "channel {k}: analytic {} fd {fd}", g[k]);
+            }
+            // Without structures the field is the diver field, bit for bit.
+            prop_assert_eq!(f.gradient_with_structures(&q, &divers, &[], &goal), f.gradient(&q, &divers, &goal));
+        }
+
+        #[test]
+        fn structure_force_points_away_and_is_capped(
+            x in -3.0..3.0f64, y in -3.0..3.0f64,
+        ) {
+            let f = field();
+            let o = Obstacle::polygon("pier", &[[0.0, 0.0], [1.0, 0.0], [1.0, 2.0], [0.0, 2.0]]).unwrap();
+            let p = Vector2::new(x, y);
+            let (d, away) = o.distance_and_direction(&p);
+            let force = -f.structure_gradient(&p, &o);
+            prop_assert!(force.iter().all(|v| v.is_finite()));
+            prop_assert!(force.norm() <= f.structure_slope() * (1.0 + 1e-12));
+            if d < f.settings().structure_q_star - 1e-9 {
+                prop_assert!(force.norm() > 0.0);
+                prop_assert!(is_close(1.0, force.dot(&away) / force.norm(), 0.0, 1e-9));
+            } else {
+                prop_assert_eq!(force, Vector2::zeros());
             }
         }
 

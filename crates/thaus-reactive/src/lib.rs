@@ -13,7 +13,8 @@
 //! diver, V_goal = (ẋ_D, ẏ_D, 0).
 //!
 //! # Potentials
-//! * Eq. 11: U(q) = U_att(q) + Σ_i U_rep,i(q), one repulsive term per diver.
+//! * Eq. 11: U(q) = U_att(q) + Σ_i U_rep,i(q), one repulsive term per diver (plus one
+//!   per static structure, below).
 //! * Eqs. 12–13, per channel: U_att = ½ Σ_k ζ_k e_k², ∇U_att = ζ ⊙ e, with
 //!   e = (x − x_g, y − y_g, diff(ψ, ψ_g)) and the heading error wrapped into [−π, π).
 //!   Within `attractive_off_radius` (0.5 m, docs/spec.md §3) of any diver the position channels
@@ -28,6 +29,16 @@
 //!   slope there, so ∇U_rep keeps that magnitude as a cap and U stays finite and C¹. With
 //!   the robot on the diver's centre (D < 1e-12 m), where ∇D is undefined, the repulsive
 //!   force pushes along the diver's port direction, toward the goal.
+//! * Static structures (issue 17; [`ReactiveController::with_structures`]): a piling or
+//!   a hull section s repels with eq. 14's form on D_s, the distance from the robot's
+//!   centre to the structure's boundary (`thaus_core::obstacle::Obstacle`, negative
+//!   inside), U_s = ½η_s(1/D_s − 1/Q*_s)² for D_s ≤ Q*_s with ∇D_s the unit direction away
+//!   from it, and the same linear continuation below `structure_min_distance` (the
+//!   robot radius: contact), which pushes a robot inside a structure out of it. Settings
+//!   `structure_eta` (20 N·m³), `structure_q_star` (1.5 m), `structure_min_distance`
+//!   (0.5 m); their reasons are at [`ReactiveSettings`]. Structures switch off neither
+//!   the attraction nor the integral. Without structures the field, the command and
+//!   every bit of them are as before.
 //!
 //! # Velocity terms and integral
 //! * Eq. 16, velocity matching: ∇U_vel = ζ_v ⊙ (V − V_goal), with V = (ẋ, ẏ, r) the
@@ -43,7 +54,7 @@
 //!   dt, heading error wrapped.
 //!
 //! # Command
-//! The world wrench F = −∇U_att − Σ∇U_rep − k_d⊙V − ζ_v⊙(V − V_goal) − ζ_int⊙∫e dt is
+//! The world wrench F = −∇U_att − Σ∇U_rep − Σ∇U_s − k_d⊙V − ζ_v⊙(V − V_goal) − ζ_int⊙∫e dt is
 //! rotated into the body frame with the robot's yaw,
 //! X = cos ψ·F_x + sin ψ·F_y, Y = −sin ψ·F_x + cos ψ·F_y, N = F_ψ,
 //! and each of (X, Y, N) is clamped to `tau_max` (|X|, |Y| ≤ 30 N, |N| ≤ 3 N·m).
@@ -88,4 +99,7 @@ pub use error::ReactiveError;
 pub use field::{
     DiverState, Goal, HEADING_SPEED_THRESHOLD, PotentialField, RobotState, heading_from_velocity,
 };
-pub use settings::{CHANNELS, ReactiveSettings};
+pub use settings::{
+    CHANNELS, DEFAULT_STRUCTURE_ETA, DEFAULT_STRUCTURE_MIN_DISTANCE, DEFAULT_STRUCTURE_Q_STAR,
+    ReactiveSettings,
+};

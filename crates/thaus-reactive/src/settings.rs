@@ -36,6 +36,17 @@ pub const CHANNELS: [&str; 3] = ["x", "y", "yaw"];
 ///   within Q* of a diver (`integral_off_radius`): there the repulsion holds the robot
 ///   off its goal on purpose, and an integral charged against it would later push the
 ///   robot into the diver.
+/// * Structures (issue 17): the diver repulsion's form on the distance D_s from the
+///   robot's centre to a structure's boundary, with η_s = 20 N·m³ and Q*_s = 1.5 m. The
+///   robot (radius 0.5 m, docs/spec.md §3) touches a structure at D_s = 0.5 m, so the
+///   force is 2.3 N at D_s = 1.2 m, 6.7 N at 1 m, reaches the 30 N force limit at
+///   D_s ≈ 0.71 m (about where the diver repulsion reaches it, 0.2 m off the robot's
+///   body) and is capped at contact (`structure_min_distance` = 0.5 m, 107 N, beyond
+///   the limits). Q*_s is larger than the divers' Q* because D_s is measured to the
+///   robot's centre, not between centres: the field starts to act 1 m off the robot's
+///   body. The attractive switch and the integral freeze stay diver-only: a structure
+///   never needs the goal switched off, and a goal next to a hull (station keeping in a
+///   current) needs the integral.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ReactiveSettings {
     /// Attractive proportional constants ζ of eqs. 12–13, per channel (x, y, yaw).
@@ -70,6 +81,15 @@ pub struct ReactiveSettings {
     pub integral_limit: [f64; 3],
     /// Input limits of the body-frame command (|X| N, |Y| N, |N| N·m).
     pub tau_max: [f64; 3],
+    /// Repulsive gain η_s of a static structure (N·m³): the form of eqs. 14–15 on the
+    /// distance D_s from the robot's centre to the structure's boundary.
+    pub structure_eta: f64,
+    /// Distance D_s beyond which a structure does not repel (m).
+    pub structure_q_star: f64,
+    /// Distance D_s below which a structure's repulsive potential continues linearly
+    /// with the slope it has there (m): the cap of its force, which also pushes a robot
+    /// that is inside a structure out of it.
+    pub structure_min_distance: f64,
 }
 
 /// Position stiffness of the defaults (N/m).
@@ -80,6 +100,13 @@ const ZETA_YAW: f64 = 4.0;
 const KD_POS: f64 = 36.0;
 /// Yaw-rate gain of the defaults (N·m/(rad/s)), about 0.9 of critical damping.
 const KD_YAW: f64 = 4.9;
+/// Default repulsive gain of a structure (N·m³), see [`ReactiveSettings`].
+pub const DEFAULT_STRUCTURE_ETA: f64 = 20.0;
+/// Default threshold distance of a structure's repulsion (m), see [`ReactiveSettings`].
+pub const DEFAULT_STRUCTURE_Q_STAR: f64 = 1.5;
+/// Default distance of the cap of a structure's repulsion (m): the robot radius of
+/// docs/spec.md §3, at which the robot touches the structure.
+pub const DEFAULT_STRUCTURE_MIN_DISTANCE: f64 = params::ROBOT_RADIUS;
 
 impl Default for ReactiveSettings {
     fn default() -> Self {
@@ -97,6 +124,9 @@ impl Default for ReactiveSettings {
             zeta_int: [2.0, 2.0, 0.5],
             integral_limit: [2.0, 2.0, 2.0],
             tau_max: params::TAU_MAX,
+            structure_eta: DEFAULT_STRUCTURE_ETA,
+            structure_q_star: DEFAULT_STRUCTURE_Q_STAR,
+            structure_min_distance: DEFAULT_STRUCTURE_MIN_DISTANCE,
         }
     }
 }
@@ -119,7 +149,7 @@ impl ReactiveSettings {
     ///
     /// Gains, radii and limits must be finite and non-negative; η, Q*, the minimum
     /// distance and the input limits strictly positive, with the minimum distance below
-    /// Q*; the port offset finite and the look-ahead non-negative, not both zero (the
+    /// Q* (and likewise the three structure settings); the port offset finite and the look-ahead non-negative, not both zero (the
     /// goal heading would be undefined).
     ///
     /// # Errors
@@ -168,6 +198,17 @@ impl ReactiveSettings {
         channels("zeta_int", &self.zeta_int, non_negative)?;
         channels("integral_limit", &self.integral_limit, non_negative)?;
         channels("tau_max", &self.tau_max, positive)?;
+        positive("structure_eta", self.structure_eta)?;
+        positive("structure_q_star", self.structure_q_star)?;
+        positive("structure_min_distance", self.structure_min_distance)?;
+        if self.structure_min_distance >= self.structure_q_star {
+            return Err(out_of_range(
+                "structure_min_distance",
+                self.structure_min_distance,
+                &format!("< structure_q_star = {}", self.structure_q_star),
+            )
+            .into());
+        }
         Ok(())
     }
 }
@@ -296,6 +337,30 @@ mod tests {
                 },
                 "tau_max[2] (yaw)",
                 "0",
+            ),
+            (
+                ReactiveSettings {
+                    structure_eta: -1.0,
+                    ..d
+                },
+                "structure_eta",
+                "-1",
+            ),
+            (
+                ReactiveSettings {
+                    structure_q_star: f64::NAN,
+                    ..d
+                },
+                "structure_q_star",
+                "NaN",
+            ),
+            (
+                ReactiveSettings {
+                    structure_min_distance: 2.0,
+                    ..d
+                },
+                "structure_min_distance",
+                "2",
             ),
         ];
         for (s, field, value) in cases {
