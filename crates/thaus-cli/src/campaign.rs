@@ -8,11 +8,14 @@
 //! Writes, once every episode has run:
 //!
 //! * `DIR/episodes.csv` — one row per (episode, controller), by episode then controller
-//!   in file order: `episode,seed,controller,steps,collision_steps,min_separation,
-//!   tracking_median,tracking_p95,converged,budget,infeasible,failed,fallback_steps,
-//!   no_estimate_steps,scp_iterations,qp_iterations,error` (the last two: the planner's
-//!   SCP and interior-point iterations over the episode, its effort in numbers that do
-//!   not depend on the machine). A function of (scenario, S, k) alone: bit-for-bit the same
+//!   in file order: `episode,seed,controller,steps,collision_steps,
+//!   structure_collision_steps,min_separation,tracking_median,tracking_p95,converged,
+//!   budget,infeasible,failed,fallback_steps,no_estimate_steps,scp_iterations,
+//!   qp_iterations,error` (`collision_steps` are the diver collisions,
+//!   `structure_collision_steps` the rows at which the robot's disc touches a
+//!   `[[world.obstacles]]` structure, 0 without any; `scp_iterations` and
+//!   `qp_iterations` the planner's SCP and interior-point iterations over the episode,
+//!   its effort in numbers that do not depend on the machine). A function of (scenario, S, k) alone: bit-for-bit the same
 //!   for any `--threads`, and the rows of the K shards `--shard 1/K` … `--shard K/K`
 //!   together, sorted by episode, are the unsharded file's rows.
 //! * `DIR/timing.csv` — the machine-dependent numbers: `episode,controller,wall_time_us,
@@ -22,6 +25,9 @@
 //!   `collision_step_rate` with `collision_step_rate_ci95` (Wilson, steps as independent)
 //!   and `collision_step_rate_ci95_episode` (cluster-robust over episodes),
 //!   `episodes_with_collision` with `episodes_with_collision_ci95` (Clopper–Pearson),
+//!   the same five for the structures (`structure_collision_steps`,
+//!   `structure_collision_step_rate` with `…_ci95` and `…_ci95_episode`,
+//!   `episodes_with_structure_collision` with `…_ci95`),
 //!   `min_separation` {`p1`, `p5`, `p50`}, `tracking_error` {`median`, `p95`}, and
 //!   `planner` (outcome counts, `scp_iterations` and `qp_iterations` summed over the
 //!   planned steps, and `solve_time_us` {`median`, `p99`, `max`}; null for a controller
@@ -431,6 +437,7 @@ fn print_brief(out: &Path, c: &Campaign, wall_time_s: f64) -> Result<()> {
                 "collision_step_rate": f("collision_step_rate", s.collision_step_rate)?,
                 "ci95": [s.collision_step_rate_wilson.0, s.collision_step_rate_wilson.1],
                 "episodes_with_collision": s.episodes_with_collision,
+                "structure_collision_steps": s.structure_collision_steps,
                 "tracking_median": f("tracking_median", s.tracking_median)?,
             }),
         );
@@ -507,6 +514,12 @@ fn controller_json(s: &ControllerSummary) -> Result<Value> {
         "collision_step_rate_ci95_episode": pair("collision_step_rate_ci95_episode", s.collision_step_rate_cluster)?,
         "episodes_with_collision": s.episodes_with_collision,
         "episodes_with_collision_ci95": pair("episodes_with_collision_ci95", s.episodes_with_collision_ci)?,
+        "structure_collision_steps": s.structure_collision_steps,
+        "structure_collision_step_rate": f("structure_collision_step_rate", s.structure_collision_step_rate)?,
+        "structure_collision_step_rate_ci95": pair("structure_collision_step_rate_ci95", s.structure_collision_step_rate_wilson)?,
+        "structure_collision_step_rate_ci95_episode": pair("structure_collision_step_rate_ci95_episode", s.structure_collision_step_rate_cluster)?,
+        "episodes_with_structure_collision": s.episodes_with_structure_collision,
+        "episodes_with_structure_collision_ci95": pair("episodes_with_structure_collision_ci95", s.episodes_with_structure_collision_ci)?,
         "min_separation": {
             "p1": f("min_separation.p1", p1)?,
             "p5": f("min_separation.p5", p5)?,

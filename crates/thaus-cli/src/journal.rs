@@ -127,6 +127,7 @@ pub fn record_line(e: &EpisodeResult, controllers: &[String]) -> String {
             v["metrics"] = json!({
                 "steps": m.steps,
                 "collision_steps": m.collision_steps,
+                "structure_collision_steps": m.structure_collision_steps,
                 "min_separation": num(m.min_separation),
                 "tracking_median": num(m.tracking_median),
                 "tracking_p95": num(m.tracking_p95),
@@ -175,6 +176,11 @@ fn parse_record(line: &str, controllers: &[String]) -> Result<EpisodeResult> {
             Ok(EpisodeMetrics {
                 steps: get_u64(m, "steps")? as usize,
                 collision_steps: get_u64(m, "collision_steps")? as usize,
+                // Records written before issue 17's structures have none.
+                structure_collision_steps: match m.get("structure_collision_steps") {
+                    Some(_) => get_u64(m, "structure_collision_steps")? as usize,
+                    None => 0,
+                },
                 min_separation: get_f64(m, "min_separation")?,
                 tracking_errors: list("tracking_errors")?,
                 tracking_median: get_f64(m, "tracking_median")?,

@@ -3,7 +3,8 @@
 //! Writes `DIR/truth.csv` (`t,x,y,psi,u,v,r,X,Y,N`: true robot state and the applied,
 //! saturated command), `DIR/divers.csv` (`t,diver,x,y,vx,vy`: true diver states),
 //! `DIR/summary.json` (`min_separation`, `final_goal_error`, `final_heading_error`,
-//! `steps`, the settling time, `collision_radius`, `collision_steps` and the tracking
+//! `steps`, the settling time, `collision_radius`, `collision_steps`,
+//! `structure_collision_steps` (the robot touching a `[[world.obstacles]]` structure) and the tracking
 //! error's `tracking_median`/`tracking_p95` over rows 1.., for a swimming reference diver
 //! the three measures of Fig. 13, and for a planning controller `planner`: its outcome
 //! counts and solve-time median/p99/max) and `DIR/paths.svg` (the robot's and the
@@ -437,6 +438,7 @@ fn summary_json(
         "settling_time": s.settling_time.map(|x| f("settling_time", x)).transpose()?,
         "collision_radius": cl.collision_radius(),
         "collision_steps": episode.collision_steps,
+        "structure_collision_steps": episode.structure_collision_steps,
         "tracking_median": f("tracking_median", episode.tracking_median)?,
         "tracking_p95": f("tracking_p95", episode.tracking_p95)?,
     });

@@ -59,7 +59,7 @@ fn campaign_writes_its_files_identically_for_any_thread_count() {
     let eb = std::fs::read_to_string(b.join("episodes.csv")).unwrap();
     assert_eq!(ea, eb);
     assert!(ea.starts_with(
-        "episode,seed,controller,steps,collision_steps,min_separation,tracking_median,tracking_p95,converged,budget,infeasible,failed,fallback_steps,no_estimate_steps,scp_iterations,qp_iterations,error\n"
+        "episode,seed,controller,steps,collision_steps,structure_collision_steps,min_separation,tracking_median,tracking_p95,converged,budget,infeasible,failed,fallback_steps,no_estimate_steps,scp_iterations,qp_iterations,error\n"
     ));
     // Three episodes × three controllers, each 8 steps.
     assert_eq!(rows(&ea).len(), 9);
@@ -286,7 +286,7 @@ fn a_controller_name_with_a_comma_quote_or_line_break_keeps_the_columns() {
         &out,
         &["--runs", "2", "--controller", "pf, \"fast\"\nline"],
     ));
-    for (f, cols, name_col) in [("episodes.csv", 17, 2), ("timing.csv", 7, 1)] {
+    for (f, cols, name_col) in [("episodes.csv", 18, 2), ("timing.csv", 7, 1)] {
         let mut r = csv::Reader::from_path(out.join(f)).unwrap();
         assert_eq!(r.headers().unwrap().len(), cols, "{f}");
         let rows: Vec<csv::StringRecord> = r.records().map(Result::unwrap).collect();

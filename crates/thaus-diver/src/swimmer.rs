@@ -115,7 +115,7 @@ impl SwimmerParams {
             return Err(out_of_range(
                 "diver.cruise_speed",
                 self.cruise_speed,
-                &format!("<= diver.max_speed = {}", validate::compact(self.max_speed)),
+                &format!("<= max_speed = {}", validate::compact(self.max_speed)),
             )
             .into());
         }

@@ -189,7 +189,17 @@ pub fn campaign_merge(results: &Bound<'_, PyAny>) -> PyResult<CampaignResult> {
     })
 }
 
-type MetricsState = (usize, usize, f64, f64, f64, [u64; 8], Vec<f64>, Vec<f64>);
+type MetricsState = (
+    usize,
+    usize,
+    usize,
+    f64,
+    f64,
+    f64,
+    [u64; 8],
+    Vec<f64>,
+    Vec<f64>,
+);
 type EpisodeState = (u64, u64, usize, u64, Option<MetricsState>, Option<String>);
 
 /// Rebuilds a CampaignResult from its pickled state (not part of the API).
@@ -217,9 +227,10 @@ pub fn campaign_from_state(state: &Bound<'_, PyTuple>) -> PyResult<CampaignResul
             .into_iter()
             .map(|(episode, seed, controller, wall, m, err)| {
                 let metrics = match (m, err) {
-                    (Some((steps, cs, ms, tm, tp, o, te, st)), _) => Ok(EpisodeMetrics {
+                    (Some((steps, cs, scs, ms, tm, tp, o, te, st)), _) => Ok(EpisodeMetrics {
                         steps,
                         collision_steps: cs,
+                        structure_collision_steps: scs,
                         min_separation: ms,
                         tracking_errors: te,
                         tracking_median: tm,
@@ -288,6 +299,7 @@ fn nanos(d: Duration) -> u64 {
 impl CampaignResult {
     /// The rows of ``episodes.csv``, one per (episode, controller), as a dict of columns:
     /// ``episode``, ``seed`` (uint64), ``controller``, ``steps``, ``collision_steps``,
+    /// ``structure_collision_steps``,
     /// ``min_separation``, ``tracking_median``, ``tracking_p95``, the outcome counts
     /// ``converged`` … ``qp_iterations`` and ``error`` ("" for a job that ran). A failed
     /// job's measures are NaN (floats) and -1 (counts).
@@ -337,6 +349,9 @@ impl CampaignResult {
         };
         count("steps", &|x| x.steps as u64)?;
         count("collision_steps", &|x| x.collision_steps as u64)?;
+        count("structure_collision_steps", &|x| {
+            x.structure_collision_steps as u64
+        })?;
         float("min_separation", &|x| x.min_separation)?;
         float("tracking_median", &|x| x.tracking_median)?;
         float("tracking_p95", &|x| x.tracking_p95)?;
@@ -379,7 +394,9 @@ impl CampaignResult {
     /// name → dict with ``episodes``, ``episodes_failed``, ``steps``, ``collision_steps``,
     /// ``collision_step_rate`` with ``collision_step_rate_ci95`` (Wilson) and
     /// ``collision_step_rate_ci95_episode`` (cluster-robust), ``episodes_with_collision``
-    /// with ``episodes_with_collision_ci95`` (Clopper–Pearson), ``min_separation``
+    /// with ``episodes_with_collision_ci95`` (Clopper–Pearson), the same for the
+    /// structures (``structure_collision_steps``, ``structure_collision_step_rate`` with
+    /// its two intervals, ``episodes_with_structure_collision`` with its), ``min_separation``
     /// (p1, p5, p50), ``tracking_error`` (median, p95), ``fallback_steps`` and
     /// ``solve_time_us`` (median, p99, max; None for a controller that does not plan).
     fn summary<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
@@ -399,6 +416,27 @@ impl CampaignResult {
                 )?;
                 d.set_item("episodes_with_collision", s.episodes_with_collision)?;
                 d.set_item("episodes_with_collision_ci95", s.episodes_with_collision_ci)?;
+                d.set_item("structure_collision_steps", s.structure_collision_steps)?;
+                d.set_item(
+                    "structure_collision_step_rate",
+                    s.structure_collision_step_rate,
+                )?;
+                d.set_item(
+                    "structure_collision_step_rate_ci95",
+                    s.structure_collision_step_rate_wilson,
+                )?;
+                d.set_item(
+                    "structure_collision_step_rate_ci95_episode",
+                    s.structure_collision_step_rate_cluster,
+                )?;
+                d.set_item(
+                    "episodes_with_structure_collision",
+                    s.episodes_with_structure_collision,
+                )?;
+                d.set_item(
+                    "episodes_with_structure_collision_ci95",
+                    s.episodes_with_structure_collision_ci,
+                )?;
                 let [p1, p5, p50] = s.min_separation_percentiles;
                 let ms = PyDict::new(py);
                 ms.set_item("p1", p1)?;
@@ -490,6 +528,7 @@ impl CampaignResult {
                             Some((
                                 m.steps,
                                 m.collision_steps,
+                                m.structure_collision_steps,
                                 m.min_separation,
                                 m.tracking_median,
                                 m.tracking_p95,

@@ -35,7 +35,7 @@
 //!   inside), U_s = ½η_s(1/D_s − 1/Q*_s)² for D_s ≤ Q*_s with ∇D_s the unit direction away
 //!   from it, and the same linear continuation below `structure_min_distance` (the
 //!   robot radius: contact), which pushes a robot inside a structure out of it. Settings
-//!   `structure_eta` (20 N·m³), `structure_q_star` (1.5 m), `structure_min_distance`
+//!   `structure_eta` (80 N·m³), `structure_q_star` (2 m), `structure_min_distance`
 //!   (0.5 m); their reasons are at [`ReactiveSettings`]. Structures switch off neither
 //!   the attraction nor the integral. Without structures the field, the command and
 //!   every bit of them are as before.

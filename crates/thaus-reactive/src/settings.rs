@@ -37,16 +37,21 @@ pub const CHANNELS: [&str; 3] = ["x", "y", "yaw"];
 ///   off its goal on purpose, and an integral charged against it would later push the
 ///   robot into the diver.
 /// * Structures (issue 17): the diver repulsion's form on the distance D_s from the
-///   robot's centre to a structure's boundary, with η_s = 20 N·m³ and Q*_s = 1.5 m. The
-///   robot (radius 0.5 m, docs/spec.md §3) touches a structure at D_s = 0.5 m, so the
-///   force is 2.3 N at D_s = 1.2 m, 6.7 N at 1 m, reaches the 30 N force limit at
-///   D_s ≈ 0.71 m (about where the diver repulsion reaches it, 0.2 m off the robot's
-///   body) and is capped at contact (`structure_min_distance` = 0.5 m, 107 N, beyond
-///   the limits). Q*_s is larger than the divers' Q* because D_s is measured to the
-///   robot's centre, not between centres: the field starts to act 1 m off the robot's
-///   body. The attractive switch and the integral freeze stay diver-only: a structure
-///   never needs the goal switched off, and a goal next to a hull (station keeping in a
-///   current) needs the integral.
+///   robot's centre to a structure's boundary, η_s = 80 N·m³, Q*_s = 2 m. The robot
+///   (radius 0.5 m, docs/spec.md §3) touches a structure at D_s = 0.5 m, where the
+///   repulsion is capped (`structure_min_distance`, 480 N, far beyond the limits). The
+///   force is 5.9 N at D_s = 1.5 m, 18.5 N at 1.2 m and reaches the 30 N force limit at
+///   1.07 m, 0.57 m off the robot's body: from there the 30 N thrust and the drag stop
+///   the robot from the 1.1 m/s the default field reaches toward a goal 8 m away (the
+///   `thaus-sim` site tests; η_s = 20 with Q*_s = 1.5 m let it touch a face square to
+///   its path, η_s = 60 with Q*_s = 2 m stopped it 3 mm short, 80 stops it 6.5 cm short
+///   and passes a piling 0.21 m off). The price is a goal inside Q*_s of a structure held
+///   off by F/ζ: 0.59 m at D_s = 1.5 m. Q*_s is larger than the divers' Q* because D_s is
+///   measured to the robot's centre and the structures do not move out of the way. The
+///   attractive switch and the integral freeze stay diver-only: a structure never needs
+///   the goal switched off, and a goal next to a hull (station keeping in a current)
+///   needs the integral. A face square to the path with the goal straight behind it is
+///   a local minimum the field cannot leave (it stops in front of it).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ReactiveSettings {
     /// Attractive proportional constants ζ of eqs. 12–13, per channel (x, y, yaw).
@@ -101,9 +106,9 @@ const KD_POS: f64 = 36.0;
 /// Yaw-rate gain of the defaults (N·m/(rad/s)), about 0.9 of critical damping.
 const KD_YAW: f64 = 4.9;
 /// Default repulsive gain of a structure (N·m³), see [`ReactiveSettings`].
-pub const DEFAULT_STRUCTURE_ETA: f64 = 20.0;
+pub const DEFAULT_STRUCTURE_ETA: f64 = 80.0;
 /// Default threshold distance of a structure's repulsion (m), see [`ReactiveSettings`].
-pub const DEFAULT_STRUCTURE_Q_STAR: f64 = 1.5;
+pub const DEFAULT_STRUCTURE_Q_STAR: f64 = 2.0;
 /// Default distance of the cap of a structure's repulsion (m): the robot radius of
 /// docs/spec.md §3, at which the robot touches the structure.
 pub const DEFAULT_STRUCTURE_MIN_DISTANCE: f64 = params::ROBOT_RADIUS;

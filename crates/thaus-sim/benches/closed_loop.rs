@@ -29,6 +29,9 @@ fn s3() -> (WorldConfig, PotentialFieldController) {
         }],
         seed: 3,
         current: None,
+        walls: None,
+        obstacles: Vec::new(),
+        robot_radius: 0.5,
     };
     let fw = *GaussianNoise::from_std("fw", [0.02, 0.02, 0.01, 0.05, 0.05, 0.02])
         .unwrap()

@@ -35,7 +35,10 @@
 //!
 //! Rows k = 1..=steps are judged (row 0 is the initial state, before any command):
 //! a *collision step* is a row whose true centre distance to some diver is below the
-//! combined radius R; the *minimum separation* is the smallest such distance; the
+//! combined radius R; a *structure collision step* one at which the robot's disc touches
+//! a static structure of the world (the signed distance of its true centre below the
+//! robot radius, [`WorldConfig::robot_radius`]), counted apart and with the same three
+//! intervals; the *minimum separation* is the smallest such distance; the
 //! *tracking error* is ‖p_k − g_k‖ with g_k the goal of [`GoalGeometry`] on the true
 //! diver. Planner outcomes, solve times and controller statuses are counted over every
 //! row k = 0..=steps at which the controller ran (the trajectory's planner records).
@@ -260,8 +263,11 @@ impl OutcomeCounts {
 pub struct EpisodeMetrics {
     /// Rows judged (the world's steps).
     pub steps: usize,
-    /// Rows with a true separation below R.
+    /// Rows with a true separation below R (diver collisions).
     pub collision_steps: usize,
+    /// Rows at which the robot's disc touches a static structure
+    /// ([`Trajectory::structure_clearance`] negative); 0 without structures.
+    pub structure_collision_steps: usize,
     /// Smallest true separation over the judged rows (m).
     pub min_separation: f64,
     /// Tracking error per judged row (m).
@@ -328,6 +334,13 @@ pub fn episode_metrics(
         collision_steps += usize::from(d < radius);
         min_separation = min_separation.min(d);
     }
+    // A world without structures logs no clearance, and has no structure collision.
+    let structure_collision_steps = traj
+        .structure_clearance
+        .iter()
+        .skip(1)
+        .filter(|c| **c < 0.0)
+        .count();
     let tracking_errors: Vec<f64> = errors.iter().skip(1).map(|e| e.0).collect();
     let mut sorted = tracking_errors.clone();
     sorted.sort_by(f64::total_cmp);
@@ -352,6 +365,7 @@ pub fn episode_metrics(
     Ok(EpisodeMetrics {
         steps: n.saturating_sub(1),
         collision_steps,
+        structure_collision_steps,
         min_separation,
         tracking_median: percentile(&sorted, 50.0),
         tracking_p95: percentile(&sorted, 95.0),
@@ -520,7 +534,7 @@ pub fn episode_count(runs: u64, shard: Shard) -> u64 {
 }
 
 /// The header of [`Campaign::episodes_csv`].
-pub const EPISODES_CSV_HEADER: &str = "episode,seed,controller,steps,collision_steps,min_separation,tracking_median,tracking_p95,converged,budget,infeasible,failed,fallback_steps,no_estimate_steps,scp_iterations,qp_iterations,error";
+pub const EPISODES_CSV_HEADER: &str = "episode,seed,controller,steps,collision_steps,structure_collision_steps,min_separation,tracking_median,tracking_p95,converged,budget,infeasible,failed,fallback_steps,no_estimate_steps,scp_iterations,qp_iterations,error";
 
 /// The header of [`Campaign::timing_csv`].
 pub const TIMING_CSV_HEADER: &str = "episode,controller,wall_time_us,planned_steps,solve_time_median_us,solve_time_p99_us,solve_time_max_us";
@@ -614,6 +628,7 @@ impl Campaign {
                     row.extend([
                         m.steps.to_string(),
                         m.collision_steps.to_string(),
+                        m.structure_collision_steps.to_string(),
                         num("min_separation", m.min_separation)?,
                         num("tracking_median", m.tracking_median)?,
                         num("tracking_p95", m.tracking_p95)?,
@@ -634,7 +649,7 @@ impl Campaign {
                     row.push(String::new());
                 }
                 Err(msg) => {
-                    row.extend(std::iter::repeat_n(String::new(), 13));
+                    row.extend(std::iter::repeat_n(String::new(), 14));
                     row.push(msg.clone());
                 }
             }
@@ -698,6 +713,19 @@ pub struct ControllerSummary {
     pub episodes_with_collision: u64,
     /// Clopper–Pearson 95 % interval of the fraction of episodes with a collision.
     pub episodes_with_collision_ci: Interval95,
+    /// Structure collision steps (the robot's disc touching a static structure), summed.
+    pub structure_collision_steps: u64,
+    /// Structure collision steps / steps.
+    pub structure_collision_step_rate: f64,
+    /// Wilson 95 % interval of the structure collision step rate.
+    pub structure_collision_step_rate_wilson: Interval95,
+    /// Episode-level (cluster-robust) 95 % interval of the structure collision step rate.
+    pub structure_collision_step_rate_cluster: Interval95,
+    /// Episodes with at least one structure collision step.
+    pub episodes_with_structure_collision: u64,
+    /// Clopper–Pearson 95 % interval of the fraction of episodes with a structure
+    /// collision.
+    pub episodes_with_structure_collision_ci: Interval95,
     /// Percentiles 1, 5, 50 of the episodes' minimum separation (m).
     pub min_separation_percentiles: [f64; 3],
     /// Median of the tracking error over every judged step of every episode (m).
@@ -735,12 +763,20 @@ fn summarize_controller(name: &str, ok: &[&EpisodeMetrics], failed: u64) -> Cont
     let e = ok.len() as u64;
     let steps: u64 = ok.iter().map(|m| m.steps as u64).sum();
     let coll: u64 = ok.iter().map(|m| m.collision_steps as u64).sum();
-    let rate = if steps > 0 {
-        coll as f64 / steps as f64
-    } else {
-        f64::NAN
+    let rate_of = |c: u64| {
+        if steps > 0 {
+            c as f64 / steps as f64
+        } else {
+            f64::NAN
+        }
     };
+    let rate = rate_of(coll);
     let with = ok.iter().filter(|m| m.collision_steps > 0).count() as u64;
+    let s_coll: u64 = ok.iter().map(|m| m.structure_collision_steps as u64).sum();
+    let s_with = ok
+        .iter()
+        .filter(|m| m.structure_collision_steps > 0)
+        .count() as u64;
     let mut mins: Vec<f64> = ok.iter().map(|m| m.min_separation).collect();
     mins.sort_by(f64::total_cmp);
     let mut track: Vec<f64> = ok
@@ -755,11 +791,14 @@ fn summarize_controller(name: &str, ok: &[&EpisodeMetrics], failed: u64) -> Cont
         .flat_map(|m| m.solve_times_us.iter().copied())
         .collect();
     solve.sort_by(f64::total_cmp);
-    let cluster = cluster_interval(
-        &ok.iter()
-            .map(|m| (m.collision_steps as f64, m.steps as f64))
-            .collect::<Vec<_>>(),
-    );
+    let cluster_of = |count: fn(&EpisodeMetrics) -> usize| {
+        cluster_interval(
+            &ok.iter()
+                .map(|m| (count(m) as f64, m.steps as f64))
+                .collect::<Vec<_>>(),
+        )
+    };
+    let cluster = cluster_of(|m| m.collision_steps);
     ControllerSummary {
         name: name.to_owned(),
         episodes: e,
@@ -771,6 +810,12 @@ fn summarize_controller(name: &str, ok: &[&EpisodeMetrics], failed: u64) -> Cont
         collision_step_rate_cluster: cluster,
         episodes_with_collision: with,
         episodes_with_collision_ci: clopper_pearson(with, e),
+        structure_collision_steps: s_coll,
+        structure_collision_step_rate: rate_of(s_coll),
+        structure_collision_step_rate_wilson: wilson(s_coll, steps),
+        structure_collision_step_rate_cluster: cluster_of(|m| m.structure_collision_steps),
+        episodes_with_structure_collision: s_with,
+        episodes_with_structure_collision_ci: clopper_pearson(s_with, e),
         min_separation_percentiles: [1.0, 5.0, 50.0].map(|p| percentile(&mins, p)),
         tracking_median: percentile(&track, 50.0),
         tracking_p95: percentile(&track, 95.0),

@@ -501,6 +501,15 @@ impl PotentialFieldController {
         })
     }
 
+    /// The controller with the site's static structures (a map of the site, in the world
+    /// frame, known beforehand), each of which repels the robot
+    /// ([`ReactiveController::with_structures`]).
+    #[must_use]
+    pub fn with_structures(mut self, structures: Vec<thaus_core::obstacle::Obstacle>) -> Self {
+        self.field = self.field.with_structures(structures);
+        self
+    }
+
     /// The field's report of the last step (terms, goal, saturation), if any.
     pub fn last_report(&self) -> Option<&Report> {
         self.last.as_ref()

@@ -10,7 +10,7 @@
 //! y^D_k = C_D x^D_k + γ^D_k,    γ^D_k ~ 𝒩(0, V_D)  per diver, likewise
 //! τ_k   = controller(y_k, y^D_k, τ_{k−1})          the controller sees measurements only
 //! x_{k+1}   = f(x_k, sat(τ_k)) + ω_k,  ω_k ~ 𝒩(0, W)   (eq. 22; f the coupled RK4 map or the decoupled channels)
-//! x^D_{k+1} = diver model (eqs. 24–25, stationary, goal-directed) or a scripted velocity schedule
+//! x^D_{k+1} = diver model (eqs. 24–25, stationary, goal-directed), a swimmer, or a scripted velocity schedule
 //! ```
 //!
 //! * **Plants** ([`Plant`]): the coupled model of Table IV (paper eqs. 17–22, errata E1–E2)
@@ -18,8 +18,16 @@
 //!   and the yaw driven through its own channel, body forces mapped to joystick units
 //!   so that a channel at rest accelerates exactly as the coupled model
 //!   ([`DecoupledPlant`]).
-//! * **Divers** ([`DiverMotion`]): any `thaus-diver` model, or a [`Script`] of
-//!   piecewise-constant velocities integrated exactly (S4's diver).
+//! * **Divers** ([`DiverMotion`]): any `thaus-diver` model, a [`Script`] of
+//!   piecewise-constant velocities integrated exactly (S4's diver), or a
+//!   [`thaus_diver::Swimmer`] (issue 17: an Ornstein–Uhlenbeck speed under a bound, a
+//!   wandering heading, turns away from the site's walls and structures).
+//! * **Site** (issue 17): optional tank walls ([`WorldConfig::walls`]) and static
+//!   structures ([`WorldConfig::obstacles`], `thaus_core::obstacle::Obstacle`). The
+//!   swimmer divers stay inside the walls and clear of the structures; a row at which the
+//!   robot's disc (radius [`WorldConfig::robot_radius`]) touches a structure is a
+//!   structure collision, logged as [`Trajectory::structure_clearance`] and counted by
+//!   the campaigns apart from the diver collisions.
 //! * **Sensors** ([`Sensor`]): a rate (every `period` steps), Gaussian noise, and
 //!   dropout intervals.
 //! * **Faults** ([`faults`], issue 7): outlier spikes on a sensor ([`Outliers`]) and a
@@ -44,7 +52,9 @@
 //! Implemented here:
 //!
 //! * [`PotentialFieldController`] — the potential field of Sec. IV (eqs. 11–16,
-//!   `thaus-reactive`) on the filter means. The EKF is used even with the world's noise
+//!   `thaus-reactive`) on the filter means, repelled by the site's structures too when
+//!   given them ([`PotentialFieldController::with_structures`]: a map of the site, not
+//!   a measurement). The EKF is used even with the world's noise
 //!   off: with exact measurements it converges to the truth within a few steps, and one
 //!   code path serves both cases.
 //! * [`PidStationKeeping`] — PID station keeping (Sec. III-B) in the world frame,
@@ -64,7 +74,7 @@
 //! episode k's seed is [`episode_seed`]`(S, k)` (SplitMix64), results are identical for
 //! any thread count, and shards `k ≡ I (mod K)` partition the campaign.
 //! [`summarize_campaign`] gives the collision step rate with Wilson, episode-level and
-//! Clopper–Pearson intervals, minimum-separation percentiles, tracking errors, planner
+//! Clopper–Pearson intervals (for diver and for structure collisions apart), minimum-separation percentiles, tracking errors, planner
 //! outcomes and solve times (see [`campaign`]).
 //!
 //! # Metrics
@@ -103,6 +113,9 @@
 //!     }],
 //!     seed: 3,
 //!     current: None,
+//!     walls: None,
+//!     obstacles: Vec::new(),
+//!     robot_radius: 0.5,
 //! };
 //! // The filter's W is wider than the truth's: it must also cover model error.
 //! let filter_w = *GaussianNoise::from_std("fw", [0.02, 0.02, 0.01, 0.05, 0.05, 0.02])?.cov();

@@ -61,6 +61,11 @@ pub struct Trajectory {
     pub robot_measurements: Vec<Option<Vector3<f64>>>,
     /// Diver i's position measurement at row k, `diver_measurements[i][k]`.
     pub diver_measurements: Vec<Vec<Option<Vector2<f64>>>>,
+    /// The robot's clearance of the structures at row k (m): the smallest signed
+    /// distance of its true centre to a structure ([`WorldConfig::obstacles`]) minus its
+    /// radius ([`WorldConfig::robot_radius`]), negative when its disc touches one (a
+    /// structure collision). Empty for a world without structures.
+    pub structure_clearance: Vec<f64>,
 }
 
 impl Trajectory {
@@ -162,7 +167,9 @@ pub fn run_observed(
         diver_outliers: vec![Vec::with_capacity(n); world.divers.len()],
         robot_measurements: Vec::with_capacity(n),
         diver_measurements: vec![Vec::with_capacity(n); world.divers.len()],
+        structure_clearance: Vec::with_capacity(if world.obstacles.is_empty() { 0 } else { n }),
     };
+    let site = world.site();
     let mut measurements: Vec<Option<Vector2<f64>>> = vec![None; world.divers.len()];
     let mut x = world.initial_robot;
     let mut last = Input::zeros();
@@ -214,6 +221,15 @@ pub fn run_observed(
         }
         log.times.push(t);
         log.robot.push(x);
+        if !world.obstacles.is_empty() {
+            let p = Vector2::new(x[0], x[1]);
+            let d = world
+                .obstacles
+                .iter()
+                .map(|o| o.signed_distance(&p))
+                .fold(f64::INFINITY, f64::min);
+            log.structure_clearance.push(d - world.robot_radius);
+        }
         log.commands.push(tau);
         log.status.push(out.status);
         let robot_belief = controller.robot_belief().copied();
@@ -260,7 +276,7 @@ pub fn run_observed(
         x = next;
         last = tau;
         for (i, (d, cfg)) in divers.iter_mut().zip(&world.divers).enumerate() {
-            d.step(cfg, world.noise, t, world.dt);
+            d.step(cfg, &site, world.noise, t, world.dt);
             if d.state.iter().any(|v| !v.is_finite()) {
                 return Err(SimError::Diverged {
                     what: format!("diver {i}"),

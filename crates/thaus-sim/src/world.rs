@@ -6,9 +6,10 @@ use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use rand_chacha::rand_core::SeedableRng;
 use rand_distr::{Distribution, StandardNormal};
+use thaus_core::obstacle::Obstacle;
 use thaus_core::validate::{finite, non_negative, out_of_range, positive, psd};
 use thaus_core::{InputError, angle};
-use thaus_diver::{Diver, DiverModel, DiverState};
+use thaus_diver::{Diver, DiverModel, DiverState, Site, Swimmer, SwimmerState, Walls};
 use thaus_dynamics::channel::{Channel, ChannelState, FirstOrderPlant, IntegratedChannel};
 use thaus_dynamics::coupled::{CoupledModel, Input, State};
 
@@ -502,6 +503,10 @@ pub enum DiverMotion {
         /// The change.
         manoeuvre: Manoeuvre,
     },
+    /// A diver who swims like a diver ([`Swimmer`], issue 17): it turns away from the
+    /// world's walls and structures ([`WorldConfig::walls`], [`WorldConfig::obstacles`]).
+    /// With the world's noise off it follows its noise-free mean step.
+    Swimmer(Swimmer),
 }
 
 /// One diver of the truth: motion, initial state (x, y, ẋ, ẏ), initial heading and its
@@ -571,6 +576,17 @@ pub struct WorldConfig {
     pub seed: u64,
     /// The water current (`None`: still water, as before issue 17).
     pub current: Option<WaterCurrent>,
+    /// The tank walls of the site (issue 17), which swimmer divers stay inside; `None`:
+    /// open water. The robot's contacts with them are not counted.
+    pub walls: Option<Walls>,
+    /// The site's static structures (issue 17): swimmer divers turn away from them, and a
+    /// row at which the robot's disc touches one (signed distance of its centre below
+    /// `robot_radius`) is a structure collision ([`Trajectory::structure_clearance`]).
+    ///
+    /// [`Trajectory::structure_clearance`]: crate::Trajectory::structure_clearance
+    pub obstacles: Vec<Obstacle>,
+    /// The robot's body radius (m) against which structure contacts are judged.
+    pub robot_radius: f64,
 }
 
 impl WorldConfig {
@@ -593,6 +609,10 @@ impl WorldConfig {
         if let Some(c) = &self.current {
             c.validate()?;
         }
+        if let Some(w) = &self.walls {
+            w.validate("world.walls")?;
+        }
+        positive("world.robot_radius", self.robot_radius)?;
         let plant_dt = match &self.plant {
             Plant::Coupled(m) => m.dt(),
             Plant::Decoupled(d) => d.channels[0].dt(),
@@ -612,24 +632,78 @@ impl WorldConfig {
             }
             finite(&format!("{f}.heading"), d.heading)?;
             d.sensor.validate(&format!("{f}.sensor"))?;
-            let model = match &d.motion {
-                DiverMotion::Model(m) => Some(m),
+            let model_dt = match &d.motion {
+                DiverMotion::Model(m) => Some(m.dt()),
                 DiverMotion::Manoeuvring { model, manoeuvre } => {
                     manoeuvre.validate(&format!("{f}.manoeuvre"))?;
-                    Some(model)
+                    Some(model.dt())
                 }
                 DiverMotion::Scripted(_) => None,
+                DiverMotion::Swimmer(m) => {
+                    self.check_swimmer_start(&f, m, d)?;
+                    Some(m.dt())
+                }
             };
-            if let Some(m) = model
-                && m.dt() != self.dt
+            if let Some(dt) = model_dt
+                && dt != self.dt
             {
                 return Err(out_of_range(
                     &format!("{f}.dt"),
-                    m.dt(),
+                    dt,
                     &format!("= world.dt = {}", self.dt),
                 )
                 .into());
             }
+        }
+        Ok(())
+    }
+
+    /// The site the swimmer divers swim among: the walls and the structures.
+    pub fn site(&self) -> Site<'_> {
+        Site {
+            walls: self.walls.as_ref(),
+            obstacles: &self.obstacles,
+        }
+    }
+
+    /// A swimmer diver (`field`, its config `d`) starts at most at its speed bound, inside
+    /// the walls and clear of every structure by its clearance.
+    ///
+    /// # Errors
+    /// `InputError` naming `field.initial` when it does not.
+    pub fn check_swimmer_start(
+        &self,
+        field: &str,
+        m: &Swimmer,
+        d: &DiverConfig,
+    ) -> Result<(), InputError> {
+        let speed = Vector2::new(d.initial[2], d.initial[3]).norm();
+        if speed > m.params().max_speed {
+            return Err(out_of_range(
+                &format!("{field}.initial"),
+                speed,
+                &format!(
+                    "a swimmer's initial speed <= its max_speed = {} m/s",
+                    m.params().max_speed
+                ),
+            ));
+        }
+        let margin = m.margin(&Vector2::new(d.initial[0], d.initial[1]), &self.site());
+        if margin <= 0.0 {
+            return Err(InputError::Invalid {
+                field: format!("{field}.initial"),
+                value: format!(
+                    "[{}, {}]",
+                    thaus_core::validate::compact(d.initial[0]),
+                    thaus_core::validate::compact(d.initial[1])
+                ),
+                reason: format!(
+                    "a swimmer starts inside the walls and clear of every structure by its \
+                     clearance {} m (here {} m short)",
+                    thaus_core::validate::compact(m.params().clearance),
+                    thaus_core::validate::compact(-margin)
+                ),
+            });
         }
         Ok(())
     }
@@ -660,6 +734,8 @@ fn reached(t: f64, at: f64, dt: f64) -> bool {
 pub(crate) struct DiverTruth {
     pub state: DiverState,
     pub heading: f64,
+    /// A swimmer's own state (speed, heading, wandering turn rate).
+    swim: Option<SwimmerState>,
     /// Whether its manoeuvre (if any) has happened.
     manoeuvred: bool,
     motion_rng: ChaCha8Rng,
@@ -675,6 +751,13 @@ impl DiverTruth {
             state[2] = v.x;
             state[3] = v.y;
         }
+        let swim = match &cfg.motion {
+            DiverMotion::Swimmer(m) => Some(m.start(&state, cfg.heading)),
+            _ => None,
+        };
+        if let Some(s) = &swim {
+            state = s.diver_state();
+        }
         let mut heading = thaus_diver::state_heading(&state, cfg.heading);
         let mut manoeuvred = false;
         if let DiverMotion::Manoeuvring { manoeuvre, .. } = &cfg.motion
@@ -687,6 +770,7 @@ impl DiverTruth {
         Self {
             state,
             heading,
+            swim,
             manoeuvred,
             motion_rng: noise_stream(seed, stream_diver_motion(i)),
             sensor_rng: noise_stream(seed, stream_diver_sensor(i)),
@@ -694,8 +778,8 @@ impl DiverTruth {
         }
     }
 
-    /// Advances from time `t` to `t + dt`.
-    pub fn step(&mut self, cfg: &DiverConfig, noise: bool, t: f64, dt: f64) {
+    /// Advances from time `t` to `t + dt` on `site`.
+    pub fn step(&mut self, cfg: &DiverConfig, site: &Site<'_>, noise: bool, t: f64, dt: f64) {
         let model = |m: &Diver, x: &DiverState, rng: &mut ChaCha8Rng| {
             if noise {
                 m.sample_step(x, rng)
@@ -726,6 +810,17 @@ impl DiverTruth {
                 } else {
                     next
                 }
+            }
+            DiverMotion::Swimmer(m) => {
+                let s = self
+                    .swim
+                    .get_or_insert_with(|| m.start(&self.state, self.heading));
+                *s = if noise {
+                    m.sample_step(s, site, &mut self.motion_rng)
+                } else {
+                    m.mean_step(s, site)
+                };
+                s.diver_state()
             }
         };
         self.heading = thaus_diver::state_heading(&self.state, self.heading);

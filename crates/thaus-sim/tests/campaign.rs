@@ -48,6 +48,9 @@ fn world(steps: usize) -> WorldConfig {
         }],
         seed: 0,
         current: None,
+        walls: None,
+        obstacles: Vec::new(),
+        robot_radius: 0.5,
     }
 }
 

@@ -28,6 +28,9 @@ fn world(noise: bool, steps: usize) -> WorldConfig {
         }],
         seed: 3,
         current: None,
+        walls: None,
+        obstacles: Vec::new(),
+        robot_radius: 0.5,
     }
 }
 

@@ -34,6 +34,9 @@ fn world(steps: usize) -> WorldConfig {
         }],
         seed: 17,
         current: None,
+        walls: None,
+        obstacles: Vec::new(),
+        robot_radius: 0.5,
     }
 }
 

@@ -3,7 +3,10 @@
 
 use thaus_core::InputError;
 use thaus_core::validate::{compact, finite, non_negative, out_of_range, positive};
-use thaus_diver::{ConstantVelocity, Diver, DiverNoise, GoalDirected, GoalParams, Stationary};
+use thaus_diver::{
+    ConstantVelocity, Diver, DiverNoise, GoalDirected, GoalParams, Stationary, Swimmer,
+    SwimmerParams, Walls,
+};
 use thaus_dynamics::coupled::{CoupledModel, State, VehicleParams};
 use thaus_sim::{
     BeliefTracker, Controller, DecoupledPlant, DiverConfig, DiverMotion, GaussianNoise,
@@ -127,6 +130,13 @@ impl ClosedLoop {
         &self.hulls
     }
 
+    /// The robot's radius (m) against which its contacts with the `[[world.obstacles]]`
+    /// structures are judged: the `[planning]` section's `robot_radius` if the file has
+    /// one, else docs/spec.md §3's 0.5 m.
+    pub fn robot_radius(&self) -> f64 {
+        self.world.robot_radius
+    }
+
     /// The combined collision radius R (m): the `[planning]` section's robot and diver
     /// radii if the file has one, else docs/spec.md §3's 0.5 m + 0.5 m.
     pub fn collision_radius(&self) -> f64 {
@@ -150,6 +160,12 @@ impl ClosedLoop {
         c.world.plant = plant(vehicle, &model)?;
         Ok(c)
     }
+}
+
+/// The robot's radius of a file with `planning` (its `robot_radius`) or without (0.5 m,
+/// docs/spec.md §3).
+fn robot_radius(planning: Option<&crate::PlanningSpec>) -> f64 {
+    planning.map_or(thaus_core::params::ROBOT_RADIUS, |p| p.robot_radius)
 }
 
 /// The truth's coupled model: the plant's, or `truth` at the world's step with one RK4
@@ -253,6 +269,7 @@ fn build_diver(f: &str, d: &DiverSpec, dt: f64, duration: f64) -> Result<DiverCo
         DiverKind::Stationary => "stationary",
         DiverKind::Goal => "goal",
         DiverKind::Scripted => "scripted",
+        DiverKind::Swimmer => "swimmer",
     };
     let is = |k: DiverKind| d.kind == k;
     let field = |k: &str| format!("{f}.{k}");
@@ -282,6 +299,11 @@ fn build_diver(f: &str, d: &DiverSpec, dt: f64, duration: f64) -> Result<DiverCo
         check(name, is(DiverKind::Goal), v)?;
     }
     check("segments", is(DiverKind::Scripted), d.segments.is_some())?;
+    if !is(DiverKind::Swimmer) {
+        for (name, v) in d.swimmer_keys() {
+            must_not(&field(name), kind, &v)?;
+        }
+    }
     // A manoeuvre is a fault of the constant-velocity model the robot assumes.
     if !is(DiverKind::Cv) {
         must_not(&field("manoeuvre"), kind, &d.manoeuvre)?;
@@ -355,6 +377,7 @@ fn build_diver(f: &str, d: &DiverSpec, dt: f64, duration: f64) -> Result<DiverCo
             }
             DiverMotion::Scripted(script)
         }
+        DiverKind::Swimmer => DiverMotion::Swimmer(swimmer(f, d, dt)?),
     };
     Ok(DiverConfig {
         motion,
@@ -363,6 +386,62 @@ fn build_diver(f: &str, d: &DiverSpec, dt: f64, duration: f64) -> Result<DiverCo
         sensor,
     })
 }
+
+/// The swimmer of `[[divers]]` entry `d` (at key `f`): its keys, each defaulting to
+/// `thaus_diver::SwimmerParams::default()`'s value, checked and named `f.key`.
+fn swimmer(f: &str, d: &DiverSpec, dt: f64) -> Result<Swimmer, InputError> {
+    let def = SwimmerParams::default();
+    let [
+        cruise_speed,
+        speed_std,
+        speed_time,
+        max_speed,
+        turn_rate_std,
+        turn_rate_time,
+        max_turn_rate,
+        turn_distance,
+        brake_time,
+        clearance,
+    ] = d.swimmer_keys().map(|(_, v)| v);
+    let p = SwimmerParams {
+        cruise_speed: cruise_speed.unwrap_or(def.cruise_speed),
+        speed_std: speed_std.unwrap_or(def.speed_std),
+        speed_time: speed_time.unwrap_or(def.speed_time),
+        max_speed: max_speed.unwrap_or(def.max_speed),
+        turn_rate_std: turn_rate_std.unwrap_or(def.turn_rate_std),
+        turn_rate_time: turn_rate_time.unwrap_or(def.turn_rate_time),
+        max_turn_rate: max_turn_rate.unwrap_or(def.max_turn_rate),
+        turn_distance: turn_distance.unwrap_or(def.turn_distance),
+        brake_time: brake_time.unwrap_or(def.brake_time),
+        clearance: clearance.unwrap_or(def.clearance),
+    };
+    // The bounds that keep a file's numbers physical: speeds of a swimming diver, times
+    // and distances of a site (the model itself only needs them finite and positive).
+    for (key, v, max) in [
+        ("max_speed", p.max_speed, MAX_SWIMMER_SPEED),
+        ("max_turn_rate", p.max_turn_rate, MAX_SWIMMER_TURN_RATE),
+        ("turn_distance", p.turn_distance, crate::MAX_RADIUS),
+        ("clearance", p.clearance, crate::MAX_RADIUS),
+    ] {
+        if v > max {
+            return Err(out_of_range(
+                &format!("{f}.{key}"),
+                v,
+                &format!("<= {}", compact(max)),
+            ));
+        }
+    }
+    Swimmer::new(dt, &p).map_err(|e| {
+        prefixed(f, e).map_field(|k| k.replacen(&format!("{f}.diver."), &format!("{f}."), 1))
+    })
+}
+
+/// The largest `max_speed` of a swimmer accepted (m/s): ten times a diver's sprint, a
+/// unit slip beyond.
+pub const MAX_SWIMMER_SPEED: f64 = 10.0;
+/// The largest `max_turn_rate` of a swimmer accepted (rad/s): a full turn in half a
+/// second.
+pub const MAX_SWIMMER_TURN_RATE: f64 = 4.0 * std::f64::consts::PI;
 
 /// `[divers.manoeuvre]` (`field`) of a run of `duration` s.
 fn manoeuvre(field: &str, m: &ManoeuvreSpec, duration: f64) -> Result<Manoeuvre, InputError> {
@@ -403,6 +482,7 @@ fn build_world(
     divers: &[DiverSpec],
     truth: &VehicleParams,
     current: Option<&crate::CurrentSpec>,
+    robot_radius: f64,
 ) -> Result<WorldConfig, InputError> {
     step("world.dt", w.dt)?;
     positive("world.duration", w.duration)?;
@@ -455,9 +535,32 @@ fn build_world(
             .collect::<Result<_, _>>()?,
         seed: w.seed,
         current: current.map(|c| c.water(w.dt)),
+        walls: w
+            .walls
+            .as_ref()
+            .map(|x| x.walls("world.walls"))
+            .transpose()?,
+        obstacles: crate::obstacles::obstacles(
+            "world.obstacles",
+            w.obstacles.as_deref().unwrap_or_default(),
+        )?,
+        robot_radius,
     };
+    for (i, d) in world.divers.iter().enumerate() {
+        if let thaus_sim::DiverMotion::Swimmer(m) = &d.motion {
+            world.check_swimmer_start(&format!("divers[{i}]"), m, d)?;
+        }
+    }
     world.validate().map_err(|e| prefixed("world", e))?;
     Ok(world)
+}
+
+impl crate::planning::WallsSpec {
+    /// The walls of this table at key `field` (`world.walls`), checked: every bound
+    /// finite, `x_max` above `x_min`, `y_max` above `y_min`.
+    pub(crate) fn walls(&self, field: &str) -> Result<Walls, InputError> {
+        Walls::new(field, self.x_min, self.x_max, self.y_min, self.y_max)
+    }
 }
 
 /// Validates the closed-loop sections of `s` (all four or none), naming the full key.
@@ -500,7 +603,13 @@ fn build(s: &Scenario) -> Result<ClosedLoop, InputError> {
     }
     divers_count("divers", divers.len())?;
     let hulls = s.hulls()?;
-    let world = build_world(w, divers, &hulls.truth, s.current.as_ref())?;
+    let world = build_world(
+        w,
+        divers,
+        &hulls.truth,
+        s.current.as_ref(),
+        robot_radius(s.planning.as_ref()),
+    )?;
     if controllers.is_empty() {
         return Err(InputError::Invalid {
             field: "controllers".into(),

@@ -124,7 +124,8 @@ pub(super) fn build_controller(
             })?;
             Box::new(
                 PotentialFieldController::new(&c.name, p.settings(), p.reference_diver, tracker)
-                    .map_err(under("potential_field"))?,
+                    .map_err(under("potential_field"))?
+                    .with_structures(world.obstacles.clone()),
             )
         }
         ControllerKind::Pid => {

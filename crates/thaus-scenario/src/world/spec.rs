@@ -2,7 +2,13 @@
 //! and its meaning. They are checked and converted in `build.rs` and `controllers.rs`.
 
 use serde::Deserialize;
-use thaus_sim::reactive::ReactiveSettings;
+use thaus_sim::reactive::{
+    DEFAULT_STRUCTURE_ETA, DEFAULT_STRUCTURE_MIN_DISTANCE, DEFAULT_STRUCTURE_Q_STAR,
+    ReactiveSettings,
+};
+
+use crate::obstacles::ObstacleSpec;
+use crate::planning::WallsSpec;
 
 /// The vehicle plant of the truth.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
@@ -39,6 +45,22 @@ pub struct WorldSpec {
     /// The pose sensor.
     #[serde(deserialize_with = "crate::de::table")]
     pub robot_sensor: PoseSensorSpec,
+    /// The site's tank walls (issue 17), the form of `[planning] walls`: swimmer divers
+    /// stay inside them.
+    #[serde(default, deserialize_with = "crate::de::table_opt")]
+    pub walls: Option<WallsSpec>,
+    /// The site's static structures (`[[world.obstacles]]`, issue 17): the simulator
+    /// counts the robot's contacts with them, the potential field is repelled by them,
+    /// swimmer divers turn away from them.
+    #[serde(default, deserialize_with = "crate::de::table_vec_opt")]
+    pub obstacles: Option<Vec<ObstacleSpec>>,
+}
+
+// `WorldSpec` compares its fields; `[planning]`'s walls need no comparison of their own.
+impl PartialEq for WallsSpec {
+    fn eq(&self, o: &Self) -> bool {
+        (self.x_min, self.x_max, self.y_min, self.y_max) == (o.x_min, o.x_max, o.y_min, o.y_max)
+    }
 }
 
 /// A sensor measuring `N` coordinates: `[world.robot_sensor]` (x, y, ψ) and
@@ -105,6 +127,8 @@ pub enum DiverKind {
     Goal,
     /// A velocity schedule.
     Scripted,
+    /// A diver who swims like a diver (`thaus_diver::Swimmer`, issue 17).
+    Swimmer,
 }
 
 /// One velocity segment of a scripted diver.
@@ -155,6 +179,45 @@ pub struct DiverSpec {
     /// cv: a manoeuvre (fault injection).
     #[serde(default, deserialize_with = "crate::de::table_opt")]
     pub manoeuvre: Option<ManoeuvreSpec>,
+    /// swimmer: cruise speed μ (m/s).
+    pub cruise_speed: Option<f64>,
+    /// swimmer: stationary standard deviation of the speed (m/s).
+    pub speed_std: Option<f64>,
+    /// swimmer: correlation time of the speed (s).
+    pub speed_time: Option<f64>,
+    /// swimmer: hard speed bound (m/s).
+    pub max_speed: Option<f64>,
+    /// swimmer: stationary standard deviation of the wandering turn rate (rad/s).
+    pub turn_rate_std: Option<f64>,
+    /// swimmer: correlation time of the wandering turn rate (s).
+    pub turn_rate_time: Option<f64>,
+    /// swimmer: bound of the turn rate (rad/s).
+    pub max_turn_rate: Option<f64>,
+    /// swimmer: distance from a wall or structure at which it starts to turn (m).
+    pub turn_distance: Option<f64>,
+    /// swimmer: braking time near a wall or structure (s).
+    pub brake_time: Option<f64>,
+    /// swimmer: clearance of its centre from the walls and structures (m).
+    pub clearance: Option<f64>,
+}
+
+impl DiverSpec {
+    /// The swimmer keys, with their values if given (in the order of
+    /// `thaus_diver::SwimmerParams`).
+    pub(crate) fn swimmer_keys(&self) -> [(&'static str, Option<f64>); 10] {
+        [
+            ("cruise_speed", self.cruise_speed),
+            ("speed_std", self.speed_std),
+            ("speed_time", self.speed_time),
+            ("max_speed", self.max_speed),
+            ("turn_rate_std", self.turn_rate_std),
+            ("turn_rate_time", self.turn_rate_time),
+            ("max_turn_rate", self.max_turn_rate),
+            ("turn_distance", self.turn_distance),
+            ("brake_time", self.brake_time),
+            ("clearance", self.clearance),
+        ]
+    }
 }
 
 /// The kind of a controller.
@@ -251,6 +314,12 @@ pub struct PotentialFieldSpec {
     pub integral_limit: [f64; 3],
     #[serde(deserialize_with = "crate::de::exact")]
     pub tau_max: [f64; 3],
+    /// Repulsive gain of a `[[world.obstacles]]` structure (N·m³); 80 by default.
+    pub structure_eta: Option<f64>,
+    /// Distance beyond which a structure does not repel (m); 2 by default.
+    pub structure_q_star: Option<f64>,
+    /// Distance of the cap of a structure's repulsion (m); 0.5 by default.
+    pub structure_min_distance: Option<f64>,
 }
 
 impl PotentialFieldSpec {
@@ -270,6 +339,11 @@ impl PotentialFieldSpec {
             zeta_int: self.zeta_int,
             integral_limit: self.integral_limit,
             tau_max: self.tau_max,
+            structure_eta: self.structure_eta.unwrap_or(DEFAULT_STRUCTURE_ETA),
+            structure_q_star: self.structure_q_star.unwrap_or(DEFAULT_STRUCTURE_Q_STAR),
+            structure_min_distance: self
+                .structure_min_distance
+                .unwrap_or(DEFAULT_STRUCTURE_MIN_DISTANCE),
         }
     }
 }
