@@ -43,6 +43,7 @@ const S3: &str = "s3_static_diver.toml";
 const S4: &str = "s4_moving_diver.toml";
 const S5: &str = "s5_rendezvous.toml";
 const S5CL: &str = "s5_closed_loop.toml";
+const S5SW: &str = "s5_closed_loop_swimmer.toml";
 
 /// The commands that read `file`, with `out` as their output directory where they have one.
 fn commands(file: &Path, text: &str, out: &Path) -> Vec<Vec<String>> {
@@ -223,6 +224,92 @@ fn bad_currents_name_the_key_and_the_value() {
                 "gate_probability = 0.9999\ncurrent = \"estimated\"\ncurrent_prior_std = 0.0\n\n# The improved field",
                 "controllers[0].estimator.current_prior_std = 0",
                 "> 0",
+            ),
+        ],
+    );
+}
+
+/// `[[world.obstacles]]`, `[world] walls` and a `kind = "swimmer"` diver (issue 17): each
+/// bad key named with its value, exit 2, nothing written.
+#[test]
+fn bad_structures_walls_and_swimmers_name_the_key_and_the_value() {
+    let structure = |to: &'static str, key: &'static str, value: &'static str| {
+        case(S5CL, "\n[[divers]]\n", to, key, value)
+    };
+    check(
+        "site",
+        &[
+            structure(
+                "\n[[world.obstacles]]\nkind = \"circle\"\ncentre = [2.0, 1.0]\nradius = -0.4\n\n[[divers]]\n",
+                "world.obstacles[0].radius = -0.4",
+                "> 0",
+            ),
+            structure(
+                "\n[[world.obstacles]]\nkind = \"circle\"\ncentre = [2.0, nan]\nradius = 0.4\n\n[[divers]]\n",
+                "world.obstacles[0].centre[1]",
+                "NaN",
+            ),
+            structure(
+                "\n[[world.obstacles]]\nkind = \"circle\"\ncentre = [2.0, 1.0]\n\n[[divers]]\n",
+                "world.obstacles[0].radius",
+                "circle",
+            ),
+            structure(
+                "\n[[world.obstacles]]\nkind = \"polygon\"\nvertices = [[0.0, 0.0], [2.0, 0.0], [1.0, 0.2], [2.0, 2.0]]\n\n[[divers]]\n",
+                "world.obstacles[0].vertices",
+                "convex",
+            ),
+            structure(
+                "\n[[world.obstacles]]\nkind = \"square\"\n\n[[divers]]\n",
+                "square",
+                "circle",
+            ),
+            structure(
+                "\n[[world.obstacles]]\nkind = \"circle\"\ncenter = [2.0, 1.0]\nradius = 0.4\n\n[[divers]]\n",
+                "center",
+                "unknown field",
+            ),
+            case(
+                S5SW,
+                "below).\nwalls = { x_min = -2.0, x_max = 8.0,",
+                "below).\nwalls = { x_min = -2.0, x_max = -8.0,",
+                "world.walls.x_max = -8",
+                "world.walls.x_min",
+            ),
+            case(
+                S5SW,
+                "below).\nwalls = { x_min = -2.0,",
+                "below).\nwalls = { x_low = -2.0,",
+                "x_low",
+                "unknown field",
+            ),
+            case(
+                S5SW,
+                "cruise_speed = 0.25 ",
+                "cruise_speed = 2.0 ",
+                "divers[0].cruise_speed = 2",
+                "max_speed",
+            ),
+            case(
+                S5SW,
+                "turn_distance = 2.0 ",
+                "turn_distance = -2.0 ",
+                "divers[0].turn_distance = -2",
+                "> 0",
+            ),
+            case(
+                S5SW,
+                "initial = [2.0, -1.5, 0.25, 0.0]",
+                "initial = [7.8, -1.5, 0.25, 0.0]",
+                "divers[0].initial = [7.8, -1.5]",
+                "clearance",
+            ),
+            case(
+                S5SW,
+                "kind = \"swimmer\"",
+                "kind = \"cv\"\nprocess_std = [0.1, 0.1]",
+                "divers[0].cruise_speed",
+                "cv",
             ),
         ],
     );

@@ -699,9 +699,9 @@ impl WorldConfig {
                 ),
                 reason: format!(
                     "a swimmer starts inside the walls and clear of every structure by its \
-                     clearance {} m (here {} m short)",
+                     clearance {} m (here {:.3} m short)",
                     thaus_core::validate::compact(m.params().clearance),
-                    thaus_core::validate::compact(-margin)
+                    -margin
                 ),
             });
         }
