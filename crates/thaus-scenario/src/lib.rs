@@ -15,6 +15,7 @@
 //! error). Beyond each key's own range, a few limits refuse numbers that can only be typos
 //! or that bound the work — [`MAX_FILE_BYTES`], [`MAX_DT`], [`MAX_SUBSTEPS`],
 //! [`MIN_STD`]/[`MAX_STD`], [`MAX_PRIOR_RATIO`], [`MAX_RADIUS`], [`MAX_DIVERS`],
+//! [`MAX_SWIMMER_SPEED`], [`MAX_SWIMMER_TURN_RATE`], [`obstacles::MAX_OBSTACLES`],
 //! [`MAX_DIVER_STEPS`], [`vehicle::MAX_HULL_COEFFICIENT`], and the planner's `thaus_rhc::MAX_HORIZON` — so that no valid file
 //! overflows a variance, fails in a filter, or asks for more memory or time than a run can
 //! have (docs/fuzzing.md). Every message names the file, the key and the value.
@@ -85,6 +86,12 @@ pub const MAX_PRIOR_RATIO: f64 = 1e6;
 /// The largest robot or diver radius accepted (m): the bodies are a metre across; a
 /// radius of kilometres is a unit slip, and far outside κ's table.
 pub const MAX_RADIUS: f64 = 100.0;
+/// The largest `max_speed` of a swimmer diver accepted (m/s): ten times a diver's sprint;
+/// beyond, a unit slip.
+pub const MAX_SWIMMER_SPEED: f64 = 10.0;
+/// The largest `max_turn_rate` of a swimmer diver accepted (rad/s): a full turn in half
+/// a second.
+pub const MAX_SWIMMER_TURN_RATE: f64 = 4.0 * std::f64::consts::PI;
 /// The most steps × divers of a closed-loop run (`world.duration / world.dt` times the
 /// number of `[[divers]]`, at least 1): a run keeps its whole log in memory, about
 /// 1.2 kB per step with one diver, so 10⁶ (69 h at 0.25 s) is about 1.2 GB.

@@ -418,8 +418,12 @@ fn swimmer(f: &str, d: &DiverSpec, dt: f64) -> Result<Swimmer, InputError> {
     // The bounds that keep a file's numbers physical: speeds of a swimming diver, times
     // and distances of a site (the model itself only needs them finite and positive).
     for (key, v, max) in [
-        ("max_speed", p.max_speed, MAX_SWIMMER_SPEED),
-        ("max_turn_rate", p.max_turn_rate, MAX_SWIMMER_TURN_RATE),
+        ("max_speed", p.max_speed, crate::MAX_SWIMMER_SPEED),
+        (
+            "max_turn_rate",
+            p.max_turn_rate,
+            crate::MAX_SWIMMER_TURN_RATE,
+        ),
         ("turn_distance", p.turn_distance, crate::MAX_RADIUS),
         ("clearance", p.clearance, crate::MAX_RADIUS),
     ] {
@@ -435,13 +439,6 @@ fn swimmer(f: &str, d: &DiverSpec, dt: f64) -> Result<Swimmer, InputError> {
         prefixed(f, e).map_field(|k| k.replacen(&format!("{f}.diver."), &format!("{f}."), 1))
     })
 }
-
-/// The largest `max_speed` of a swimmer accepted (m/s): ten times a diver's sprint, a
-/// unit slip beyond.
-pub const MAX_SWIMMER_SPEED: f64 = 10.0;
-/// The largest `max_turn_rate` of a swimmer accepted (rad/s): a full turn in half a
-/// second.
-pub const MAX_SWIMMER_TURN_RATE: f64 = 4.0 * std::f64::consts::PI;
 
 /// `[divers.manoeuvre]` (`field`) of a run of `duration` s.
 fn manoeuvre(field: &str, m: &ManoeuvreSpec, duration: f64) -> Result<Manoeuvre, InputError> {
