@@ -20,7 +20,8 @@ use super::spec::{
     SensorSpec, VehicleKind, WorldSpec,
 };
 use crate::fields::{
-    count, diag, divers_count, finite_all, missing, must, must_not, prefixed, std_devs, step,
+    count, diag, divers_count, finite_all, missing, must, must_not, prefixed, std_dev, std_devs,
+    step,
 };
 use crate::{Hulls, Scenario};
 
@@ -415,8 +416,15 @@ fn swimmer(f: &str, d: &DiverSpec, dt: f64) -> Result<Swimmer, InputError> {
         brake_time: brake_time.unwrap_or(def.brake_time),
         clearance: clearance.unwrap_or(def.clearance),
     };
-    // The bounds that keep a file's numbers physical: speeds of a swimming diver, times
-    // and distances of a site (the model itself only needs them finite and positive).
+    // The bounds that keep a file's numbers physical: standard deviations as every
+    // other's, speeds of a swimming diver, distances of a site (the model itself only
+    // needs them finite and positive).
+    for (key, v) in [
+        ("speed_std", p.speed_std),
+        ("turn_rate_std", p.turn_rate_std),
+    ] {
+        std_dev(&format!("{f}.{key}"), v, true)?;
+    }
     for (key, v, max) in [
         ("max_speed", p.max_speed, crate::MAX_SWIMMER_SPEED),
         (
