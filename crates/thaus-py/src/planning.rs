@@ -125,6 +125,7 @@ impl Problem {
                         diver: goal_diver,
                         right: goal_right,
                         ahead: goal_ahead,
+                        ..GoalSpec::default()
                     })
                     .with_collision(CollisionSpec {
                         delta,
@@ -148,7 +149,8 @@ impl Problem {
     }
 
     /// The ``[planning]`` problem of a scenario (a Scenario or a path), with its
-    /// ``[planning.solver]`` settings.
+    /// ``[planning.solver]`` settings; the site's structures (``[[world.obstacles]]``)
+    /// unless ``[planning]`` has its own, as ``thaus plan``.
     #[staticmethod]
     fn from_scenario(scenario: &Bound<'_, PyAny>) -> PyResult<Problem> {
         guard(|| {
@@ -157,7 +159,11 @@ impl Problem {
             let spec = s.planning()?;
             // The controllers' hull of the file's [vehicle] (Table IV when absent).
             let hull = s.inner.hulls().map_err(errors::input)?.model;
-            let problem = spec.problem("planning", &hull).map_err(errors::input)?;
+            // The site's structures ([[world.obstacles]]) unless [planning] has its own.
+            let site = s.inner.site_obstacles().map_err(errors::input)?;
+            let problem = spec
+                .problem_at_site("planning", &hull, &site)
+                .map_err(errors::input)?;
             let settings = spec.settings("planning").map_err(errors::input)?;
             Ok(Problem { problem, settings })
         })

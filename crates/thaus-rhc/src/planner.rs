@@ -614,7 +614,10 @@ fn predict_divers(
     let mut heading = divers[g.diver].heading;
     for i in 0..=m {
         let x = &out.diver_means[g.diver][i];
-        heading = thaus_diver::heading(&Vector2::new(x[2], x[3]), heading);
+        let v = Vector2::new(x[2], x[3]);
+        if v.norm() >= g.heading_speed_threshold {
+            heading = thaus_diver::heading(&v, heading);
+        }
         let [rx, ry] = thaus_core::angle::right_of(heading);
         let ahead = Vector2::new(heading.cos(), heading.sin());
         out.goals[i] = Vector2::new(x[0], x[1]) + Vector2::new(rx, ry) * g.right + ahead * g.ahead;

@@ -116,6 +116,12 @@ pub struct GoalSpec {
     pub right: f64,
     /// Offset ahead of the diver (m).
     pub ahead: f64,
+    /// The diver's heading over the horizon is the direction of its predicted velocity
+    /// where that is at least this fast (m/s), else the heading it had (the belief's at
+    /// stage 0). Default [`thaus_diver::HEADING_MIN_SPEED`] (1e-6 m/s, the paper's: any
+    /// motion); a working diver's jitter, estimated as a small random velocity, would
+    /// otherwise swing the goal around it (S6 sets 0.5 m/s).
+    pub heading_speed_threshold: f64,
 }
 
 impl Default for GoalSpec {
@@ -125,6 +131,7 @@ impl Default for GoalSpec {
             diver: 0,
             right: 2.0,
             ahead: 0.0,
+            heading_speed_threshold: thaus_diver::HEADING_MIN_SPEED,
         }
     }
 }
@@ -362,6 +369,7 @@ impl Problem {
         validate::positive("collision.diver_radius", self.collision.diver_radius)?;
         validate::finite("goal.right", self.goal.right)?;
         validate::finite("goal.ahead", self.goal.ahead)?;
+        validate::non_negative("goal.heading_speed_threshold", self.goal.heading_speed_threshold)?;
         if self.divers.is_empty() {
             return Err(InputError::Invalid {
                 field: "divers".into(),

@@ -216,6 +216,17 @@ impl Scenario {
             .map_or_else(nalgebra::Vector2::zeros, CurrentSpec::velocity)
     }
 
+    /// The site's structures, `[[world.obstacles]]` (none without `[world]` or the key).
+    ///
+    /// # Errors
+    ///
+    /// `InputError` naming the first bad entry, as [`obstacles::obstacles`] names it (only
+    /// for a `Scenario` that did not come through [`load`] or [`parse`]).
+    pub fn site_obstacles(&self) -> Result<Vec<thaus_core::obstacle::Obstacle>, InputError> {
+        let specs = self.world.as_ref().and_then(|w| w.obstacles.as_deref());
+        obstacles::obstacles("world.obstacles", specs.unwrap_or_default())
+    }
+
     /// The hulls of the file: `[vehicle]` for the truth, `[vehicle.model]` (else the same)
     /// for the controllers' models, Table IV for both without `[vehicle]`.
     ///

@@ -151,6 +151,10 @@ pub struct GoalSpecFile {
     /// Offset ahead of the diver (m).
     #[serde(default)]
     pub ahead: f64,
+    /// Speed (m/s) below which the diver's predicted heading is kept
+    /// (`thaus_rhc::GoalSpec::heading_speed_threshold`; default 1e-6).
+    #[serde(default)]
+    pub heading_speed_threshold: Option<f64>,
 }
 
 /// The robot: its initial belief, its noise and its input limits.
@@ -408,6 +412,36 @@ impl PlanningSpec {
     /// `VehicleParams::validate` rejects (under `path.robot`; a scenario's hulls are checked
     /// before, under `vehicle`).
     pub fn problem(&self, path: &str, hull: &VehicleParams) -> Result<Problem, InputError> {
+        self.problem_at_site(path, hull, &[])
+    }
+
+    /// The problem of a file whose site has the structures `site` (`[[world.obstacles]]`,
+    /// [`Scenario::site_obstacles`](crate::Scenario::site_obstacles)): as
+    /// [`problem`](Self::problem), with the site's structures when `[planning]` gives no
+    /// `obstacles` of its own (an empty list is its own: no structures). This is the
+    /// problem of a closed-loop file's `rhc` controllers and of `thaus plan`.
+    ///
+    /// # Errors
+    ///
+    /// As [`problem`](Self::problem); a site circle outside κ's certified range under
+    /// `world.obstacles[i].radius`.
+    pub fn problem_at_site(
+        &self,
+        path: &str,
+        hull: &VehicleParams,
+        site: &[thaus_core::obstacle::Obstacle],
+    ) -> Result<Problem, InputError> {
+        let mut problem = self.problem_own(path, hull)?;
+        if self.obstacles.is_none() && !site.is_empty() {
+            problem.obstacles = site.to_vec();
+            problem
+                .validate()
+                .map_err(|e| e.map_field(|f| format!("world.{f}")))?;
+        }
+        Ok(problem)
+    }
+
+    fn problem_own(&self, path: &str, hull: &VehicleParams) -> Result<Problem, InputError> {
         let p = |k: &str| format!("{path}.{k}");
         step(&p("dt"), self.dt)?;
         count(&p("horizon"), self.horizon, MAX_HORIZON)?;
@@ -533,6 +567,10 @@ impl PlanningSpec {
                 diver: self.goal.diver,
                 right: self.goal.right,
                 ahead: self.goal.ahead,
+                heading_speed_threshold: self
+                    .goal
+                    .heading_speed_threshold
+                    .unwrap_or(thaus_diver::HEADING_MIN_SPEED),
             },
             linear,
             beta: self.beta,

@@ -163,7 +163,8 @@ pub(super) fn build_controller(
                 .as_ref()
                 .ok_or_else(|| missing("rhc", "required for kind = \"rhc\""))?;
             let p = check_planning(&format!("controller {:?}", c.name), planning, world)?;
-            let mut problem = p.problem("planning", hull)?;
+            // The site's structures unless [planning] has its own.
+            let mut problem = p.problem_at_site("planning", hull, &world.obstacles)?;
             problem.model = problem
                 .model
                 .with_current(believed_current(&c.estimator, world))?;
