@@ -70,8 +70,11 @@ pub fn plan(args: &PlanArgs) -> Result<()> {
         bail!("{}: no [planning] section", args.file.display());
     };
     // The site's structures ([[world.obstacles]]) unless [planning] has its own.
-    let mut problem =
-        spec.problem_at_site("planning", &scenario.hulls()?.model, &scenario.site_obstacles()?)?;
+    let mut problem = spec.problem_at_site(
+        "planning",
+        &scenario.hulls()?.model,
+        &scenario.site_obstacles()?,
+    )?;
     // The planner's model drifts with the file's [current] (still water without).
     problem.model = problem.model.with_current(scenario.current_velocity())?;
     if let Some(m) = args.mode {

@@ -369,7 +369,10 @@ impl Problem {
         validate::positive("collision.diver_radius", self.collision.diver_radius)?;
         validate::finite("goal.right", self.goal.right)?;
         validate::finite("goal.ahead", self.goal.ahead)?;
-        validate::non_negative("goal.heading_speed_threshold", self.goal.heading_speed_threshold)?;
+        validate::non_negative(
+            "goal.heading_speed_threshold",
+            self.goal.heading_speed_threshold,
+        )?;
         if self.divers.is_empty() {
             return Err(InputError::Invalid {
                 field: "divers".into(),

@@ -599,3 +599,40 @@ fn a_plan_that_is_not_stationary_is_not_labelled_converged() {
         }
     }
 }
+
+#[test]
+fn a_slow_diver_keeps_its_heading_for_the_goal_above_the_threshold() {
+    // A diver estimated to drift at 0.14 m/s towards north-east, believed heading north.
+    let mut diver = s5_diver();
+    diver.belief.mean[2] = 0.1;
+    diver.belief.mean[3] = 0.1;
+    let goals = |threshold: f64| {
+        let mut problem = Problem::s5(Propagation::PartiallyClosedLoop);
+        problem.goal.heading_speed_threshold = threshold;
+        let mut planner = Planner::new(problem, ScpSettings::default()).unwrap();
+        let plan = planner.step(&s5_robot(), &[diver]).unwrap();
+        let t = &plan.trajectory;
+        (0..=t.horizon())
+            .map(|i| (t.goal(i) - t.diver_means(0)[i].fixed_rows::<2>(0)).into_owned())
+            .collect::<Vec<_>>()
+    };
+    // Default (any motion): the goal is 2 m to the right of the velocity, 45° off +y.
+    for g in goals(thaus_diver::HEADING_MIN_SPEED) {
+        assert!(
+            (g - Vector2::new(-2f64.sqrt(), 2f64.sqrt())).norm() < 1e-9,
+            "{g:?}"
+        );
+    }
+    // Above the drift: the believed heading (north) is kept, the goal 2 m east.
+    for g in goals(0.5) {
+        assert!((g - Vector2::new(0.0, 2.0)).norm() < 1e-9, "{g:?}");
+    }
+    // A negative threshold is refused, named.
+    let mut problem = Problem::s5(Propagation::PartiallyClosedLoop);
+    problem.goal.heading_speed_threshold = -1.0;
+    let e = Planner::new(problem, ScpSettings::default()).err().unwrap();
+    assert!(
+        e.to_string().contains("goal.heading_speed_threshold"),
+        "{e}"
+    );
+}

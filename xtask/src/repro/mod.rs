@@ -13,6 +13,7 @@ mod faults;
 mod optimality;
 mod planning;
 mod reactive;
+mod site;
 
 use std::path::PathBuf;
 use std::time::Instant;
@@ -68,6 +69,7 @@ const SECTIONS: &[Section] = &[
     ("closed-loop campaign", campaign::run),
     ("fault injection", faults::run),
     ("optimality", optimality::run),
+    ("work site", site::run),
 ];
 
 /// `cargo xtask repro [--only TEXT]`: every section, or (while developing one) only the
