@@ -146,7 +146,7 @@ const PILING: &str =
     "\n[[world.obstacles]]\nkind = \"circle\"\ncentre = [2.0, 1.0]\nradius = 0.4\n\n[[divers]]\n";
 
 #[test]
-fn the_potential_field_takes_the_worlds_structures_and_the_others_ignore_them() {
+fn every_controller_takes_the_worlds_structures_unless_planning_has_its_own() {
     let plain = closed_loop(&text(S5CL));
     let t = text(S5CL);
     assert_eq!(t.matches("\n[[divers]]\n").count(), 1);
@@ -180,7 +180,14 @@ fn the_potential_field_takes_the_worlds_structures_and_the_others_ignore_them() 
         .iter()
         .any(|x| ((x[0] - 2.0).hypot(x[1] - 1.0)) < 0.4 + 0.5);
     assert!(touches);
-    // The planners do not take the world's structures (yet): their truth is S5-CL's.
+    // The planners take the world's structures: their truth changes. With
+    // `obstacles = []` in [planning] (its own list: none) it is S5-CL's again.
+    assert_eq!(t.matches("\n[planning]\n").count(), 1);
+    let own = closed_loop(&t.replacen("\n[[divers]]\n", PILING, 1).replacen(
+        "\n[planning]\n",
+        "\n[planning]\nobstacles = []\n",
+        1,
+    ));
     for name in ["olrhc", "pclrhc"] {
         let mut w4 = w.clone();
         w4.steps = 6;
@@ -188,7 +195,9 @@ fn the_potential_field_takes_the_worlds_structures_and_the_others_ignore_them() 
         ws4.steps = 6;
         let a = run(&w4, plain.controller(Some(name)).unwrap().as_mut()).unwrap();
         let b = run(&ws4, site.controller(Some(name)).unwrap().as_mut()).unwrap();
-        assert_eq!(a.truth_hash(), b.truth_hash(), "{name}");
+        let c = run(&ws4, own.controller(Some(name)).unwrap().as_mut()).unwrap();
+        assert_ne!(a.truth_hash(), b.truth_hash(), "{name}");
+        assert_eq!(a.truth_hash(), c.truth_hash(), "{name}");
     }
 }
 

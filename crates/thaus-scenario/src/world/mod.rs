@@ -25,8 +25,9 @@
 //!   `radius`, or `"polygon"` with convex `vertices`; [`crate::obstacles`]), the static
 //!   structures: the simulator counts the robot's contacts with them (disc of the
 //!   `[planning]` `robot_radius`, else 0.5 m), the potential-field controllers are
-//!   repelled by them, swimmer divers turn away from them. The receding-horizon
-//!   controllers do not take them (yet).
+//!   repelled by them, swimmer divers turn away from them, and the receding-horizon
+//!   controllers plan around them: the `[planning]` problem takes them unless it has its
+//!   own `obstacles` (`PlanningSpec::problem_at_site`).
 //! * `[[divers]]` (at most [`MAX_DIVERS`](crate::MAX_DIVERS)): `kind` (`cv`, `stationary`, `goal`, `scripted`, `swimmer`), `initial`
 //!   (x, y, ẋ, ẏ), `heading`, `[divers.sensor]` (`period`, `std` (x, y), `dropouts`, and
 //!   the optional `outlier_probability`, `outlier_sigma`), and per kind: `process_std`
