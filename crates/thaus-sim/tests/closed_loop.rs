@@ -1,64 +1,19 @@
 //! Closed-loop behaviour of the simulator: reproducibility (golden hash), independent
 //! noise streams, sensor rates and dropouts, and the controllers.
 
-use nalgebra::{Matrix2, Vector2, Vector3, Vector4};
-use thaus_diver::{ConstantVelocity, Diver, Stationary};
-use thaus_dynamics::CoupledModel;
+use nalgebra::{Vector2, Vector3, Vector4};
+use thaus_diver::{ConstantVelocity, Diver};
 use thaus_dynamics::coupled::{Input, State};
 use thaus_dynamics::pid::{AntiWindup, Coordinate, PidConfig, PidGains};
-use thaus_estimation::{FilterSettings, RobotModel};
 use thaus_sim::*;
 
+mod common;
+
 fn world(noise: bool, steps: usize) -> WorldConfig {
-    let model = CoupledModel::reference();
-    WorldConfig {
-        dt: 0.25,
-        steps,
-        plant: Plant::Coupled(model),
-        noise,
-        process_noise: GaussianNoise::from_std("w", [0.002, 0.002, 0.001, 0.005, 0.005, 0.002])
-            .unwrap(),
-        initial_robot: State::new(0.3, 2.5, 0.0, 0.0, 0.0, 0.0),
-        robot_sensor: Sensor::every_step(GaussianNoise::from_std("v", [0.01, 0.01, 0.01]).unwrap()),
-        divers: vec![DiverConfig {
-            motion: DiverMotion::Model(Diver::Stationary(Stationary::still(0.25).unwrap())),
-            initial: Vector4::zeros(),
-            heading: 0.0,
-            sensor: Sensor::every_step(GaussianNoise::from_std("v_d", [0.05, 0.05]).unwrap()),
-        }],
-        seed: 3,
-        current: None,
-        walls: None,
-        obstacles: Vec::new(),
-        robot_radius: 0.5,
-    }
+    common::world(noise, steps, (0.3, 2.5), Vector4::zeros(), Vec::new())
 }
 
-fn tracker(w: &WorldConfig) -> BeliefTracker {
-    let model = CoupledModel::reference();
-    let fw = *GaussianNoise::from_std("fw", [0.02, 0.02, 0.01, 0.05, 0.05, 0.02])
-        .unwrap()
-        .cov();
-    let config = EstimatorConfig {
-        robot: RobotModel::new(
-            model.with_process_noise(fw).unwrap(),
-            w.robot_measurement_cov(),
-        )
-        .unwrap(),
-        diver: ConstantVelocity::from_step_covariances(
-            0.25,
-            Matrix2::identity() * 0.02f64.powi(2),
-            w.diver_measurement_cov(0).unwrap(),
-        )
-        .unwrap(),
-        filter: FilterSettings::default(),
-        robot_velocity_std: [0.05; 3],
-        diver_velocity_std: 0.05,
-        heading_speed_threshold: 0.1,
-    };
-    let headings: Vec<f64> = w.divers.iter().map(|d| d.heading).collect();
-    BeliefTracker::new(config, &headings).unwrap()
-}
+use common::tracker;
 
 fn potential_field(w: &WorldConfig) -> PotentialFieldController {
     PotentialFieldController::new(

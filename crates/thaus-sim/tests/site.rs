@@ -2,66 +2,28 @@
 //! the robot's disc touches them, the potential field steering around them, and swimmer
 //! divers that stay inside the walls and clear of the structures, reproducibly.
 
-use nalgebra::{Matrix2, Vector2, Vector4};
+use nalgebra::{Vector2, Vector4};
 use thaus_core::obstacle::Obstacle;
-use thaus_diver::{ConstantVelocity, Diver, Stationary, Swimmer, SwimmerParams, Walls};
-use thaus_dynamics::CoupledModel;
-use thaus_dynamics::coupled::{Input, State};
-use thaus_estimation::{FilterSettings, RobotModel};
+use thaus_diver::{Swimmer, SwimmerParams, Walls};
+use thaus_dynamics::coupled::Input;
 use thaus_sim::campaign::episode_metrics;
 use thaus_sim::*;
+
+mod common;
 
 /// A still diver at (8, 0) heading north; the robot at rest at (0, −1), heading north:
 /// the potential field's goal, 1 m to the diver's port side, is (8, −1), straight ahead.
 fn world(noise: bool, steps: usize, obstacles: Vec<Obstacle>) -> WorldConfig {
-    WorldConfig {
-        dt: 0.25,
-        steps,
-        plant: Plant::Coupled(CoupledModel::reference()),
+    common::world(
         noise,
-        process_noise: GaussianNoise::from_std("w", [0.002, 0.002, 0.001, 0.005, 0.005, 0.002])
-            .unwrap(),
-        initial_robot: State::new(0.0, -1.0, 0.0, 0.0, 0.0, 0.0),
-        robot_sensor: Sensor::every_step(GaussianNoise::from_std("v", [0.01, 0.01, 0.01]).unwrap()),
-        divers: vec![DiverConfig {
-            motion: DiverMotion::Model(Diver::Stationary(Stationary::still(0.25).unwrap())),
-            initial: Vector4::new(8.0, 0.0, 0.0, 0.0),
-            heading: 0.0,
-            sensor: Sensor::every_step(GaussianNoise::from_std("v_d", [0.05, 0.05]).unwrap()),
-        }],
-        seed: 3,
-        current: None,
-        walls: None,
+        steps,
+        (0.0, -1.0),
+        Vector4::new(8.0, 0.0, 0.0, 0.0),
         obstacles,
-        robot_radius: 0.5,
-    }
+    )
 }
 
-fn tracker(w: &WorldConfig) -> BeliefTracker {
-    let model = CoupledModel::reference();
-    let fw = *GaussianNoise::from_std("fw", [0.02, 0.02, 0.01, 0.05, 0.05, 0.02])
-        .unwrap()
-        .cov();
-    let config = EstimatorConfig {
-        robot: RobotModel::new(
-            model.with_process_noise(fw).unwrap(),
-            w.robot_measurement_cov(),
-        )
-        .unwrap(),
-        diver: ConstantVelocity::from_step_covariances(
-            0.25,
-            Matrix2::identity() * 0.02f64.powi(2),
-            w.diver_measurement_cov(0).unwrap(),
-        )
-        .unwrap(),
-        filter: FilterSettings::default(),
-        robot_velocity_std: [0.05; 3],
-        diver_velocity_std: 0.05,
-        heading_speed_threshold: 0.1,
-    };
-    let headings: Vec<f64> = w.divers.iter().map(|d| d.heading).collect();
-    BeliefTracker::new(config, &headings).unwrap()
-}
+use common::tracker;
 
 fn goal() -> GoalGeometry {
     GoalGeometry {
