@@ -167,6 +167,11 @@ impl BandedQp {
                         nzval.push(q2[(s2, s)]);
                     }
                 }
+                // The heading term's diagonal entry, only with one (the pattern is fixed).
+                if s == 2 && qp.heading_hessian() != 0.0 {
+                    rowval.push(lay.x(i, 2));
+                    nzval.push(qp.heading_hessian());
+                }
                 colptr.push(rowval.len());
             }
         }

@@ -64,7 +64,7 @@ use thaus_dynamics::coupled::Input;
 use thaus_estimation::{Model, Propagation};
 
 use crate::ChanceCovariance;
-use crate::eval::{BACKOFF, Evaluation, Evaluator, pos_block6, stage_q};
+use crate::eval::{BACKOFF, Evaluation, Evaluator, heading_error, pos_block6, stage_q};
 
 /// A constraint whose backed-off margin c_j is at most this (metres, or Mahalanobis
 /// distance) joins the multiplier estimate.
@@ -316,6 +316,11 @@ impl Sensitivity {
             self.c_mu[i][0] += g[0];
             self.c_mu[i][1] += g[1];
             self.w_post[i] += embed2(&q) * scale;
+            let w = p.cost.q_heading;
+            if w > 0.0 {
+                self.c_mu[i][2] += 2.0 * w * heading_error(mean, ev.prediction, i) * scale;
+                self.w_post[i][(2, 2)] += w * scale;
+            }
         }
         for (c, u) in self.c_tau.iter_mut().zip(controls) {
             *c += 2.0 * p.cost.r * u * scale;

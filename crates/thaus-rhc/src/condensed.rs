@@ -207,6 +207,21 @@ impl QpSolver for CondensedQp {
                     }
                 }
             }
+            // The heading term: 2w_ψ·(row ψ of G_i)ᵀ(row ψ of G_i).
+            let psi2 = stage.heading_hessian();
+            if psi2 != 0.0 {
+                for j in 0..i {
+                    let yj = self.phi[phi_index(i, j)].row(2).into_owned();
+                    for j2 in j..i {
+                        let yj2 = self.phi[phi_index(i, j2)].row(2).into_owned();
+                        for c in 0..3 {
+                            for c2 in 0..3 {
+                                self.h[(3 * j + c) * n3 + 3 * j2 + c2] += psi2 * yj[c] * yj2[c2];
+                            }
+                        }
+                    }
+                }
+            }
         }
         let mut idx = 0;
         for col in 0..n3 {

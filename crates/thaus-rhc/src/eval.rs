@@ -2,7 +2,7 @@
 //! alone, the exact expected cost, every constraint's margin, and the first-order
 //! information the convex subproblem needs.
 
-use nalgebra::{Matrix2, Matrix4, Matrix6, Vector2, Vector3, Vector6};
+use nalgebra::{Matrix2, Matrix3, Matrix4, Matrix6, Vector2, Vector3, Vector6};
 use thaus_core::Gaussian;
 use thaus_diver::DiverState;
 use thaus_dynamics::coupled::Input;
@@ -72,6 +72,10 @@ pub(crate) struct Prediction {
     pub diver_covs: Vec<Vec<Matrix4<f64>>>,
     /// Goal positions, stages 0..=m.
     pub goals: Vec<Vector2<f64>>,
+    /// Goal headings ψ_g,i, stages 0..=m: the bearing from the goal to the reference
+    /// diver's predicted position (its heading where the two coincide); read only with
+    /// [`Cost::q_heading`](crate::Cost::q_heading) > 0.
+    pub goal_headings: Vec<f64>,
     /// The position block of each diver's covariance as the chance constraints use it,
     /// `diver_chance_pp[d][i]`, stages 0..=m (see [`chance_covariance`]).
     pub diver_chance_pp: Vec<Vec<Matrix2<f64>>>,
@@ -85,6 +89,7 @@ impl Prediction {
             diver_means: vec![vec![DiverState::zeros(); m + 1]; n],
             diver_covs: vec![vec![Matrix4::zeros(); m + 1]; n],
             goals: vec![Vector2::zeros(); m + 1],
+            goal_headings: vec![0.0; m + 1],
             diver_chance_pp: vec![vec![Matrix2::zeros(); m + 1]; n],
         }
     }
@@ -179,18 +184,20 @@ impl Evaluation {
         2.0 * problem.cost.r * controls[j] + self.grad_cov_tau[j]
     }
 
-    /// The gradient of the exact cost in μ̂_i (i ∈ 1..=m): 2Q_i(p̂_i − g_i) on the position
-    /// plus ∂J_Σ/∂μ̂_i through A_i, which exists for i ≤ m − 1 (A_m is never formed).
+    /// The gradient of the exact cost in μ̂_i (i ∈ 1..=m): 2Q_i(p̂_i − g_i) on the position,
+    /// 2w_ψ·wrap(ψ̂_i − ψ_g,i) on the heading, plus ∂J_Σ/∂μ̂_i through A_i, which exists
+    /// for i ≤ m − 1 (A_m is never formed).
     pub fn state_gradient(
         &self,
         problem: &Problem,
-        goals: &[Vector2<f64>],
+        prediction: &Prediction,
         i: usize,
     ) -> Vector6<f64> {
         if self.feasibility_phase {
             return Vector6::zeros();
         }
-        let err = self.prop.means()[i].fixed_rows::<2>(0) - goals[i];
+        let mean = &self.prop.means()[i];
+        let err = mean.fixed_rows::<2>(0) - prediction.goals[i];
         let g2 = 2.0 * stage_q(problem, i) * err;
         let mut g = if i < problem.horizon {
             self.grad_cov_mu[i]
@@ -199,6 +206,9 @@ impl Evaluation {
         };
         g[0] += g2[0];
         g[1] += g2[1];
+        if problem.cost.q_heading > 0.0 {
+            g[2] += 2.0 * problem.cost.q_heading * heading_error(mean, prediction, i);
+        }
         g
     }
 
@@ -230,7 +240,7 @@ impl Evaluation {
     }
 }
 
-/// The stage weight Q_i embedded in the 6×6 state space.
+/// The stage weight Q_i on the position.
 #[inline]
 pub(crate) fn stage_q(problem: &Problem, i: usize) -> Matrix2<f64> {
     if i == problem.horizon {
@@ -238,6 +248,22 @@ pub(crate) fn stage_q(problem: &Problem, i: usize) -> Matrix2<f64> {
     } else {
         problem.cost.q
     }
+}
+
+/// The stage weight on the pose (x, y, ψ): Q_i ⊕ w_ψ.
+#[inline]
+pub(crate) fn stage_q3(problem: &Problem, i: usize) -> Matrix3<f64> {
+    let mut q = Matrix3::zeros();
+    q.fixed_view_mut::<2, 2>(0, 0)
+        .copy_from(&stage_q(problem, i));
+    q[(2, 2)] = problem.cost.q_heading;
+    q
+}
+
+/// wrap(ψ̂_i − ψ_g,i), the heading error of the cost's heading term.
+#[inline]
+pub(crate) fn heading_error(mean: &Vector6<f64>, prediction: &Prediction, i: usize) -> f64 {
+    thaus_core::angle::diff(mean[2], prediction.goal_headings[i])
 }
 
 /// The measurement factor L = I − K C of the PCL update, from the posterior: K = Σ⁺CᵀV⁻¹.
@@ -318,7 +344,8 @@ impl Evaluator<'_> {
         let means = e.prop.means();
         let covs = e.prop.covariances();
 
-        // Cost: Σ_{i=1}^{m} (p_i − g_i)ᵀQ_i(p_i − g_i) + tr(Q_iΣ_pp,i) + Σ_{i=0}^{m−1} τ_iᵀRτ_i.
+        // Cost: Σ_{i=1}^{m} (p_i − g_i)ᵀQ_i(p_i − g_i) + tr(Q_iΣ_pp,i) + Σ_{i=0}^{m−1} τ_iᵀRτ_i,
+        // and w_ψ Σ_{i=1}^{m} wrap(ψ_i − ψ_g,i)² + Σ_ψψ,i.
         let mut cost_mean = 0.0;
         let mut cost_cov = 0.0;
         for i in 1..=m {
@@ -326,6 +353,14 @@ impl Evaluator<'_> {
             let err = means[i].fixed_rows::<2>(0) - self.prediction.goals[i];
             cost_mean += (err.transpose() * q * err)[0];
             cost_cov += (q * pos_block6(&covs[i])).trace();
+        }
+        let w = p.cost.q_heading;
+        if w > 0.0 {
+            for i in 1..=m {
+                let h = heading_error(&means[i], self.prediction, i);
+                cost_mean += w * h * h;
+                cost_cov += w * covs[i][(2, 2)];
+            }
         }
         for u in controls.iter().take(m) {
             cost_mean += (u.transpose() * p.cost.r * u)[0];
@@ -539,12 +574,12 @@ impl Evaluator<'_> {
     fn covariance_cost_gradient(&self, controls: &[Input], e: &mut Evaluation) {
         let p = self.problem;
         let m = p.horizon;
-        let embed = |q: Matrix2<f64>| {
+        let embed = |q: Matrix3<f64>| {
             let mut out = Matrix6::zeros();
-            out.fixed_view_mut::<2, 2>(0, 0).copy_from(&q);
+            out.fixed_view_mut::<3, 3>(0, 0).copy_from(&q);
             out
         };
-        let mut lambda = embed(stage_q(p, m));
+        let mut lambda = embed(stage_q3(p, m));
         const H: f64 = 1e-6;
         let model = self.robot_model;
         for i in (1..=m).rev() {
@@ -590,7 +625,7 @@ impl Evaluator<'_> {
             e.grad_cov_tau[i - 1] = g_tau;
             lambda = a.transpose() * gamma * a;
             if i > 1 {
-                lambda += embed(stage_q(p, i - 1));
+                lambda += embed(stage_q3(p, i - 1));
             }
         }
     }

@@ -52,6 +52,11 @@
 //! anticipated-measurement update Σ_i ← (I − K_iC)Σ_i (eq. 33); each diver's belief
 //! follows its own model the same way. g_i is the goal: the reference diver's predicted
 //! mean plus an offset to its right along its predicted heading ([`GoalSpec`]).
+//! Optionally (not in the paper; [`Cost::q_heading`] = w_ψ > 0, S6) J adds a heading
+//! term Σ_{i=1}^{m} w_ψ[wrap(ψ̂_i − ψ_g,i)² + Σ_ψψ,i], the small-angle expectation of
+//! w_ψ·wrap(ψ_i − ψ_g,i)², with ψ_g,i the bearing from g_i to the diver's predicted
+//! position: the bow, where the light is, towards the diver. Its Hessian 2w_ψ enters
+//! every subproblem's heading deviation (a Gauss–Newton model exact up to the wrap).
 //! Subject to
 //!
 //! * hard input bounds |τ| ≤ τ_max;

@@ -306,11 +306,10 @@ impl Planner {
         let grad = self.fixed.settings.scp.covariance_gradient;
         let ev = self.fixed.evaluator(&self.prediction, robot, grad);
         ev.ensure_gradient(&self.candidate, &mut self.scp.trial);
-        let goals = &self.prediction.goals;
         let (problem, e) = (&self.fixed.problem, &self.scp.trial);
         self.scp
             .stage
-            .load(problem, goals, &self.candidate, e, trust, rho);
+            .load(problem, &self.prediction, &self.candidate, e, trust, rho);
         Ok(&self.scp.stage)
     }
 
@@ -621,6 +620,13 @@ fn predict_divers(
         let [rx, ry] = thaus_core::angle::right_of(heading);
         let ahead = Vector2::new(heading.cos(), heading.sin());
         out.goals[i] = Vector2::new(x[0], x[1]) + Vector2::new(rx, ry) * g.right + ahead * g.ahead;
+        // The bow towards the diver: the bearing from the goal to it.
+        let to_diver = Vector2::new(x[0], x[1]) - out.goals[i];
+        out.goal_headings[i] = if to_diver.norm() > 1e-9 {
+            to_diver.y.atan2(to_diver.x)
+        } else {
+            heading
+        };
     }
     Ok(())
 }
@@ -653,8 +659,13 @@ mod tests {
     fn covariance_cost_gradient_matches_the_slope_of_the_exact_cost() {
         let (robot, diver) = beliefs();
         let mut checked = 0;
-        for mode in [Propagation::PartiallyClosedLoop, Propagation::OpenLoop] {
-            let problem = Problem::s5(mode);
+        for (mode, q_heading) in [
+            (Propagation::PartiallyClosedLoop, 0.0),
+            (Propagation::OpenLoop, 0.0),
+            (Propagation::PartiallyClosedLoop, 5.0),
+        ] {
+            let mut problem = Problem::s5(mode);
+            problem.cost.q_heading = q_heading;
             let m = problem.horizon;
             let mut planner = Planner::new(problem.clone(), ScpSettings::default()).unwrap();
             let solved = planner
@@ -719,7 +730,7 @@ mod tests {
                 }
             }
         }
-        assert_eq!(checked, 16);
+        assert_eq!(checked, 24);
     }
 
     /// The reverse-mode gradients of the certificate (`certificate.rs`) of the cost and
@@ -744,6 +755,10 @@ mod tests {
                     problem.collision.kappa = kappa;
                     problem.chance_covariance = cc;
                     problem.open_loop_stages = ol_stages;
+                    // The heading term of the cost too, in one covariance setting.
+                    if ol_stages == 3 {
+                        problem.cost.q_heading = 5.0;
+                    }
                     let m = problem.horizon;
                     let mut planner =
                         Planner::new(problem.clone(), ScpSettings::default()).unwrap();

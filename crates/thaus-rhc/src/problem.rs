@@ -94,6 +94,12 @@ pub struct Cost {
     pub q_terminal: Matrix2<f64>,
     /// Input weight R (positive definite).
     pub r: Matrix3<f64>,
+    /// Weight w_ψ ≥ 0 (per rad², every stage 1..=m) on the heading error: the expected
+    /// cost adds w_ψ·E[wrap(ψ_i − ψ_g,i)²] ≈ w_ψ·(wrap(ψ̂_i − ψ_g,i)² + Σ_ψψ,i), with ψ_g,i
+    /// the bearing from the stage's goal to the reference diver's predicted position: the
+    /// robot's bow, where its light is, towards the diver (S6). 0 (the paper's cost, the
+    /// default): no heading term.
+    pub q_heading: f64,
 }
 
 impl Default for Cost {
@@ -103,6 +109,7 @@ impl Default for Cost {
             q: Matrix2::identity(),
             q_terminal: Matrix2::identity() * 10.0,
             r: Matrix3::from_diagonal(&nalgebra::Vector3::new(1e-3, 1e-3, 1e-2)),
+            q_heading: 0.0,
         }
     }
 }
@@ -363,6 +370,7 @@ impl Problem {
         validate::psd("cost.q", &self.cost.q)?;
         validate::psd("cost.q_terminal", &self.cost.q_terminal)?;
         validate::pd("cost.r", &self.cost.r)?;
+        validate::non_negative("cost.q_heading", self.cost.q_heading)?;
         validate::open_interval("beta", self.beta, 0.5, 1.0)?;
         validate::open_interval("collision.delta", self.collision.delta, 0.0, 0.5)?;
         validate::positive("collision.robot_radius", self.collision.robot_radius)?;

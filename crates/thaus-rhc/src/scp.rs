@@ -284,14 +284,8 @@ impl Scp {
                 ev.ensure_gradient(controls, &mut self.current);
             }
             let t0 = trace.then(Instant::now);
-            self.stage.load(
-                problem,
-                &ev.prediction.goals,
-                controls,
-                &self.current,
-                trust,
-                rho,
-            );
+            self.stage
+                .load(problem, ev.prediction, controls, &self.current, trust, rho);
             let res = self
                 .backend
                 .solve(&self.stage)

@@ -70,6 +70,8 @@ pub(crate) struct QpLayout {
     pub r2: Matrix3<f64>,
     /// 2Q_i for stage i at index i − 1.
     pub q2: Vec<Matrix2<f64>>,
+    /// 2w_ψ, the Hessian of the heading term at every stage (0 without one).
+    pub psi2: f64,
 }
 
 /// The convex subproblem of one SCP iteration, in the deviations δτ_j of the controls and
@@ -133,6 +135,7 @@ impl StageQp {
                 alpha: problem.linear.iter().map(|h| h.alpha).collect(),
                 r2: 2.0 * problem.cost.r,
                 q2: (1..=m).map(|i| 2.0 * stage_q(problem, i)).collect(),
+                psi2: 2.0 * problem.cost.q_heading,
             },
             a: vec![Matrix6::zeros(); m],
             b: vec![Matrix6x3::zeros(); m],
@@ -154,7 +157,7 @@ impl StageQp {
     pub(crate) fn load(
         &mut self,
         problem: &Problem,
-        goals: &[Vector2<f64>],
+        prediction: &crate::eval::Prediction,
         controls: &[Vector3<f64>],
         e: &Evaluation,
         trust: f64,
@@ -177,7 +180,7 @@ impl StageQp {
             }
         }
         for i in 1..=m {
-            self.g_x[i - 1] = e.state_gradient(problem, goals, i);
+            self.g_x[i - 1] = e.state_gradient(problem, prediction, i);
             for l in 0..nl {
                 let k = (i - 1) * nl + l;
                 self.h_lin[k] = qp_margin(e.lin_margin[k]);
@@ -239,6 +242,12 @@ impl StageQp {
     /// problem).
     pub fn position_hessians(&self) -> &[Matrix2<f64>] {
         &self.layout.q2
+    }
+
+    /// The Hessian 2w_ψ of the heading deviation δψ_i at every stage (0 when the cost has
+    /// no heading term, [`Cost::q_heading`](crate::Cost::q_heading)).
+    pub fn heading_hessian(&self) -> f64 {
+        self.layout.psi2
     }
 
     /// The state Jacobians A_j, j = 0..m−1 (A_0 multiplies δx_0 = 0 and is not used).

@@ -44,6 +44,8 @@ fn cases() -> Vec<(Problem, Vec<DiverBelief>, &'static str)> {
     let (three, divers3) = common::s5_three_divers();
     let mut no_walls = Problem::s5(Propagation::PartiallyClosedLoop);
     no_walls.linear.clear();
+    let mut heading = Problem::s5(Propagation::PartiallyClosedLoop);
+    heading.cost.q_heading = 10.0;
     vec![
         (
             Problem::s5(Propagation::PartiallyClosedLoop),
@@ -53,6 +55,7 @@ fn cases() -> Vec<(Problem, Vec<DiverBelief>, &'static str)> {
         (Problem::s5(Propagation::OpenLoop), vec![s5_diver()], "OL"),
         (three, divers3, "three divers"),
         (no_walls, vec![s5_diver()], "no walls"),
+        (heading, vec![s5_diver()], "heading term"),
     ]
 }
 
@@ -179,7 +182,7 @@ fn backends_solve_the_same_subproblem() {
             }
         }
     }
-    assert_eq!(compared, 48);
+    assert_eq!(compared, 60);
 }
 
 /// A solver refuses a subproblem of another layout rather than reading it out of bounds.

@@ -636,3 +636,33 @@ fn a_slow_diver_keeps_its_heading_for_the_goal_above_the_threshold() {
         "{e}"
     );
 }
+
+#[test]
+fn the_heading_term_turns_the_bow_towards_the_diver() {
+    // S5 PCL: the goal is 2 m to the diver's right, so facing the diver is a heading of
+    // −π/2 at the goal (west of north). Without the term the heading is free.
+    let heading_error = |q_heading: f64| {
+        let mut problem = Problem::s5(Propagation::PartiallyClosedLoop);
+        problem.cost.q_heading = q_heading;
+        let mut planner = Planner::new(problem, tight()).unwrap();
+        let plan = planner.step(&s5_robot(), &[s5_diver()]).unwrap();
+        assert!(plan.is_feasible());
+        let t = &plan.trajectory;
+        let m = t.horizon();
+        let d = t.diver_means(0)[m];
+        let g = t.goal(m);
+        let bearing = (d[1] - g[1]).atan2(d[0] - g[0]);
+        thaus_core::angle::diff(t.means()[m][2], bearing).abs()
+    };
+    let free = heading_error(0.0);
+    let held = heading_error(10.0);
+    assert!(held < 0.2, "with the term: {held} rad off");
+    assert!(
+        free > 1.0,
+        "without it the bow happened to face the diver: {free} rad"
+    );
+    let mut bad = Problem::s5(Propagation::PartiallyClosedLoop);
+    bad.cost.q_heading = f64::NAN;
+    let e = Planner::new(bad, ScpSettings::default()).err().unwrap();
+    assert!(e.to_string().contains("cost.q_heading"), "{e}");
+}

@@ -138,6 +138,10 @@ pub struct CostSpec {
     /// Diagonal of the input weight R (X, Y, N).
     #[serde(deserialize_with = "crate::de::exact")]
     pub r: [f64; 3],
+    /// Weight on the heading error towards the diver (`thaus_rhc::Cost::q_heading`,
+    /// per rad²; default 0, none).
+    #[serde(default)]
+    pub q_heading: f64,
 }
 
 /// The goal relative to a diver.
@@ -562,6 +566,7 @@ impl PlanningSpec {
                 q: Matrix2::from_diagonal(&Vector2::from(self.cost.q)),
                 q_terminal: Matrix2::from_diagonal(&Vector2::from(self.cost.q_terminal)),
                 r: Matrix3::from_diagonal(&Vector3::from(self.cost.r)),
+                q_heading: self.cost.q_heading,
             },
             goal: GoalSpec {
                 diver: self.goal.diver,

@@ -187,8 +187,9 @@ fn report(
         ));
     }
     md.push_str(&format!(
-        "\nThe PCLRHC cost does not weigh the heading (S5's cost), so its lit side is not \
-         held towards the diver; the potential field's goal heading looks at the diver.\n\n\
+        "\nBoth hold the lit side towards the diver: the potential field's goal heading looks \
+         at it, and PCLRHC's cost weighs the heading error towards it \
+         (`[planning.cost] q_heading = 2.0`).\n\n\
          Campaign: {RUNS} episodes per controller and hull, seed {SEED} (paired episodes). \
          A diver collision step: true separation below R = 1 m; a structure collision step: \
          the robot's disc (0.5 m) touches a structure. Intervals 95 %: Wilson on the steps, \

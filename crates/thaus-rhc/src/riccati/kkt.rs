@@ -96,6 +96,9 @@ impl RiccatiQp {
             let qp = self.q2[i] * self.x[i].fixed_rows::<2>(0);
             r[0] += qp[0];
             r[1] += qp[1];
+            if self.psi2 != 0.0 {
+                r[2] += self.psi2 * self.x[i][2];
+            }
             if i < m {
                 r -= if self.pose[i] {
                     pose_mtv(&self.a[i], &self.nu[i + 1])

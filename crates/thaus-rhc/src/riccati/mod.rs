@@ -182,6 +182,8 @@ pub(crate) struct RiccatiQp {
     b: Vec<Matrix6x3<f64>>,
     r2: Matrix3<f64>,
     q2: Vec<Matrix2<f64>>,
+    /// 2w_ψ (`StageQp::heading_hessian`).
+    psi2: f64,
     g_u: Vec<Vector3<f64>>,
     g_x: Vec<Vector6<f64>>,
     g_s: Vec<f64>,
@@ -317,6 +319,7 @@ impl RiccatiQp {
             q2: std::iter::once(Matrix2::zeros())
                 .chain(qp.position_hessians().iter().copied())
                 .collect(),
+            psi2: qp.heading_hessian(),
             g_u: v3.clone(),
             g_x: v6.clone(),
             g_s: f(nsl),
@@ -419,6 +422,9 @@ impl RiccatiQp {
         for i in 1..=self.m {
             let p = self.x[i].fixed_rows::<2>(0);
             f += 0.5 * p.dot(&(self.q2[i] * p)) + self.g_x[i].dot(&self.x[i]);
+            if self.psi2 != 0.0 {
+                f += 0.5 * self.psi2 * self.x[i][2] * self.x[i][2];
+            }
         }
         f + self
             .g_s

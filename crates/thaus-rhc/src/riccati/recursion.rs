@@ -41,6 +41,9 @@ impl RiccatiQp {
             *q = Matrix6::zeros();
             q.fixed_view_mut::<2, 2>(0, 0).copy_from(&self.q2[i]);
             q[(2, 2)] += self.w[r] + self.w[r + 1];
+            if self.psi2 != 0.0 {
+                q[(2, 2)] += self.psi2;
+            }
             // Each slack is eliminated by a Schur complement on its (diagonal) block. For
             // the linear slack shared by rows with weights w_l and normals a_l, and its
             // bound's weight w₀, Σw_l a_l a_lᵀ − (Σw_l a_l)(Σw_l a_l)ᵀ/S equals
