@@ -384,6 +384,27 @@ fn unknown_keys_wrong_types_and_missing_fields() {
                 "constraint_sensitivity",
                 "integer `1`",
             ),
+            case(
+                S5,
+                "[planning.solver]\n",
+                "[planning.solver]\nmulti_start = 1\n",
+                "multi_start",
+                "integer `1`",
+            ),
+            case(
+                S5,
+                "[planning.cost]\n",
+                "[planning.cost]\nq_heading = -2.0\n",
+                "planning.cost.q_heading",
+                "= -2",
+            ),
+            case(
+                S5,
+                "[planning.goal]\n",
+                "[planning.goal]\nheading_speed_threshold = nan\n",
+                "planning.goal.heading_speed_threshold",
+                "NaN",
+            ),
             // Wrong types.
             case(
                 S1,
