@@ -620,13 +620,16 @@ fn predict_divers(
         let [rx, ry] = thaus_core::angle::right_of(heading);
         let ahead = Vector2::new(heading.cos(), heading.sin());
         out.goals[i] = Vector2::new(x[0], x[1]) + Vector2::new(rx, ry) * g.right + ahead * g.ahead;
-        // The bow towards the diver: the bearing from the goal to it.
-        let to_diver = Vector2::new(x[0], x[1]) - out.goals[i];
-        out.goal_headings[i] = if to_diver.norm() > 1e-9 {
-            to_diver.y.atan2(to_diver.x)
-        } else {
-            heading
-        };
+        // The bow towards the diver: the bearing from the goal to it (read only by a
+        // heading term, so computed only for one).
+        if problem.cost.q_heading > 0.0 {
+            let to_diver = Vector2::new(x[0], x[1]) - out.goals[i];
+            out.goal_headings[i] = if to_diver.norm() > 1e-9 {
+                to_diver.y.atan2(to_diver.x)
+            } else {
+                heading
+            };
+        }
     }
     Ok(())
 }
